@@ -1,0 +1,54 @@
+"""Optional dependencies in one place: what each is for and how to install it."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from dataclasses import dataclass
+from types import ModuleType
+
+from unidex_core.errors import MissingDependencyError
+
+__all__ = ["OPTIONAL", "Optional", "is_available", "require"]
+
+
+@dataclass(frozen=True)
+class Optional:
+    module: str
+    package: str
+    extra: str
+    purpose: str
+
+
+OPTIONAL: dict[str, Optional] = {
+    o.module: o
+    for o in (
+        Optional("torch", "torch", "kinematics", "batched kinematics and retargeting"),
+        Optional("pytorch_kinematics", "pytorch-kinematics", "kinematics", "batched forward kinematics"),
+        Optional("yourdfpy", "yourdfpy", "kinematics", "URDF models and meshes"),
+        Optional("trimesh", "trimesh", "kinematics", "hand meshes and point samples"),
+        Optional("matplotlib", "matplotlib", "viz", "hand pictures and reports"),
+        Optional("pyarrow", "pyarrow", "dataset", "LeRobot dataset writing"),
+        Optional("open3d", "open3d-cpu", "pointcloud", "fast point-cloud operations"),
+        Optional("viser", "viser", "gui", "the calibration web GUI"),
+        Optional("ray", "ray", "ray", "the Ray executor"),
+        Optional("lerobot", "lerobot", "lerobot", "reading datasets with LeRobot"),
+    )
+}
+
+
+def is_available(module: str) -> bool:
+    """True if ``module`` can be imported (without importing it)."""
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def require(module: str, purpose: str | None = None) -> ModuleType:
+    """Import an optional module or raise :class:`MissingDependencyError` with the install command."""
+    opt = OPTIONAL.get(module, Optional(module, module, "all", module))
+    try:
+        return importlib.import_module(module)
+    except ImportError as err:
+        raise MissingDependencyError(opt.package, opt.extra, purpose or opt.purpose) from err

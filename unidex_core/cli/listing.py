@@ -1,0 +1,251 @@
+"""``list-hands``, ``list-sources``, ``list-policies``, ``show-hand``, ``plugins``, ``doctor``."""
+
+from __future__ import annotations
+
+import platform
+import sys
+
+import click
+
+from unidex_core.cli._app import cli, emit_json
+
+
+def _registry():
+    from unidex_core.registry import get_registry
+
+    return get_registry()
+
+
+def hand_summary(spec) -> dict:
+    return {
+        "name": spec.name,
+        "display_name": spec.display_name,
+        "vendor": spec.vendor,
+        "sides": sorted(spec.sides),
+        "fingers": list(spec.fingers),
+        "joints": spec.dof["joints"],
+        "active_dof": spec.dof["active"],
+        "license": spec.license,
+        "distribution": spec.distribution,
+    }
+
+
+def _table(rows: list[dict], cols: list[str]) -> None:
+    if not rows:
+        return
+    widths = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in cols}
+    click.echo("  ".join(c.upper().ljust(widths[c]) for c in cols).rstrip())
+    for r in rows:
+        click.echo("  ".join(str(r[c]).ljust(widths[c]) for c in cols).rstrip())
+
+
+@cli.command("list-hands")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def list_hands(as_json: bool) -> None:
+    """List the installed robot hands (sorted by name)."""
+    reg = _registry()
+    rows = [hand_summary(reg.hands.get(n)) for n in reg.hands.names()]
+    if as_json:
+        emit_json(rows)
+        return
+    if not rows:
+        click.echo("No hands installed. Install one, e.g.: pip install unidex-hands-inspire")
+        return
+    for r in rows:
+        r["sides_"] = ",".join(r["sides"])
+        r["dof"] = f"{r['joints']} ({r['active_dof']} active)"
+        r["fingers_"] = len(r["fingers"])
+    _table(rows, ["name", "display_name", "vendor", "sides_", "fingers_", "dof", "distribution"])
+
+
+@cli.command("list-sources")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def list_sources(as_json: bool) -> None:
+    """List the installed human-data sources."""
+    reg = _registry()
+    rows = [
+        {"name": s.name, "display_name": s.display_name, "modalities": list(s.modalities),
+         "distribution": s.distribution, "description": s.description}
+        for s in (reg.sources.get(n) for n in reg.sources.names())
+    ]
+    if as_json:
+        emit_json(rows)
+        return
+    if not rows:
+        click.echo("No sources installed. Install one, e.g.: pip install unidex-sources-hot3d")
+        return
+    for r in rows:
+        r["modalities_"] = ",".join(r["modalities"])
+    _table(rows, ["name", "display_name", "modalities_", "distribution"])
+
+
+@cli.command("list-policies")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def list_policies(as_json: bool) -> None:
+    """List the installed policy families."""
+    reg = _registry()
+    rows = [
+        {"name": p.name, "display_name": p.display_name, "inputs": list(p.inputs),
+         "distribution": p.distribution, "description": p.description}
+        for p in (reg.policies.get(n) for n in reg.policies.names())
+    ]
+    if as_json:
+        emit_json(rows)
+        return
+    if not rows:
+        click.echo("No policies installed.")
+        return
+    _table(rows, ["name", "display_name", "distribution"])
+
+
+def hand_details(spec, sides) -> dict:
+    from unidex_core.faas import faas_map, slot_label
+
+    out = hand_summary(spec)
+    out.update(upstream=spec.upstream, wrist_link=spec.wrist_link, description=spec.description, sides={})
+    for side in sides:
+        hs = spec.side(side)
+        info = spec.urdf_info(side)
+        fm = faas_map(spec, side)
+        out["sides"][side] = {
+            "urdf": str(spec.urdf_path(side)),
+            "root_link": info.root_link,
+            "fingertip_links": dict(zip(spec.fingers, hs.fingertip_links)),
+            "joints": [
+                {
+                    "name": n,
+                    "lower": info.joint(n).lower,
+                    "upper": info.joint(n).upper,
+                    "mimic": (
+                        {"master": info.joint(n).mimic.master, "multiplier": info.joint(n).mimic.multiplier,
+                         "offset": info.joint(n).mimic.offset}
+                        if info.joint(n).mimic else None
+                    ),
+                    "faas_slot": int(fm.slots[i]),
+                    "faas_label": slot_label(int(fm.slots[i])),
+                    "faas_scale": float(fm.scale[i]),
+                    "faas_offset": float(fm.offset[i]),
+                }
+                for i, n in enumerate(info.actuated_joints)
+            ],
+            "calibrations": {k: {"xyz": list(v.xyz), "rpy": list(v.rpy)} for k, v in sorted(hs.retarget.items())},
+        }
+    return out
+
+
+@cli.command("show-hand")
+@click.argument("name")
+@click.option("--side", type=click.Choice(["left", "right"]), default=None, help="Only this side.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--image", type=click.Path(dir_okay=False), default=None,
+              help="Write a picture of the hand (PNG) to this file.")
+def show_hand(name: str, side: str | None, as_json: bool, image: str | None) -> None:
+    """Show a hand: joints, limits, mimic, fingertips, FAAS slots, calibrations."""
+    spec = _registry().hands.get(name)
+    sides = [side] if side else [s for s in ("right", "left") if s in spec.sides]
+    if image:
+        from unidex_core.kinematics.render import hand_picture
+
+        hand_picture(spec, image, sides=sides)
+        click.echo(f"wrote {image}", err=True)
+        return
+    d = hand_details(spec, sides)
+    if as_json:
+        emit_json(d)
+        return
+    click.echo(f"{spec.display_name} ({spec.name}) by {spec.vendor}; licence {spec.license}")
+    click.echo(f"  {d['joints']} joints, {d['active_dof']} active; fingers: {', '.join(spec.fingers)}")
+    click.echo(f"  upstream: {spec.upstream}; distribution: {spec.distribution}")
+    for s, sd in d["sides"].items():
+        click.echo(f"\n[{s}] {sd['urdf']} (root link {sd['root_link']}, wrist link {spec.wrist_link})")
+        click.echo("  fingertips: " + ", ".join(f"{f}={l}" for f, l in sd["fingertip_links"].items()))
+        rows = []
+        for j in sd["joints"]:
+            m = j["mimic"]
+            rows.append({
+                "joint": j["name"], "lower": f"{j['lower']:.4f}", "upper": f"{j['upper']:.4f}",
+                "mimic": f"{m['multiplier']:g}*{m['master']}{m['offset']:+g}" if m else "-",
+                "slot": f"{j['faas_slot']} {j['faas_label']}",
+                "scale/offset": f"{j['faas_scale']:g}/{j['faas_offset']:g}",
+            })
+        _table(rows, ["joint", "lower", "upper", "mimic", "slot", "scale/offset"])
+        click.echo("  calibrations (dummy-base offset xyz m / rpy rad):")
+        for src, c in sd["calibrations"].items():
+            click.echo(f"    {src:8s} {c['xyz']} / {c['rpy']}")
+
+
+@cli.command("plugins")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def plugins_cmd(as_json: bool) -> None:
+    """List loaded plugins, what they provide, and plugins that failed to load."""
+    reg = _registry()
+    loaded = [
+        {"name": p.name, "distribution": p.distribution, "version": p.version, "hooks": list(p.hooks),
+         "provides": {k: list(v) for k, v in p.provides.items()}}
+        for p in reg.plugins()
+    ]
+    failed = [
+        {"name": f.name, "distribution": f.distribution, "stage": f.stage, "error": f.error}
+        for f in sorted(reg.failures, key=lambda f: f.name)
+    ]
+    if as_json:
+        emit_json({"loaded": loaded, "failed": failed})
+        return
+    for p in loaded:
+        prov = "; ".join(f"{k}: {', '.join(v)}" for k, v in p["provides"].items()) or "-"
+        click.echo(f"{p['name']:<22} {p['distribution'] or '-'} {p['version'] or ''}  [{prov}]")
+    for f in failed:
+        click.echo(f"FAILED {f['name']} ({f['distribution'] or '-'}) at {f['stage']}: {f['error']}")
+    if not loaded and not failed:
+        click.echo("No plugins loaded.")
+
+
+@cli.command("doctor")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def doctor(as_json: bool) -> None:
+    """Check the environment: versions, optional extras, plugin load errors, hand assets."""
+    from unidex_core import __version__
+    from unidex_core._optional import OPTIONAL, is_available
+
+    reg = _registry()
+    extras = [
+        {"module": o.module, "purpose": o.purpose, "present": is_available(o.module),
+         "install": f"pip install 'unidex-core[{o.extra}]'"}
+        for o in sorted(OPTIONAL.values(), key=lambda o: o.module)
+    ]
+    hand_problems = {}
+    for n in reg.hands.names():
+        probs = reg.hands.get(n).check_assets()
+        if probs:
+            hand_problems[n] = probs
+    report = {
+        "unidex_core": __version__,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "extras": extras,
+        "plugin_failures": [{"name": f.name, "distribution": f.distribution, "stage": f.stage, "error": f.error}
+                            for f in reg.failures],
+        "hands": reg.hands.names(),
+        "sources": reg.sources.names(),
+        "policies": reg.policies.names(),
+        "hand_problems": hand_problems,
+    }
+    if as_json:
+        emit_json(report)
+        return
+    click.echo(f"unidex-core {__version__} on Python {report['python']} ({report['platform']})")
+    click.echo("optional extras:")
+    for e in extras:
+        mark = "ok     " if e["present"] else "missing"
+        tail = "" if e["present"] else f"  -> {e['install']}"
+        click.echo(f"  {mark} {e['module']:<20} {e['purpose']}{tail}")
+    click.echo(f"hands: {', '.join(report['hands']) or '(none)'}")
+    click.echo(f"sources: {', '.join(report['sources']) or '(none)'}")
+    click.echo(f"policies: {', '.join(report['policies']) or '(none)'}")
+    for f in report["plugin_failures"]:
+        click.echo(f"plugin FAILED: {f['name']} ({f['distribution'] or '-'}) at {f['stage']}: {f['error']}")
+    for n, probs in hand_problems.items():
+        for p in probs:
+            click.echo(f"hand {n}: {p}")
+    if not report["plugin_failures"] and not hand_problems:
+        click.echo("no problems found")

@@ -1,0 +1,97 @@
+"""Small pure functions on rigid transforms (numpy, float64).
+
+Conventions: ``T_a_b`` is the 4x4 pose of frame b in frame a (it maps points in b to points in a).
+Roll-pitch-yaw is the URDF fixed-axis convention ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+Batch dimensions come first: ``(..., 4, 4)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "rotation_from_rpy",
+    "rpy_from_rotation",
+    "transform_from_xyz_rpy",
+    "xyz_rpy_from_transform",
+    "make_transform",
+    "invert_transform",
+    "transform_points",
+    "rotation_angle",
+]
+
+
+def rotation_from_rpy(rpy) -> np.ndarray:
+    """``(..., 3)`` roll, pitch, yaw -> ``(..., 3, 3)`` rotation matrices."""
+    rpy = np.asarray(rpy, dtype=np.float64)
+    r, p, y = rpy[..., 0], rpy[..., 1], rpy[..., 2]
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    R = np.empty(rpy.shape[:-1] + (3, 3))
+    R[..., 0, 0] = cy * cp
+    R[..., 0, 1] = cy * sp * sr - sy * cr
+    R[..., 0, 2] = cy * sp * cr + sy * sr
+    R[..., 1, 0] = sy * cp
+    R[..., 1, 1] = sy * sp * sr + cy * cr
+    R[..., 1, 2] = sy * sp * cr - cy * sr
+    R[..., 2, 0] = -sp
+    R[..., 2, 1] = cp * sr
+    R[..., 2, 2] = cp * cr
+    return R
+
+
+def rpy_from_rotation(R) -> np.ndarray:
+    """``(..., 3, 3)`` -> ``(..., 3)`` roll, pitch, yaw with pitch in [-pi/2, pi/2]."""
+    R = np.asarray(R, dtype=np.float64)
+    pitch = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    # gimbal lock: put everything into yaw
+    lock = np.abs(np.cos(pitch)) < 1e-9
+    if np.any(lock):
+        roll = np.where(lock, 0.0, roll)
+        yaw = np.where(lock, np.arctan2(-R[..., 0, 1], R[..., 1, 1]), yaw)
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def make_transform(R=None, t=None) -> np.ndarray:
+    """Assemble ``(..., 4, 4)`` from rotation ``(..., 3, 3)`` and translation ``(..., 3)``."""
+    R = np.eye(3) if R is None else np.asarray(R, dtype=np.float64)
+    t = np.zeros(3) if t is None else np.asarray(t, dtype=np.float64)
+    batch = np.broadcast_shapes(R.shape[:-2], t.shape[:-1])
+    T = np.zeros(batch + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = t
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def transform_from_xyz_rpy(xyz, rpy) -> np.ndarray:
+    """``(..., 3)`` xyz and ``(..., 3)`` rpy -> ``(..., 4, 4)``."""
+    return make_transform(rotation_from_rpy(rpy), xyz)
+
+
+def xyz_rpy_from_transform(T) -> np.ndarray:
+    """``(..., 4, 4)`` -> ``(..., 6)`` = x, y, z, roll, pitch, yaw."""
+    T = np.asarray(T, dtype=np.float64)
+    return np.concatenate([T[..., :3, 3], rpy_from_rotation(T[..., :3, :3])], axis=-1)
+
+
+def invert_transform(T) -> np.ndarray:
+    """Inverse of rigid transforms ``(..., 4, 4)``."""
+    T = np.asarray(T, dtype=np.float64)
+    Rt = np.swapaxes(T[..., :3, :3], -1, -2)
+    return make_transform(Rt, -np.einsum("...ij,...j->...i", Rt, T[..., :3, 3]))
+
+
+def transform_points(T_a_b, p_b) -> np.ndarray:
+    """Map points ``(..., N, 3)`` given in frame b into frame a with ``T_a_b`` ``(..., 4, 4)``."""
+    T = np.asarray(T_a_b, dtype=np.float64)
+    p = np.asarray(p_b, dtype=np.float64)
+    return np.einsum("...ij,...nj->...ni", T[..., :3, :3], p) + T[..., None, :3, 3]
+
+
+def rotation_angle(R_a, R_b) -> np.ndarray:
+    """Geodesic angle (radians) between rotations ``(..., 3, 3)``."""
+    R = np.einsum("...ji,...jk->...ik", np.asarray(R_a, float), np.asarray(R_b, float))
+    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.arccos(np.clip(c, -1.0, 1.0))

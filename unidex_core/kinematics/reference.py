@@ -1,0 +1,67 @@
+"""A small numpy forward kinematics straight from :class:`UrdfInfo` (reference and tests).
+
+Slow but obviously correct: used to check the batched torch model and to compare a hand's URDF
+with another URDF of the same hand.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from unidex_core.geometry import make_transform, transform_from_xyz_rpy
+from unidex_core.urdf_info import UrdfInfo
+
+__all__ = ["fk_numpy", "link_poses_numpy"]
+
+
+def _axis_angle(axis, angle) -> np.ndarray:
+    """``(3,)`` unit axis, ``(B,)`` angles -> ``(B, 3, 3)`` (Rodrigues)."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    th = np.asarray(angle, float)[:, None, None]
+    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
+
+
+def link_poses_numpy(info: UrdfInfo, q: Mapping[str, np.ndarray], batch: int) -> dict[str, np.ndarray]:
+    """Poses ``T_root_link`` ``(B, 4, 4)`` of every link for joint values ``q[name]`` ``(B,)``.
+
+    Joints missing from ``q`` are at 0; mimic joints missing from ``q`` follow their master.
+    """
+    vals = {k: np.broadcast_to(np.asarray(v, float), (batch,)) for k, v in q.items()}
+    for j in info.joints:
+        if j.mimic is not None and j.name not in vals:
+            vals[j.name] = j.mimic.multiplier * vals.get(j.mimic.master, np.zeros(batch)) + j.mimic.offset
+    by_parent: dict[str, list] = {}
+    for j in info.joints:
+        by_parent.setdefault(j.parent, []).append(j)
+    poses = {info.root_link: np.broadcast_to(np.eye(4), (batch, 4, 4)).copy()}
+    stack = [info.root_link]
+    while stack:
+        parent = stack.pop()
+        for j in by_parent.get(parent, []):
+            T = poses[parent] @ transform_from_xyz_rpy(j.xyz, j.rpy)
+            if j.movable:
+                v = vals.get(j.name, np.zeros(batch))
+                if j.type in ("revolute", "continuous"):
+                    M = make_transform(_axis_angle(j.axis, v))
+                else:
+                    ax = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+                    M = make_transform(None, v[:, None] * ax)
+                T = T @ M
+            poses[j.child] = T
+            stack.append(j.child)
+    return poses
+
+
+def fk_numpy(info: UrdfInfo, q: Mapping[str, np.ndarray], links, batch: int, base: str | None = None) -> np.ndarray:
+    """Positions ``(B, len(links), 3)`` of ``links`` expressed in the frame of link ``base`` (default root)."""
+    poses = link_poses_numpy(info, q, batch)
+    out = np.stack([poses[lk][:, :3, 3] for lk in links], axis=1)
+    if base is not None and base != info.root_link:
+        T_root_base = poses[base]
+        R, t = T_root_base[:, :3, :3], T_root_base[:, :3, 3]
+        out = np.einsum("bji,bnj->bni", R, out - t[:, None, :])
+    return out

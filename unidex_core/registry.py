@@ -1,0 +1,254 @@
+"""Plugin discovery (entry points, group ``unidex``) and the registry of hands, sources and policies.
+
+Nothing is loaded at import. The first call to :func:`get_registry` discovers the installed
+plugins, isolates the ones that fail (recorded in :attr:`Registry.failures`, shown by
+``unidex plugins`` and ``unidex doctor``) and collects what the others register.
+
+Environment:
+    ``UNIDEX_LOAD_PLUGINS``: comma-separated allow-list of entry-point or distribution names to
+    load; an empty string loads none. Unset: load every installed plugin.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import traceback
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any, Generic, TypeVar
+
+import pluggy
+
+from unidex_core import hookspecs
+from unidex_core.errors import DuplicateNameError, UnidexError, UnknownNameError
+from unidex_core.specs import HandSpec, PolicySpec, SourceSpec
+
+__all__ = [
+    "ENV_ALLOW",
+    "PluginFailure",
+    "PluginInfo",
+    "Registry",
+    "get_registry",
+    "reset_registry",
+    "get_hand",
+    "get_source",
+    "get_policy",
+    "discovery_blocked",
+]
+
+ENV_ALLOW = "UNIDEX_LOAD_PLUGINS"
+T = TypeVar("T", HandSpec, SourceSpec, PolicySpec)
+
+
+@dataclass(frozen=True)
+class PluginFailure:
+    """A plugin that could not be loaded or whose hook raised."""
+
+    name: str
+    distribution: str | None
+    stage: str  # "import", "validate", "register_hands", ...
+    error: str
+    traceback: str = ""
+
+
+@dataclass(frozen=True)
+class PluginInfo:
+    name: str
+    distribution: str | None
+    version: str | None
+    hooks: tuple[str, ...]
+    provides: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+
+class _Table(Generic[T]):
+    def __init__(self, kind: str):
+        self.kind = kind
+        self.items: dict[str, T] = {}
+
+    def add(self, spec: T, plugin: str, dist: str | None) -> None:
+        if spec.name in self.items:
+            first = self.items[spec.name]
+            raise DuplicateNameError(
+                self.kind, spec.name, _who(first.plugin, first.distribution), _who(plugin, dist)
+            )
+        self.items[spec.name] = spec.model_copy(update={"plugin": plugin, "distribution": dist})
+
+    def get(self, name: str) -> T:
+        try:
+            return self.items[name]
+        except KeyError:
+            raise UnknownNameError(self.kind, name, self.items) from None
+
+    def names(self) -> list[str]:
+        return sorted(self.items)
+
+
+def _who(plugin: str | None, dist: str | None) -> str:
+    return f"plugin '{plugin}' (distribution {dist or 'unknown'})"
+
+
+def discovery_blocked() -> bool:
+    """Entry-point discovery is off inside the project's own unit tests (``sys._unidex_testing``)."""
+    return bool(getattr(sys, "_unidex_testing", False))
+
+
+class Registry:
+    """What the loaded plugins registered, plus the plugins that failed."""
+
+    def __init__(self) -> None:
+        self.pm = pluggy.PluginManager(hookspecs.PROJECT)
+        self.pm.add_hookspecs(hookspecs)
+        self.hands: _Table[HandSpec] = _Table("hand")
+        self.sources: _Table[SourceSpec] = _Table("source")
+        self.policies: _Table[PolicySpec] = _Table("policy")
+        self.failures: list[PluginFailure] = []
+        self._dists: dict[str, tuple[str | None, str | None]] = {}
+
+    # -- loading --------------------------------------------------------------------------------
+    def add_plugin(self, plugin: Any, name: str, distribution: str | None = None, version: str | None = None) -> bool:
+        """Register ``plugin`` (a module or object with hookimpls). Returns False if it failed validation."""
+        try:
+            self.pm.register(plugin, name=name)
+            self.pm.check_pending()
+        except (pluggy.PluginValidationError, ValueError) as err:
+            if self.pm.is_registered(plugin):
+                self.pm.unregister(plugin)
+            self.failures.append(PluginFailure(name, distribution, "validate", str(err)))
+            return False
+        self._dists[name] = (distribution, version)
+        return True
+
+    def discover(self, allow: Iterable[str] | None = None) -> None:
+        """Load every entry point of the ``unidex`` group (restricted to ``allow`` when given)."""
+        allowed = set(allow) if allow is not None else None
+        eps = sorted(metadata.entry_points(group=hookspecs.PROJECT), key=lambda e: e.name)
+        for ep in eps:
+            dist = ep.dist.name if ep.dist is not None else None
+            version = ep.dist.version if ep.dist is not None else None
+            if allowed is not None and ep.name not in allowed and (dist not in allowed):
+                continue
+            if self.pm.has_plugin(ep.name):
+                first = self._dists.get(ep.name, (None, None))[0]
+                self.failures.append(
+                    PluginFailure(ep.name, dist, "import",
+                                  f"entry point name '{ep.name}' is already used by distribution {first}")
+                )
+                continue
+            try:
+                obj = ep.load()
+            except Exception as err:  # a broken plugin must not break the others
+                self.failures.append(
+                    PluginFailure(ep.name, dist, "import", f"{type(err).__name__}: {err}", traceback.format_exc())
+                )
+                continue
+            self.add_plugin(obj, ep.name, dist, version)
+
+    def collect(self) -> None:
+        """Call the register hooks of every registered plugin, one at a time, isolating failures.
+
+        A duplicate name is not isolated: it raises :class:`DuplicateNameError` naming both plugins.
+        """
+        for hook_name, table in (
+            ("register_hands", self.hands),
+            ("register_sources", self.sources),
+            ("register_policies", self.policies),
+        ):
+            hook = getattr(self.pm.hook, hook_name)
+            for impl in reversed(hook.get_hookimpls()):  # registration order
+                pname = self.pm.get_name(impl.plugin) or "?"
+                dist = self._dists.get(pname, (None, None))[0]
+                staged: list[Any] = []
+                try:
+                    impl.function(register=staged.append)
+                    for spec in staged:
+                        if not isinstance(spec, (HandSpec, SourceSpec, PolicySpec)):
+                            raise TypeError(f"register() got {type(spec).__name__}, expected a spec model")
+                except Exception as err:
+                    self.failures.append(
+                        PluginFailure(pname, dist, hook_name, f"{type(err).__name__}: {err}", traceback.format_exc())
+                    )
+                    continue
+                for spec in staged:
+                    table.add(spec, pname, dist)
+
+    # -- queries --------------------------------------------------------------------------------
+    def plugins(self) -> list[PluginInfo]:
+        out = []
+        for plugin in self.pm.get_plugins():
+            name = self.pm.get_name(plugin) or "?"
+            dist, version = self._dists.get(name, (None, None))
+            hooks = tuple(sorted(h.name for h in self.pm.get_hookcallers(plugin) or []))
+            provides = {
+                kind: tuple(sorted(n for n, s in table.items.items() if s.plugin == name))
+                for kind, table in (("hands", self.hands), ("sources", self.sources), ("policies", self.policies))
+            }
+            out.append(PluginInfo(name, dist, version, hooks, {k: v for k, v in provides.items() if v}))
+        return sorted(out, key=lambda p: p.name)
+
+    def detect_source(self, path) -> str | None:
+        return self.pm.hook.detect_source(path=path)
+
+
+_lock = threading.Lock()
+_registry: Registry | None = None
+
+
+def build_registry(discover: bool | None = None, allow: Iterable[str] | None = None,
+                   extra_plugins: Iterable[tuple[str, Any]] = ()) -> Registry:
+    """Build a fresh registry.
+
+    Args:
+        discover: load entry points; default: yes, unless :func:`discovery_blocked`.
+        allow: allow-list of plugin/distribution names; default: from ``UNIDEX_LOAD_PLUGINS``.
+        extra_plugins: ``(name, plugin)`` pairs registered directly (tests, embedding apps).
+    """
+    reg = Registry()
+    if discover is None:
+        discover = not discovery_blocked()
+    if allow is None and ENV_ALLOW in os.environ:
+        allow = [s.strip() for s in os.environ[ENV_ALLOW].split(",") if s.strip()]
+    if discover:
+        reg.discover(allow)
+    for name, plugin in extra_plugins:
+        reg.add_plugin(plugin, name)
+    reg.collect()
+    return reg
+
+
+def get_registry() -> Registry:
+    """The process-wide registry, built on first use."""
+    global _registry
+    with _lock:
+        if _registry is None:
+            _registry = build_registry()
+        return _registry
+
+
+def set_registry(reg: Registry | None) -> Registry | None:
+    """Replace the process-wide registry (tests); returns the previous one."""
+    global _registry
+    with _lock:
+        prev, _registry = _registry, reg
+        return prev
+
+
+def reset_registry() -> None:
+    set_registry(None)
+
+
+def get_hand(name: str) -> HandSpec:
+    return get_registry().hands.get(name)
+
+
+def get_source(name: str) -> SourceSpec:
+    return get_registry().sources.get(name)
+
+
+def get_policy(name: str) -> PolicySpec:
+    return get_registry().policies.get(name)
+
+
+_ = UnidexError  # re-exported for callers catching registry errors

@@ -1,0 +1,366 @@
+"""Declarative, validated specs for hands, sources and policies (frozen pydantic models).
+
+A hand is described by one TOML file next to its URDFs (see ``docs/plugins.md``); mimic
+relations, joint limits and the actuated-joint order are *not* repeated there: they are read
+from the URDF, the one source of truth.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import re
+import sys
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from unidex_core.errors import SpecError
+from unidex_core.faas import EXTRA_SLOTS, FINGERS, RESERVED_SLOTS, SLOTS_PER_HAND, finger_of_slot
+from unidex_core.urdf_info import UrdfInfo, read_urdf_info
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+__all__ = [
+    "Side",
+    "SIDES",
+    "Offset",
+    "FaasJoint",
+    "HandSide",
+    "HandSpec",
+    "SourceSpec",
+    "PolicySpec",
+    "load_hand_spec",
+    "format_validation_error",
+    "import_object",
+]
+
+Side = Literal["left", "right"]
+SIDES: tuple[Side, Side] = ("right", "left")  # FAAS order: right first
+_ID = re.compile(r"^[a-z][a-z0-9_-]*$")
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Offset(_Frozen):
+    """A rigid offset given as translation (metres) and fixed-axis roll-pitch-yaw (radians).
+
+    ``rpy`` follows the URDF convention: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
+    """
+
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def as_vector(self) -> tuple[float, float, float, float, float, float]:
+        return (*self.xyz, *self.rpy)
+
+    @classmethod
+    def from_vector(cls, v: Any) -> Offset:
+        v = [float(x) for x in v]
+        if len(v) != 6:
+            raise SpecError("offset", f"expected 6 numbers (x y z roll pitch yaw), got {len(v)}")
+        return cls(xyz=tuple(v[:3]), rpy=tuple(v[3:]))
+
+    def matrix(self):
+        """The 4x4 homogeneous transform (numpy float64)."""
+        from unidex_core.geometry import transform_from_xyz_rpy
+
+        return transform_from_xyz_rpy(self.xyz, self.rpy)
+
+
+class FaasJoint(_Frozen):
+    """Where one actuated joint goes in the 32 FAAS joint slots: ``value = scale * q + offset``."""
+
+    slot: int = Field(ge=0, lt=SLOTS_PER_HAND)
+    scale: float = 1.0
+    offset: float = 0.0
+
+    @field_validator("slot")
+    @classmethod
+    def _not_reserved(cls, v: int) -> int:
+        if v in RESERVED_SLOTS:
+            raise ValueError(f"slot {v} is reserved (27-31 are kept for future hands)")
+        return v
+
+    @field_validator("scale")
+    @classmethod
+    def _nonzero(cls, v: float) -> float:
+        if v == 0 or not math.isfinite(v):
+            raise ValueError(f"scale must be finite and non-zero, got {v}")
+        return v
+
+
+class HandSide(_Frozen):
+    """One side (left or right) of a hand."""
+
+    urdf: str
+    """URDF file, relative to the hand's asset folder. Its root link is the hand's base link."""
+    fingertip_links: tuple[str, ...]
+    """Fingertip links in the hand's finger order (thumb -> little), decided by where the finger sits."""
+    faas: dict[str, FaasJoint]
+    """Every actuated joint (mimic joints included) -> its FAAS slot, scale and offset."""
+    R_wrist_canonical: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    """Rotation (rows) of the canonical FAAS wrist frame in the wrist link's frame."""
+    retarget: dict[str, Offset]
+    """Dummy-base offset ``T_offset`` per source id (``default`` for any other source)."""
+
+    @field_validator("R_wrist_canonical")
+    @classmethod
+    def _rotation(cls, v):
+        if len(v) != 3 or any(len(r) != 3 for r in v):
+            raise ValueError("must be a 3x3 matrix given as 3 rows")
+        import numpy as np
+
+        R = np.asarray(v, dtype=float)
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError(f"is not a rotation matrix (R R^T != I or det < 0): {v}")
+        return v
+
+    @field_validator("retarget")
+    @classmethod
+    def _default_offset(cls, v: dict[str, Offset]):
+        if "default" not in v:
+            raise ValueError(f"needs a 'default' entry; has: {sorted(v)}")
+        return v
+
+    @model_validator(mode="after")
+    def _slots_unique(self) -> HandSide:
+        seen: dict[int, str] = {}
+        for joint, fj in self.faas.items():
+            if fj.slot in seen:
+                raise ValueError(f"faas: joints '{seen[fj.slot]}' and '{joint}' both use slot {fj.slot}")
+            seen[fj.slot] = joint
+        return self
+
+    def offset_for(self, source: str | None) -> Offset:
+        """The dummy-base offset for ``source`` (the ``default`` entry when none is declared)."""
+        if source is not None and source in self.retarget:
+            return self.retarget[source]
+        return self.retarget["default"]
+
+
+class HandSpec(_Frozen):
+    """Everything the library knows about one robot hand, both sides."""
+
+    name: str
+    display_name: str
+    vendor: str
+    description: str = ""
+    license: str
+    """SPDX identifier of the hand description's licence."""
+    upstream: str
+    """Where the kinematic figures come from (repository and commit)."""
+    fingers: tuple[str, ...]
+    """The fingers this hand has, a sub-sequence of thumb, index, middle, ring, little."""
+    wrist_link: str
+    sides: dict[Side, HandSide]
+    asset_dir: str
+    """Absolute folder the side's ``urdf`` paths are relative to (set by the loader)."""
+    source_file: str = "<memory>"
+    plugin: str | None = None
+    distribution: str | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _id(cls, v: str) -> str:
+        if not _ID.match(v):
+            raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
+        return v
+
+    @field_validator("fingers")
+    @classmethod
+    def _fingers(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        bad = [f for f in v if f not in FINGERS]
+        if bad:
+            raise ValueError(f"unknown finger(s) {bad}; valid: {', '.join(FINGERS)}")
+        if list(v) != [f for f in FINGERS if f in v]:
+            raise ValueError(f"must be in the order {', '.join(FINGERS)}; got {list(v)}")
+        return v
+
+    @field_validator("sides")
+    @classmethod
+    def _some_side(cls, v):
+        if not v:
+            raise ValueError("needs at least one of 'left', 'right'")
+        return v
+
+    @model_validator(mode="after")
+    def _consistent(self) -> HandSpec:
+        for side, hs in self.sides.items():
+            if len(hs.fingertip_links) != len(self.fingers):
+                raise ValueError(
+                    f"sides.{side}.fingertip_links has {len(hs.fingertip_links)} entries but fingers "
+                    f"lists {len(self.fingers)} ({', '.join(self.fingers)})"
+                )
+            driven = sorted(
+                {finger_of_slot(fj.slot) for fj in hs.faas.values() if fj.slot not in EXTRA_SLOTS},
+                key=FINGERS.index,
+            )
+            if tuple(driven) != self.fingers:
+                raise ValueError(
+                    f"sides.{side}.fingertip_links has {len(hs.fingertip_links)} entries but sides.{side}.faas "
+                    f"drives {len(driven)} fingers ({', '.join(driven)})"
+                )
+        return self
+
+    def __hash__(self) -> int:  # dict fields are unhashable; identity of a spec is its file
+        return hash((self.name, self.source_file, self.asset_dir, self.plugin))
+
+    # --- lazily derived facts (cheap: stdlib XML only) -------------------------------------------
+    def urdf_path(self, side: Side) -> Path:
+        return Path(self.asset_dir) / self.side(side).urdf
+
+    def side(self, side: str) -> HandSide:
+        if side not in self.sides:
+            from unidex_core.errors import UnknownNameError
+
+            raise UnknownNameError(f"side of hand '{self.name}'", side, self.sides)
+        return self.sides[side]  # type: ignore[index]
+
+    def urdf_info(self, side: Side) -> UrdfInfo:
+        return read_urdf_info(self.urdf_path(side))
+
+    def actuated_joints(self, side: Side) -> tuple[str, ...]:
+        """All movable joints (mimic included) in URDF order: the order of ``q`` everywhere."""
+        return self.urdf_info(side).actuated_joints
+
+    def independent_joints(self, side: Side) -> tuple[str, ...]:
+        return self.urdf_info(side).independent_joints
+
+    @cached_property
+    def dof(self) -> dict[str, int]:
+        """``{"joints": n_actuated, "active": n_independent}`` of the first side."""
+        side = next(iter(self.sides))
+        info = self.urdf_info(side)
+        return {"joints": len(info.actuated_joints), "active": len(info.independent_joints)}
+
+    def check_assets(self) -> list[str]:
+        """Cross-check the spec against its URDFs; returns one line per problem (empty = fine)."""
+        problems: list[str] = []
+        for side, hs in self.sides.items():
+            try:
+                info = self.urdf_info(side)
+            except SpecError as err:
+                problems.append(str(err))
+                continue
+            for link in (*hs.fingertip_links, self.wrist_link):
+                if link not in info.links:
+                    problems.append(f"sides.{side}: link '{link}' is not in {hs.urdf}")
+            act = set(info.actuated_joints)
+            missing = [j for j in info.actuated_joints if j not in hs.faas]
+            extra = [j for j in hs.faas if j not in act]
+            if missing:
+                problems.append(f"sides.{side}.faas misses actuated joint(s) {missing} of {hs.urdf}")
+            if extra:
+                problems.append(f"sides.{side}.faas names joint(s) {extra} that are not actuated in {hs.urdf}")
+            for name, (lo, hi) in info.limits().items():
+                if not (math.isfinite(lo) and math.isfinite(hi)):
+                    problems.append(f"sides.{side}: joint '{name}' has an infinite limit in {hs.urdf}")
+        return problems
+
+
+class SourceSpec(_Frozen):
+    """A human-data source (a dataset reader or a capture device)."""
+
+    name: str
+    display_name: str
+    description: str = ""
+    modalities: tuple[str, ...] = ()
+    """Any of rgb, depth, hands, mask, language."""
+    homepage: str = ""
+    license: str = ""
+    reader: str
+    """``"module:attr"`` of the reader factory, imported only when the source is used."""
+    plugin: str | None = None
+    distribution: str | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _id(cls, v: str) -> str:
+        if not _ID.match(v):
+            raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
+        return v
+
+    def load(self) -> Any:
+        return import_object(self.reader, f"source '{self.name}'")
+
+
+class PolicySpec(_Frozen):
+    """A policy family (UniDex-VLA, DP, DP3, pi0 ...)."""
+
+    name: str
+    display_name: str
+    description: str = ""
+    inputs: tuple[str, ...] = ()
+    factory: str
+    """``"module:attr"`` of the policy factory, imported only when the policy is used."""
+    requires: tuple[str, ...] = ()
+    plugin: str | None = None
+    distribution: str | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _id(cls, v: str) -> str:
+        if not _ID.match(v):
+            raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
+        return v
+
+    def load(self) -> Any:
+        return import_object(self.factory, f"policy '{self.name}'")
+
+
+def import_object(target: str, what: str) -> Any:
+    """Import ``"package.module:attr"`` lazily, with an error that names ``what``."""
+    mod_name, _, attr = target.partition(":")
+    if not attr:
+        raise SpecError(what, f"'{target}' is not of the form 'module:attr'")
+    mod = importlib.import_module(mod_name)
+    try:
+        return getattr(mod, attr)
+    except AttributeError as err:
+        raise SpecError(what, f"module '{mod_name}' has no attribute '{attr}'") from err
+
+
+def format_validation_error(err: ValidationError) -> list[str]:
+    """Render pydantic errors as ``field.path: message (got value)`` lines."""
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        msg = e["msg"].removeprefix("Value error, ")
+        got = e.get("input")
+        shown = repr(got) if not isinstance(got, dict) and len(repr(got)) < 80 else None
+        lines.append(f"{loc}: {msg}" + (f" (got {shown})" if shown and e["type"] != "missing" else ""))
+    return lines
+
+
+def load_hand_spec(path: str | Path, **provenance: Any) -> HandSpec:
+    """Load and validate a hand TOML spec; URDF paths are resolved relative to its folder.
+
+    Raises:
+        SpecError: naming the file and each bad field, or a URDF mismatch.
+    """
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as err:
+        raise SpecError(str(p), f"cannot read hand spec ({err.strerror})") from err
+    except tomllib.TOMLDecodeError as err:
+        raise SpecError(str(p), f"not valid TOML ({err})") from err
+    data.setdefault("asset_dir", str(p.parent.resolve()))
+    data["source_file"] = str(p)
+    data.update(provenance)
+    try:
+        spec = HandSpec.model_validate(data)
+    except ValidationError as err:
+        raise SpecError(str(p), format_validation_error(err)) from None
+    problems = spec.check_assets()
+    if problems:
+        raise SpecError(str(p), problems)
+    return spec

@@ -1,0 +1,5 @@
+"""Test kit for plugin authors: conformance checks and pytest fixtures (``pytest11`` plugin ``unidex``)."""
+
+from unidex_core.testing.conformance import check_hand, check_policy, check_source
+
+__all__ = ["check_hand", "check_source", "check_policy"]

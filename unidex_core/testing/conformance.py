@@ -1,0 +1,111 @@
+"""Conformance checks any hand / source / policy plugin can run on itself.
+
+Each ``check_*`` raises ``AssertionError`` with every problem listed, or returns a short report.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from unidex_core import faas
+from unidex_core.faas import EXTRA_SLOTS, RESERVED_SLOTS
+from unidex_core.specs import HandSpec, PolicySpec, SourceSpec
+
+__all__ = ["check_hand", "check_source", "check_policy", "random_configurations"]
+
+
+def random_configurations(spec: HandSpec, side: str, n: int, seed: int = 0) -> np.ndarray:
+    """``(n, n_actuated)`` uniform in-limit configurations with mimic joints set from their masters."""
+    info = spec.urdf_info(side)  # type: ignore[arg-type]
+    fm = faas.faas_map(spec, side)
+    lim = info.limits()
+    lo = np.array([lim[j][0] for j in fm.joint_names])
+    hi = np.array([lim[j][1] for j in fm.joint_names])
+    rng = np.random.default_rng(seed)
+    q = lo + (hi - lo) * rng.random((n, len(lo)))
+    for j, m, mult, off in fm.mimic:
+        # draw the master so that the slave stays within its limits too
+        a, b = sorted(((lo[j] - off) / mult, (hi[j] - off) / mult))
+        mlo, mhi = max(lo[m], a), min(hi[m], b)
+        if mlo <= mhi:
+            q[:, m] = np.clip(q[:, m], mlo, mhi)
+    for j, m, mult, off in fm.mimic:
+        q[:, j] = mult * q[:, m] + off
+    return q
+
+
+def check_hand(spec: HandSpec, n_samples: int = 64, kinematics: bool = False) -> dict:
+    """Check a hand spec against its URDFs and the FAAS contract.
+
+    Args:
+        spec: the hand.
+        n_samples: random configurations per side for the round trips.
+        kinematics: also build the kinematic model and check fingertip FK is finite
+            (needs the ``kinematics`` extra).
+    """
+    problems: list[str] = list(spec.check_assets())
+    report: dict = {"hand": spec.name, "sides": {}}
+    for side, hs in spec.sides.items():
+        info = spec.urdf_info(side)
+        slots = [fj.slot for fj in hs.faas.values()]
+        if len(set(slots)) != len(slots):
+            problems.append(f"{side}: FAAS slots are not unique")
+        if any(s in RESERVED_SLOTS for s in slots):
+            problems.append(f"{side}: FAAS map uses a reserved slot")
+        covered = sorted(hs.faas)
+        if covered != sorted(info.actuated_joints):
+            problems.append(f"{side}: FAAS map covers {covered}, actuated joints are {sorted(info.actuated_joints)}")
+            continue
+        for name, (lo, hi) in info.limits().items():
+            if not (np.isfinite(lo) and np.isfinite(hi)):
+                problems.append(f"{side}: joint {name} has non-finite limits")
+        q = random_configurations(spec, side, n_samples)
+        fm = faas.faas_map(spec, side)
+        for j, m, mult, off in fm.mimic:
+            if not np.allclose(q[:, j], mult * q[:, m] + off):
+                problems.append(f"{side}: mimic joint {fm.joint_names[j]} does not follow {fm.joint_names[m]}")
+        rng = np.random.default_rng(1)
+        from unidex_core.geometry import make_transform
+        from unidex_core.faas import matrix_from_rot6d
+
+        T = make_transform(matrix_from_rot6d(rng.normal(size=(n_samples, 6))), rng.normal(size=(n_samples, 3)))
+        vec, mask = faas.encode(spec, {side: q}, {side: T})
+        back_q, back_T = faas.decode(spec, vec, sides=[side])[side]
+        if not np.allclose(back_q, q, atol=1e-9):
+            problems.append(f"{side}: FAAS encode/decode does not round-trip joints")
+        if not np.allclose(back_T, T, atol=1e-9):
+            problems.append(f"{side}: FAAS encode/decode does not round-trip the wrist pose")
+        if not np.allclose(vec[:, faas.JOINTS[side]][:, ~fm.mask], 0.0):
+            problems.append(f"{side}: joint slots the hand does not drive carry values")
+        used_extra = [s for s in slots if s in EXTRA_SLOTS]
+        report["sides"][side] = {"joints": len(info.actuated_joints), "mimic": len(fm.mimic), "extra_slots": used_extra}
+        if kinematics:
+            from unidex_core.kinematics import load_hand_model
+
+            model = load_hand_model(spec, side)
+            tips = model.fingertips(q[:8]).detach().cpu().numpy()
+            if tips.shape != (8, len(spec.fingers), 3) or not np.isfinite(tips).all():
+                problems.append(f"{side}: fingertip FK gave shape {tips.shape} or non-finite values")
+    if problems:
+        raise AssertionError(f"hand '{spec.name}' does not conform:\n  " + "\n  ".join(problems))
+    return report
+
+
+def check_source(spec: SourceSpec) -> dict:
+    """Check a source spec: its reader imports and exposes the source protocol."""
+    problems = []
+    reader = spec.load()
+    for attr in ("sequences", "clips"):
+        if not hasattr(reader, attr):
+            problems.append(f"reader {spec.reader} has no '{attr}'")
+    if problems:
+        raise AssertionError(f"source '{spec.name}' does not conform:\n  " + "\n  ".join(problems))
+    return {"source": spec.name}
+
+
+def check_policy(spec: PolicySpec) -> dict:
+    """Check a policy spec: its factory imports and is callable."""
+    factory = spec.load()
+    if not callable(factory):
+        raise AssertionError(f"policy '{spec.name}': factory {spec.factory} is not callable")
+    return {"policy": spec.name}
