@@ -1,0 +1,93 @@
+"""Human-data sources: the protocol every reader implements (:mod:`unidex_core.sources.base`).
+
+Concrete readers live in plugins (``unidex_sources.<name>``) registered through the ``unidex``
+entry-point group; this package names no dataset. Typical use::
+
+    from unidex_core.sources import open_reader
+
+    reader = open_reader("hot3d")
+    for clip in reader.clips("/data/hot3d"):
+        for frame in clip.frames():
+            tips = frame.hand("right").fingertips      # (5, 3) world metres
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from unidex_core.sources.base import (
+    BONES,
+    CV_FROM_GL,
+    FINGER_KEYPOINTS,
+    FINGERTIPS,
+    HAND_SIDES,
+    KEYPOINT_NAMES,
+    KEYPOINT_PARENTS,
+    NUM_KEYPOINTS,
+    WRIST,
+    BaseSourceReader,
+    Clip,
+    Frame,
+    HandObs,
+    Loader,
+    Problem,
+    Sequence,
+    SourceReader,
+    bone_lengths,
+    camera_cv_to_gl,
+    camera_gl_to_cv,
+    intrinsics_matrix,
+    points_gl_to_cv,
+    reorder_keypoints,
+    scale_intrinsics,
+    wrist_frame_from_keypoints,
+)
+
+__all__ = [
+    "BONES",
+    "CV_FROM_GL",
+    "FINGER_KEYPOINTS",
+    "FINGERTIPS",
+    "HAND_SIDES",
+    "KEYPOINT_NAMES",
+    "KEYPOINT_PARENTS",
+    "NUM_KEYPOINTS",
+    "WRIST",
+    "BaseSourceReader",
+    "Clip",
+    "Frame",
+    "HandObs",
+    "Loader",
+    "Problem",
+    "Sequence",
+    "SourceReader",
+    "bone_lengths",
+    "camera_cv_to_gl",
+    "camera_gl_to_cv",
+    "intrinsics_matrix",
+    "open_reader",
+    "points_gl_to_cv",
+    "reorder_keypoints",
+    "scale_intrinsics",
+    "wrist_frame_from_keypoints",
+]
+
+
+def open_reader(name: str, **options: Any) -> SourceReader:
+    """Build the reader of the registered source ``name`` with keyword ``options`` (``None`` = unset).
+
+    Raises:
+        UnknownNameError: ``name`` is not registered (with a did-you-mean).
+        SpecError: the source's ``reader`` target cannot be imported.
+        InputError: an option the reader does not take.
+    """
+    from unidex_core.errors import SpecError
+    from unidex_core.registry import get_source
+
+    spec = get_source(name)
+    factory = spec.load()
+    reader = factory(**options)
+    if not isinstance(reader, SourceReader):
+        raise SpecError(f"source '{name}'", f"reader {spec.reader} returned {type(reader).__name__}, "
+                        "which lacks sequences/clips/problems/can_read")
+    return reader
