@@ -1,0 +1,184 @@
+"""The stateless, batched fingertip IK (projected Levenberg-Marquardt over the independent joints).
+
+Model (paper eq. 2-3): fingertip ``i`` sits at
+``x_i(q) = trans(T_world_hand @ T_offset @ T_base_tip_i(q))``; we minimise, per frame,
+
+    sum_i ||x_i(q) - x_i*||^2 + w_rest ||z - z_rest||^2 + w_prev ||z - z_prev||^2
+
+over the independent joints ``z`` (``q = A z + b`` through the mimic map, so mimic constraints hold
+exactly) inside their limits: every iterate is projected onto the box, and joints resting on a
+bound with the gradient pointing outward are held (active set), so limits act inside the solve.
+Targets are moved into the base frame once (the cost is invariant under that rigid change).
+
+Every frame is independent (its own damping, its own accept/reject), the iteration count is
+fixed, so results do not depend on batch size or order. Failures are data: NaN input frames come
+back with NaN joints and ``converged = False``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from unidex_core._optional import require
+from unidex_core.errors import InputError
+from unidex_core.geometry import invert_transform
+from unidex_core.kinematics import load_hand_model
+
+__all__ = ["Retargeter", "RetargetResult"]
+
+
+@dataclass
+class RetargetResult:
+    """Per-frame output of a solve (numpy).
+
+    Attributes:
+        q: ``(B, n)`` all actuated joints (mimic included), URDF order; NaN for invalid frames.
+        residual: ``(B, m)`` fingertip distance to target, metres.
+        converged: ``(B,)`` the solver reached a stationary point (not "the target was reachable").
+        valid: ``(B,)`` the input frame was finite.
+        iterations: iterations run.
+    """
+
+    q: np.ndarray
+    residual: np.ndarray
+    converged: np.ndarray
+    valid: np.ndarray
+    joint_names: tuple[str, ...]
+    iterations: int
+
+    @property
+    def residual_mm(self) -> np.ndarray:
+        return self.residual * 1000.0
+
+
+class Retargeter:
+    """Built from a :class:`~unidex_core.retarget.config.RetargetConfig`; call :meth:`solve`."""
+
+    def __init__(self, config):
+        self.config = config
+        self.model = load_hand_model(config.hand, config.side)
+        self.T_offset = config.resolved_offset().matrix()
+        torch = require("torch")
+        self._torch = torch
+        self.dtype = torch.float64 if config.dtype == "float64" else torch.float32
+        self.device = torch.device(config.device)
+        lo, hi = self.model.lower_ind, self.model.upper_ind
+        self._lo = torch.as_tensor(lo, dtype=self.dtype, device=self.device)
+        self._hi = torch.as_tensor(hi, dtype=self.dtype, device=self.device)
+        self.z_rest = np.clip(0.0, lo, hi)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.model.joint_names
+
+    @property
+    def n_tips(self) -> int:
+        return self.model.n_tips
+
+    def targets_in_base(self, tips_world, T_world_hand, T_offset=None) -> np.ndarray:
+        """``(B, m, 3)`` world targets -> the hand base frame: ``inv(T_world_hand @ T_offset) @ x``."""
+        T_off = self.T_offset if T_offset is None else T_offset
+        T_world_base = np.asarray(T_world_hand, float) @ T_off
+        T_base_world = invert_transform(T_world_base)
+        x = np.asarray(tips_world, float)
+        return np.einsum("bij,bnj->bni", T_base_world[:, :3, :3], x) + T_base_world[:, None, :3, 3]
+
+    def check_inputs(self, tips_world, T_world_hand) -> tuple[np.ndarray, np.ndarray]:
+        tips = np.asarray(tips_world, dtype=np.float64)
+        T = np.asarray(T_world_hand, dtype=np.float64)
+        m = self.n_tips
+        if tips.ndim != 3 or tips.shape[2] != 3 or tips.shape[1] not in (m, 5):
+            raise InputError(f"tips: expected shape (N, {m}, 3) (or (N, 5, 3)), got {tips.shape}")
+        if tips.shape[1] == 5 and m == 4:
+            tips = tips[:, :4]  # 4-finger hands ignore the little finger
+        if T.shape != (tips.shape[0], 4, 4):
+            raise InputError(f"T_world_hand: expected shape ({tips.shape[0]}, 4, 4), got {T.shape}")
+        return tips, T
+
+    def solve(self, tips_world, T_world_hand, q_init=None, q_prev=None, T_offset=None) -> RetargetResult:
+        """Retarget a batch of frames.
+
+        Args:
+            tips_world: ``(B, m, 3)`` human fingertip targets in the world frame, metres, thumb -> little
+                (``(B, 5, 3)`` accepted for 4-finger hands: the little finger is dropped).
+            T_world_hand: ``(B, 4, 4)`` human wrist poses.
+            q_init: ``(B, n)`` initial guess (actuated joints); default: the rest pose.
+            q_prev: ``(B, n)`` previous-frame solutions for the temporal term (``w_prev``); default: none.
+            T_offset: ``(4, 4)`` dummy-base offset overriding the config's.
+        """
+        tips, T = self.check_inputs(tips_world, T_world_hand)
+        y = self.targets_in_base(tips, T, T_offset)
+        return self.solve_base(y, q_init=q_init, q_prev=q_prev)
+
+    def solve_base(self, targets_base, q_init=None, q_prev=None, iters: int | None = None) -> RetargetResult:
+        """Like :meth:`solve` with targets ``(B, m, 3)`` already in the hand's base frame."""
+        torch = self._torch
+        y_np = np.asarray(targets_base, dtype=np.float64)
+        B = y_np.shape[0]
+        valid = np.isfinite(y_np).all(axis=(1, 2))
+        if q_init is not None:
+            valid &= np.isfinite(np.asarray(q_init)).all(axis=1)
+        cfg = self.config
+        td = dict(dtype=self.dtype, device=self.device)
+        y = torch.as_tensor(np.where(valid[:, None, None], y_np, 0.0), **td)
+        z_rest = torch.as_tensor(self.z_rest, **td).expand(B, -1)
+        if q_init is None:
+            z = z_rest.clone()
+        else:
+            z = torch.as_tensor(self.model.mimic.reduce(np.where(valid[:, None], q_init, 0.0)), **td)
+            z = torch.minimum(torch.maximum(z, self._lo), self._hi)
+        w_rest = cfg.w_rest
+        if q_prev is not None:
+            qp = np.asarray(q_prev, dtype=np.float64)
+            has_prev = np.isfinite(qp).all(axis=1)
+            z_prev = torch.as_tensor(self.model.mimic.reduce(np.where(has_prev[:, None], qp, 0.0)), **td)
+            w_prev = torch.as_tensor(np.where(has_prev, cfg.w_prev, 0.0), **td)[:, None]
+        else:
+            z_prev, w_prev = z_rest, torch.zeros((B, 1), **td)
+        A = torch.as_tensor(self.model.mimic.A, **td)
+        k = A.shape[1]
+        eye = torch.eye(k, **td)
+
+        def evaluate(zz):
+            p, J = self.model.tips_and_jacobian(self.model.expand(zz))
+            r = (p - y).reshape(B, -1)  # (B, 3m)
+            Jz = J.reshape(B, -1, J.shape[-1]) @ A  # (B, 3m, k)
+            cost = (r * r).sum(-1) + w_rest * ((zz - z_rest) ** 2).sum(-1) + (w_prev * (zz - z_prev) ** 2).sum(-1)
+            return r, Jz, cost
+
+        r, Jz, cost = evaluate(z)
+        lam = torch.full((B, 1), 1e-4, **td)
+        converged = torch.zeros(B, dtype=torch.bool, device=self.device)
+        n_iter = iters or cfg.max_iters
+        for _ in range(n_iter):
+            JtJ = Jz.transpose(1, 2) @ Jz
+            g = (Jz.transpose(1, 2) @ r.unsqueeze(-1)).squeeze(-1) + w_rest * (z - z_rest) + w_prev * (z - z_prev)
+            # active set: joints on a bound whose descent direction leaves the box are held
+            held = ((z <= self._lo) & (g > 0)) | ((z >= self._hi) & (g < 0))
+            free = (~held).to(self.dtype)
+            H = JtJ + (w_rest + w_prev).unsqueeze(-1) * eye
+            diag = torch.diagonal(JtJ, dim1=1, dim2=2)
+            H = H + torch.diag_embed(lam * (diag + 1e-9))
+            H = H * free[:, :, None] * free[:, None, :] + torch.diag_embed(1.0 - free)
+            rhs = -(g * free)
+            step = torch.linalg.solve(H, rhs.unsqueeze(-1)).squeeze(-1)
+            z_c = torch.minimum(torch.maximum(z + step, self._lo), self._hi)
+            r_c, Jz_c, cost_c = evaluate(z_c)
+            accept = cost_c < cost
+            decrease = torch.where(accept, cost - cost_c, torch.zeros_like(cost))
+            tiny_step = (z_c - z).abs().amax(-1) < 1e-10
+            converged = converged | (accept & (decrease < cfg.tol)) | tiny_step
+            a = accept[:, None]
+            z = torch.where(a, z_c, z)
+            r = torch.where(a, r_c, r)
+            Jz = torch.where(a[..., None], Jz_c, Jz)
+            cost = torch.where(accept, cost_c, cost)
+            lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
+        q = self.model.expand(z).cpu().numpy().astype(np.float64)
+        res = np.linalg.norm(r.reshape(B, -1, 3).cpu().numpy(), axis=-1)
+        q[~valid] = np.nan
+        res[~valid] = np.nan
+        conv = converged.cpu().numpy() & valid
+        return RetargetResult(q, res, conv, valid, self.joint_names, n_iter)
