@@ -23,6 +23,7 @@ import numpy as np
 
 from unidex_core._optional import require
 from unidex_core.errors import InputError
+from unidex_core.faas import FINGERS
 from unidex_core.geometry import invert_transform
 from unidex_core.kinematics import load_hand_model
 
@@ -91,8 +92,9 @@ class Retargeter:
         m = self.n_tips
         if tips.ndim != 3 or tips.shape[2] != 3 or tips.shape[1] not in (m, 5):
             raise InputError(f"tips: expected shape (N, {m}, 3) (or (N, 5, 3)), got {tips.shape}")
-        if tips.shape[1] == 5 and m == 4:
-            tips = tips[:, :4]  # 4-finger hands ignore the little finger
+        if tips.shape[1] == 5 and m != 5:
+            # five human fingertips (thumb..little): keep the fingers this hand has (4-finger hands drop the little)
+            tips = tips[:, [FINGERS.index(f) for f in self.config.hand.fingers]]
         if T.shape != (tips.shape[0], 4, 4):
             raise InputError(f"T_world_hand: expected shape ({tips.shape[0]}, 4, 4), got {T.shape}")
         return tips, T
@@ -101,8 +103,9 @@ class Retargeter:
         """Retarget a batch of frames.
 
         Args:
-            tips_world: ``(B, m, 3)`` human fingertip targets in the world frame, metres, thumb -> little
-                (``(B, 5, 3)`` accepted for 4-finger hands: the little finger is dropped).
+            tips_world: ``(B, m, 3)`` human fingertip targets in the world frame, metres, in the hand's finger
+                order; or ``(B, 5, 3)`` thumb -> little, of which the hand's fingers are taken (4-finger hands
+                drop the little finger).
             T_world_hand: ``(B, 4, 4)`` human wrist poses.
             q_init: ``(B, n)`` initial guess (actuated joints); default: the rest pose.
             q_prev: ``(B, n)`` previous-frame solutions for the temporal term (``w_prev``); default: none.

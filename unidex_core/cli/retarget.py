@@ -1,0 +1,121 @@
+"""``unidex retarget``: fingertip keypoints (npz) -> robot joints (npz)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import click
+import numpy as np
+
+from unidex_core.cli._app import cli, emit_json
+from unidex_core.errors import InputError
+
+
+def load_keypoints_npz(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Read ``tips`` (N, 5, 3) and ``T_world_hand`` (N, 4, 4) from an npz, with errors naming file and field."""
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as err:
+        raise InputError(f"{path}: cannot read as .npz ({err})") from None
+    for key in ("tips", "T_world_hand"):
+        if key not in data.files:
+            raise InputError(f"{path}: missing array '{key}'; found: {', '.join(data.files) or '(none)'}; "
+                             f"expected tips (N, 5, 3) and T_world_hand (N, 4, 4)")
+    tips, T = np.asarray(data["tips"], dtype=np.float64), np.asarray(data["T_world_hand"], dtype=np.float64)
+    if tips.ndim != 3 or tips.shape[1:] not in ((5, 3), (4, 3)):
+        raise InputError(f"{path}: field 'tips' has shape {tips.shape}, expected (N, 5, 3)")
+    if T.shape != (tips.shape[0], 4, 4):
+        raise InputError(f"{path}: field 'T_world_hand' has shape {T.shape}, expected ({tips.shape[0]}, 4, 4)")
+    return tips, T
+
+
+def save_npz_atomic(path: str | Path, **arrays) -> None:
+    """Write an npz next to ``path`` and rename it into place (never a half-written file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+@cli.command("retarget")
+@click.option("--hand", "hand_name", required=True, help="Registered hand (see unidex list-hands).")
+@click.option("--side", type=click.Choice(["left", "right"]), required=True)
+@click.option("--keypoints", "keypoints", required=True, type=click.Path(dir_okay=False),
+              help="npz with tips (N, 5, 3) world metres thumb..little and T_world_hand (N, 4, 4).")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output npz.")
+@click.option("--source", default=None, help="Use this source's default dummy-base offset.")
+@click.option("--offset", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
+              help="Dummy-base offset (m, rad), overrides --source.")
+@click.option("--calibrate", is_flag=True, help="Fit the offset on these frames first (automatic calibration).")
+@click.option("--w-rest", type=float, default=None, help="Rest-pose weight.")
+@click.option("--w-prev", type=float, default=None, help="Temporal weight toward the previous frame.")
+@click.option("--smoothing", type=float, default=None, help="Gaussian smoothing std in frames (0 = off).")
+@click.option("--iters", type=int, default=None, help="Solver iterations per pass.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_rest, w_prev, smoothing, iters, as_json):
+    """Retarget human fingertips to a robot hand (batched IK, limits inside the solve, exact mimic)."""
+    from unidex_core.registry import get_registry
+    from unidex_core.retarget import RetargetConfig, SequenceRetargeter, calibrate_offset
+    from unidex_core.specs import Offset
+
+    reg = get_registry()
+    spec = reg.hands.get(hand_name)
+    spec.side(side)
+    if source is not None and offset is None:
+        known = set(reg.sources.names()) | set(spec.side(side).retarget)
+        if source not in known:
+            from unidex_core.errors import UnknownNameError
+
+            raise UnknownNameError("source", source, known)
+    tips, T = load_keypoints_npz(keypoints)
+    overrides = {k: v for k, v in dict(w_rest=w_rest, w_prev=w_prev, smoothing=smoothing, max_iters=iters).items()
+                 if v is not None}
+    cfg = RetargetConfig(hand=spec, side=side, source=source,
+                         offset=Offset.from_vector(offset) if offset else None, **overrides)
+    rt = cfg.build()
+    calib = None
+    if calibrate:
+        calib = calibrate_offset(rt, tips, T)
+        cfg = cfg.model_copy(update={"offset": calib.offset})
+        rt = cfg.build()
+    res = SequenceRetargeter(rt).process(tips, T)
+    used = cfg.resolved_offset()
+    save_npz_atomic(
+        out,
+        q=res.q,
+        joint_names=np.array(res.joint_names),
+        residual_mm=res.residual_mm,
+        converged=res.converged,
+        valid=res.valid,
+        offset=np.array(used.as_vector()),
+    )
+    summary = {
+        "hand": spec.name, "side": side, "frames": int(len(res.q)), "valid_frames": int(res.valid.sum()),
+        "converged_frames": int(res.converged.sum()),
+        "residual_mm_mean": float(np.nanmean(res.residual_mm)) if res.valid.any() else None,
+        "residual_mm_p95": float(np.nanpercentile(res.residual_mm, 95)) if res.valid.any() else None,
+        "offset": list(used.as_vector()), "out": str(out),
+    }
+    if calib is not None:
+        summary["calibration"] = {"before_mm": calib.residual_before_mm, "after_mm": calib.residual_after_mm,
+                                  "iterations": calib.iterations}
+    if as_json:
+        emit_json(summary)
+        return
+    click.echo(f"{spec.name}/{side}: {summary['frames']} frames, {summary['valid_frames']} valid, "
+               f"{summary['converged_frames']} converged; residual mean {summary['residual_mm_mean']:.2f} mm, "
+               f"p95 {summary['residual_mm_p95']:.2f} mm" if res.valid.any() else
+               f"{spec.name}/{side}: {summary['frames']} frames, none valid")
+    if calib is not None:
+        click.echo(f"calibrated offset {np.round(used.as_vector(), 4).tolist()}: mean residual "
+                   f"{calib.residual_before_mm:.2f} -> {calib.residual_after_mm:.2f} mm")
+    click.echo(f"wrote {out}")
