@@ -14,10 +14,23 @@ __all__ = ["OPTIONAL", "Optional", "is_available", "require"]
 
 @dataclass(frozen=True)
 class Optional:
+    """An optional dependency: its import name, distribution, extra of unidex-core and purpose.
+
+    ``extra`` is ``None`` for a package that cannot share unidex-core's environment; ``install``
+    then says how to get it.
+    """
+
     module: str
     package: str
-    extra: str
+    extra: str | None
     purpose: str
+    install: str | None = None
+
+    @property
+    def install_command(self) -> str:
+        if self.install is not None:
+            return self.install
+        return f"pip install 'unidex-core[{self.extra}]'"
 
 
 OPTIONAL: dict[str, Optional] = {
@@ -32,7 +45,9 @@ OPTIONAL: dict[str, Optional] = {
         Optional("open3d", "open3d-cpu", "pointcloud", "fast point-cloud operations"),
         Optional("viser", "viser", "gui", "the calibration web GUI"),
         Optional("ray", "ray", "ray", "the Ray executor"),
-        Optional("lerobot", "lerobot", "lerobot", "reading datasets with LeRobot"),
+        # lerobot 0.4.4 pins a torch that conflicts with torch 2.13, so it has no extra here
+        Optional("lerobot", "lerobot", None, "reading datasets with LeRobot",
+                 install="use a separate venv: pip install lerobot==0.4.4"),
     )
 }
 
@@ -51,4 +66,5 @@ def require(module: str, purpose: str | None = None) -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError as err:
-        raise MissingDependencyError(opt.package, opt.extra, purpose or opt.purpose) from err
+        raise MissingDependencyError(opt.package, opt.extra, purpose or opt.purpose,
+                                     install=opt.install) from err

@@ -69,11 +69,10 @@ class SpecError(UnidexError, ValueError):
 class MissingDependencyError(UnidexError, ImportError):
     """An optional dependency is needed for this operation."""
 
-    def __init__(self, package: str, extra: str, purpose: str):
+    def __init__(self, package: str, extra: str | None, purpose: str, install: str | None = None):
         self.package, self.extra = package, extra
-        super().__init__(
-            f"{purpose} requires '{package}'; install it with: pip install 'unidex-core[{extra}]'"
-        )
+        how = install or f"install it with: pip install 'unidex-core[{extra}]'"
+        super().__init__(f"{purpose} requires '{package}'; {how}")
 
 
 class InputError(UnidexError, ValueError):

@@ -210,7 +210,7 @@ def doctor(as_json: bool) -> None:
     reg = _registry()
     extras = [
         {"module": o.module, "purpose": o.purpose, "present": is_available(o.module),
-         "install": f"pip install 'unidex-core[{o.extra}]'"}
+         "install": o.install_command}
         for o in sorted(OPTIONAL.values(), key=lambda o: o.module)
     ]
     hand_problems = {}
