@@ -31,10 +31,12 @@ def did_you_mean(name: str, choices: Iterable[str]) -> str:
 class UnknownNameError(UnidexError, KeyError):
     """A hand, source, policy or side name that is not registered."""
 
-    def __init__(self, kind: str, name: str, choices: Iterable[str]):
+    def __init__(self, kind: str, name: str, choices: Iterable[str], context: str = ""):
         self.kind, self.name, self.choices = kind, name, sorted(choices)
         listed = ", ".join(self.choices) if self.choices else "(none installed)"
-        msg = f"Unknown {kind} '{name}'. Registered {kind}s: {listed}{did_you_mean(name, self.choices)}"
+        plural = kind[:-1] + "ies" if kind.endswith("y") else kind + "s"
+        where = f" {context}" if context else ""
+        msg = f"Unknown {kind} '{name}'{where}. Registered {plural}: {listed}{did_you_mean(name, self.choices)}"
         super().__init__(msg)
 
     def __str__(self) -> str:  # KeyError would quote the message

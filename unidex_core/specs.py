@@ -221,7 +221,7 @@ class HandSpec(_Frozen):
         if side not in self.sides:
             from unidex_core.errors import UnknownNameError
 
-            raise UnknownNameError(f"side of hand '{self.name}'", side, self.sides)
+            raise UnknownNameError("side", side, self.sides, context=f"of hand '{self.name}'")
         return self.sides[side]  # type: ignore[index]
 
     def urdf_info(self, side: Side) -> UrdfInfo:
