@@ -239,3 +239,9 @@ def test_listing_does_not_import_torch():
     heavy = [m for m in modules if m.split(".")[0] in ("torch", "pytorch_kinematics", "trimesh", "yourdfpy",
                                                        "matplotlib")]
     assert heavy == [], f"list-hands imported {heavy[:5]}"
+
+
+def test_unknown_policy_message_is_plural_correct():
+    reg = registry.build_registry(discover=False)
+    with pytest.raises(UnknownNameError, match=r"^Unknown policy 'dp'. Registered policies: \(none installed\)$"):
+        reg.policies.get("dp")

@@ -30,7 +30,7 @@ def test_example_hand_loads_with_facts_from_its_urdf(example_spec):
 
 
 def test_unknown_side_lists_the_valid_ones(toy_specs):
-    with pytest.raises(UnknownNameError, match=r"Unknown side of hand 'toy4' 'left'. Registered .*: right"):
+    with pytest.raises(UnknownNameError, match=r"Unknown side 'left' of hand 'toy4'. Registered sides: right$"):
         toy_specs["toy4"].side("left")
 
 
