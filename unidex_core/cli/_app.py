@@ -100,3 +100,4 @@ def main(argv: list[str] | None = None) -> None:
 from unidex_core.cli import listing as _listing  # noqa: E402,F401
 from unidex_core.cli import retarget as _retarget  # noqa: E402,F401
 from unidex_core.cli import demo as _demo  # noqa: E402,F401
+from unidex_core.cli import convert as _convert  # noqa: E402,F401

@@ -1,0 +1,113 @@
+"""``unidex convert``: a human source -> a LeRobot dataset for one or more hands."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import click
+
+from unidex_core.cli._app import cli, emit_json
+
+
+def _progress_printer(enabled: bool):
+    state = {"t0": time.perf_counter()}
+
+    def show(p: dict) -> None:
+        if not enabled:
+            return
+        el = p["elapsed"]
+        fps = p["frames"] / el if el > 0 else 0.0
+        eta = el / p["done"] * (p["total"] - p["done"]) if p["done"] else 0.0
+        width = 24
+        fill = int(width * p["done"] / max(1, p["total"]))
+        click.echo(f"\r[{'#' * fill}{'.' * (width - fill)}] {p['done']}/{p['total']} episodes, {p['frames']} frames, "
+                   f"{fps:.1f} frames/s, ETA {eta:.0f}s  ", nl=False, err=True)
+        if p["done"] == p["total"]:
+            click.echo("", err=True)
+
+    return show
+
+
+def print_summary(s) -> None:
+    click.echo(f"{s.episodes} episode(s), {s.frames} frames written to {s.output} in {s.seconds:.1f}s"
+               + (f" ({s.skipped_existing} already present, resumed)" if s.skipped_existing else ""))
+    for reason, k in sorted(s.dropped.items()):
+        click.echo(f"  dropped {k} frame(s): {reason}")
+    for c in s.skipped_clips:
+        click.echo(f"  skipped {c}")
+    for hand, h in sorted(s.per_hand.items()):
+        if h["residual_mm_mean"] is None:
+            click.echo(f"  {hand}: {h['episodes']} episode(s), {h['frames']} frames")
+        else:
+            click.echo(f"  {hand}: {h['episodes']} episode(s), {h['frames']} frames; fingertip residual mean "
+                       f"{h['residual_mm_mean']:.1f} mm, p95 {h['residual_mm_p95']:.1f} mm, max {h['residual_mm_max']:.1f} mm")
+    for p in s.problems[:20]:
+        click.echo(f"  problem: {p}")
+
+
+@cli.command("convert")
+@click.option("--source", required=True, help="Registered source (unidex list-sources).")
+@click.option("--hand", "hands", required=True, multiple=True,
+              help="Hand name; repeat or comma-separate for several, or 'all'.")
+@click.option("--input", "input_dir", required=True, type=click.Path(), help="Source data folder.")
+@click.option("--output", required=True, type=click.Path(), help="Output LeRobot dataset folder.")
+@click.option("--calibration", "calibration_files", multiple=True, type=click.Path(dir_okay=False),
+              help="Calibration file (unidex calibrate); repeatable, one per (hand, side).")
+@click.option("--points", type=int, default=10000, show_default=True, help="Points per frame (0 = no point clouds).")
+@click.option("--workers", type=int, default=1, show_default=True, help="Local worker processes.")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@click.option("--resume", is_flag=True, help="Continue an interrupted conversion into OUTPUT.")
+@click.option("--overwrite", is_flag=True, help="Replace a dataset already in OUTPUT.")
+@click.option("--mano-dir", type=click.Path(file_okay=False), default=None,
+              help="Folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (HOI4D, TACO).")
+@click.option("--report", type=click.Path(dir_okay=False), default=None, help="Write an HTML report here.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def convert_cmd(source, hands, input_dir, output, calibration_files, points, workers, executor, resume, overwrite,
+                mano_dir, report, as_json, quiet):
+    """Convert a human source into a LeRobot dataset for one or more hands."""
+    from unidex_core.calibration import find_user_calibrations, load_calibration
+    from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
+    from unidex_core.registry import get_registry
+
+    reg = get_registry()
+    reg.sources.get(source)
+    names: list[str] = []
+    for h in hands:
+        names += [x.strip() for x in h.split(",") if x.strip()]
+    if "all" in names:
+        names = reg.hands.names()
+    for n in names:
+        reg.hands.get(n)
+    names = list(dict.fromkeys(names))
+    calibs: dict = {}
+    files: dict = {}
+    for n in names:
+        for side, cal in find_user_calibrations(source, n).items():
+            calibs.setdefault(n, {})[side] = cal.offset
+    for f in calibration_files:
+        cal = load_calibration(f, source=source)
+        if cal.hand not in names:
+            from unidex_core.errors import SpecError
+
+            raise SpecError(f, f"field 'hand' is '{cal.hand}', which is not among --hand {', '.join(names)}")
+        calibs.setdefault(cal.hand, {})[cal.side] = cal.offset
+        files[f"{cal.hand}/{cal.side}"] = str(f)
+    cfg = ConvertConfig(
+        source=source, hands=tuple(names), input=input_dir, output=output,
+        reader_options={"mano_dir": mano_dir} if mano_dir else {},
+        calibrations=calibs, calibration_files=files, episode=EpisodeOptions(points=points),
+        workers=workers, executor=executor, resume=resume, overwrite=overwrite,
+    )
+    summary = convert(cfg, progress=_progress_printer(not quiet and not as_json and sys.stderr.isatty() or False))
+    if report:
+        from unidex_core.pipeline.report import write_report
+
+        write_report(output, report)
+    if as_json:
+        emit_json(summary.to_dict())
+    else:
+        print_summary(summary)
+        if report:
+            click.echo(f"report: {report}")
