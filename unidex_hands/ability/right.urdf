@@ -1,0 +1,160 @@
+<?xml version="1.0"?>
+<!-- ability_right: authored by tools/author_hand_urdf.py for the UniDex project. Kinematics (link and
+     joint names, origins, axes, limits, mimic) carried over unchanged from unidex-ai/UniDex@97d869e
+     HandAdapter/urdf/base/Ability/right/main.urdf; the reference root link and its fixed joint are dropped (the
+     dummy-base offset lives in hand.toml). Visual geometry: the project's own primitives.
+     Generated file: edit the generator, not this file. -->
+<robot name="ability_right">
+  <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
+  <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
+  <link name="base">
+    <visual><origin xyz="-0.012024 0.001891 0.016165" rpy="0.636289 -0.11643 -1.570796"/><geometry><cylinder radius="0.012855" length="0.04047"/></geometry><material name="unidex_palm"/></visual>
+  </link>
+  <joint name="wrist2thumb" type="fixed">
+    <parent link="base"/>
+    <child link="thumb_base"/>
+    <origin xyz="-24.0476665e-3 3.78124745e-3 32.32964923e-3" rpy="3.14148426 -0.08848813 -3.14036612"/>
+  </joint>
+  <link name="thumb_base">
+    <visual><origin xyz="-0.007556 -0.008459 -0.040612" rpy="-1.139959 1.032909 -2.80339"/><geometry><box size="0.096002 0.067923 0.020086"/></geometry><material name="unidex_palm"/></visual>
+  </link>
+  <link name="thumb_L1">
+    <visual><origin xyz="0.013914 0 0.007375" rpy="-1.083391 0 -1.570796"/><geometry><cylinder radius="0.008034" length="0.031496"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <link name="thumb_L2">
+    <visual><origin xyz="0.0325 0.008 0" rpy="0 1.570796 0.241355"/><geometry><cylinder radius="0.008034" length="0.06694"/></geometry><material name="unidex_finger"/></visual>
+    <visual><origin xyz="0.065 0.016 0" rpy="0 0 0"/><geometry><sphere radius="0.008034"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <joint name="thumb_q1" type="revolute">
+    <parent link="thumb_base"/>
+    <child link="thumb_L1"/>
+    <origin xyz="0.0 0.0 0.0" rpy="3.141592653589793 -0.0 -0.18884434641020664"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.0943951" upper="0" effort="1.2" velocity="40.338888721"/>
+  </joint>
+  <joint name="thumb_q2" type="revolute">
+    <parent link="thumb_L1"/>
+    <child link="thumb_L2"/>
+    <origin xyz="27.8283501e-3 1.7436510745838653e-19 14.7507e-3" rpy="1.832595714594045 -0.0 5.366520605522463e-18"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0" upper="2.0943951" effort="6.0" velocity="8.0677777442"/>
+  </joint>
+  <link name="thumb_tip"/>
+  <joint name="thumb_tip_joint" type="fixed">
+    <parent link="thumb_L2"/>
+    <child link="thumb_tip"/>
+    <origin xyz="0.065 0.016 0" rpy="0 0 0"/>
+  </joint>
+  <link name="index_L1">
+    <visual><origin xyz="0.019236 0.001629 0" rpy="0 1.570796 0.084474"/><geometry><cylinder radius="0.008034" length="0.03861"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <link name="index_L2">
+    <visual><origin xyz="0.0175 -0.009 0" rpy="0 1.570796 -0.475011"/><geometry><cylinder radius="0.008034" length="0.039357"/></geometry><material name="unidex_finger"/></visual>
+    <visual><origin xyz="0.035 -0.018 0" rpy="0 0 0"/><geometry><sphere radius="0.008034"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <joint name="index_q1" type="revolute">
+    <parent link="thumb_base"/>
+    <child link="index_L1"/>
+    <origin xyz="9.49e-3 -13.04e-3 -62.95e-3" rpy="-1.1595426535897932 1.284473 -1.0510016535897932"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0" upper="2.0943951" effort="6.0" velocity="8.0677777442"/>
+  </joint>
+  <joint name="index_q2" type="revolute">
+    <parent link="index_L1"/>
+    <child link="index_L2"/>
+    <origin xyz="38.472723e-3 3.257695e-3 0.000000e-3" rpy="0 0 0.084474"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0.0" upper="2.6586" effort="6.0" velocity="8.0677777442"/>
+    <mimic joint="index_q1" multiplier="1.05851325" offset="0.72349796"/>
+  </joint>
+  <link name="index_tip"/>
+  <joint name="index_tip_joint" type="fixed">
+    <parent link="index_L2"/>
+    <child link="index_tip"/>
+    <origin xyz="0.035 -0.018 0" rpy="0 0 0"/>
+  </joint>
+  <link name="middle_L1">
+    <visual><origin xyz="0.019236 0.001629 0" rpy="0 1.570796 0.084474"/><geometry><cylinder radius="0.008034" length="0.03861"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <link name="middle_L2">
+    <visual><origin xyz="0.0175 -0.009 0" rpy="0 1.570796 -0.475011"/><geometry><cylinder radius="0.008034" length="0.039357"/></geometry><material name="unidex_finger"/></visual>
+    <visual><origin xyz="0.035 -0.018 0" rpy="0 0 0"/><geometry><sphere radius="0.008034"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <joint name="middle_q1" type="revolute">
+    <parent link="thumb_base"/>
+    <child link="middle_L1"/>
+    <origin xyz="-9.653191e-3 -15.310271e-3 -67.853949e-3" rpy="-1.2810616535897934 1.308458 -1.2453756535897933"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0" upper="2.0943951" effort="6.0" velocity="8.0677777442"/>
+  </joint>
+  <joint name="middle_q2" type="revolute">
+    <parent link="middle_L1"/>
+    <child link="middle_L2"/>
+    <origin xyz="38.472723e-3 3.257695e-3 0.000000" rpy="0 0 0.084474"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0.0" upper="2.6586" effort="6.0" velocity="8.0677777442"/>
+    <mimic joint="middle_q1" multiplier="1.05851325" offset="0.72349796"/>
+  </joint>
+  <link name="middle_tip"/>
+  <joint name="middle_tip_joint" type="fixed">
+    <parent link="middle_L2"/>
+    <child link="middle_tip"/>
+    <origin xyz="0.035 -0.018 0" rpy="0 0 0"/>
+  </joint>
+  <link name="ring_L1">
+    <visual><origin xyz="0.019236 0.001629 0" rpy="0 1.570796 0.084474"/><geometry><cylinder radius="0.008034" length="0.03861"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <link name="ring_L2">
+    <visual><origin xyz="0.0175 -0.009 0" rpy="0 1.570796 -0.475011"/><geometry><cylinder radius="0.008034" length="0.039357"/></geometry><material name="unidex_finger"/></visual>
+    <visual><origin xyz="0.035 -0.018 0" rpy="0 0 0"/><geometry><sphere radius="0.008034"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <joint name="ring_q1" type="revolute">
+    <parent link="thumb_base"/>
+    <child link="ring_L1"/>
+    <origin xyz="-29.95426e-3 -14.212492e-3 -67.286105e-3" rpy="-1.424994653589793 1.321452 -1.4657306535897934"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0" upper="2.0943951" effort="6.0" velocity="8.0677777442"/>
+  </joint>
+  <joint name="ring_q2" type="revolute">
+    <parent link="ring_L1"/>
+    <child link="ring_L2"/>
+    <origin xyz="38.472723e-3 3.257695e-3 0.000000" rpy="0 0 0.084474"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0.0" upper="2.6586" effort="6.0" velocity="8.0677777442"/>
+    <mimic joint="ring_q1" multiplier="1.05851325" offset="0.72349796"/>
+  </joint>
+  <link name="ring_tip"/>
+  <joint name="ring_tip_joint" type="fixed">
+    <parent link="ring_L2"/>
+    <child link="ring_tip"/>
+    <origin xyz="0.035 -0.018 0" rpy="0 0 0"/>
+  </joint>
+  <link name="pinky_L1">
+    <visual><origin xyz="0.019236 0.001629 0" rpy="0 1.570796 0.084474"/><geometry><cylinder radius="0.008034" length="0.03861"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <link name="pinky_L2">
+    <visual><origin xyz="0.0175 -0.009 0" rpy="0 1.570796 -0.475011"/><geometry><cylinder radius="0.008034" length="0.039357"/></geometry><material name="unidex_finger"/></visual>
+    <visual><origin xyz="0.035 -0.018 0" rpy="0 0 0"/><geometry><sphere radius="0.008034"/></geometry><material name="unidex_finger"/></visual>
+  </link>
+  <joint name="pinky_q1" type="revolute">
+    <parent link="thumb_base"/>
+    <child link="pinky_L1"/>
+    <origin xyz="-49.521293e-3 -11.004583e-3 -63.029065e-3" rpy="-1.3764826535897934 1.32222 -1.4832096535897932"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0" upper="2.0943951" effort="6.0" velocity="8.0677777442"/>
+  </joint>
+  <joint name="pinky_q2" type="revolute">
+    <parent link="pinky_L1"/>
+    <child link="pinky_L2"/>
+    <origin xyz="38.472723e-3 3.257695e-3 0.000000" rpy="0 0 0.084474"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="0.0" upper="2.6586" effort="6.0" velocity="8.0677777442"/>
+    <mimic joint="pinky_q1" multiplier="1.05851325" offset="0.72349796"/>
+  </joint>
+  <link name="pinky_tip"/>
+  <joint name="pinky_tip_joint" type="fixed">
+    <parent link="pinky_L2"/>
+    <child link="pinky_tip"/>
+    <origin xyz="0.035 -0.018 0" rpy="0 0 0"/>
+  </joint>
+</robot>
