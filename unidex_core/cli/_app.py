@@ -98,6 +98,7 @@ def main(argv: list[str] | None = None) -> None:
 
 # register the built-in command modules (import has no side effect beyond adding commands)
 from unidex_core.cli import listing as _listing  # noqa: E402,F401
+from unidex_core.cli import sources as _sources  # noqa: E402,F401
 from unidex_core.cli import retarget as _retarget  # noqa: E402,F401
 from unidex_core.cli import demo as _demo  # noqa: E402,F401
 from unidex_core.cli import convert as _convert  # noqa: E402,F401
