@@ -278,6 +278,9 @@ class SourceSpec(_Frozen):
     license: str = ""
     reader: str
     """``"module:attr"`` of the reader factory, imported only when the source is used."""
+    synthetic: str | None = None
+    """Optional ``"module:attr"`` of ``write(recording, root) -> Path`` that stores a
+    :class:`unidex_core.synthetic.SyntheticRecording` in this source's own layout (used by ``unidex demo``)."""
     plugin: str | None = None
     distribution: str | None = None
 
