@@ -40,6 +40,7 @@ from unidex_core.sources.base import (
     points_gl_to_cv,
     reorder_keypoints,
     scale_intrinsics,
+    walk_dirs,
     wrist_frame_from_keypoints,
 )
 
@@ -69,6 +70,7 @@ __all__ = [
     "points_gl_to_cv",
     "reorder_keypoints",
     "scale_intrinsics",
+    "walk_dirs",
     "wrist_frame_from_keypoints",
 ]
 

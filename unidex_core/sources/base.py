@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
+import os
+
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
@@ -65,6 +67,7 @@ __all__ = [
     "wrist_frame_from_keypoints",
     "bone_lengths",
     "reorder_keypoints",
+    "walk_dirs",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -368,6 +371,25 @@ class BaseSourceReader:
         """Sequence id of ``path`` under ``root`` (POSIX, ``"."`` for the root itself)."""
         rel = Path(path).resolve().relative_to(Path(root).resolve()).as_posix()
         return rel or "."
+
+
+def walk_dirs(root: str | Path, max_depth: int) -> Iterator[Path]:
+    """Folders under ``root`` (itself first) down to ``max_depth`` levels, depth-first in name order.
+
+    Hidden folders (``.name``) and unreadable ones are skipped; symlinked folders are followed.
+    """
+    stack = [(Path(root), 0)]
+    while stack:
+        d, depth = stack.pop()
+        yield d
+        if depth >= max_depth:
+            continue
+        try:
+            subs = sorted((e for e in os.scandir(d) if not e.name.startswith(".") and e.is_dir()),
+                          key=lambda e: e.name, reverse=True)
+        except OSError:
+            continue
+        stack.extend((Path(e.path), depth + 1) for e in subs)
 
 
 # --------------------------------------------------------------------------------------------

@@ -23,7 +23,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -42,6 +41,7 @@ from unidex_core.sources.base import (
     Problem,
     Sequence,
     intrinsics_matrix,
+    walk_dirs,
 )
 
 from unidex_sources.hot3d import umetrack
@@ -108,22 +108,6 @@ def _is_sequence(d: Path) -> bool:
     )
 
 
-def _walk(root: Path, max_depth: int) -> Iterator[Path]:
-    """Folders under ``root`` (itself included) up to ``max_depth`` levels, sorted, hidden ones skipped."""
-    stack = [(root, 0)]
-    while stack:
-        d, depth = stack.pop()
-        yield d
-        if depth >= max_depth:
-            continue
-        try:
-            subs = sorted((e for e in os.scandir(d) if e.is_dir() and not e.name.startswith(".")),
-                          key=lambda e: e.name, reverse=True)
-        except OSError:
-            continue
-        stack.extend((Path(e.path), depth + 1) for e in subs)
-
-
 class Hot3DReader(BaseSourceReader):
     """Reader for HOT3D sequences (Aria or Quest 3) in the official release layout.
 
@@ -149,11 +133,11 @@ class Hot3DReader(BaseSourceReader):
         root = Path(root)
         if not root.is_dir():
             return False
-        return any((d / UMETRACK_FILE).is_file() or (d / MANO_FILE).is_file() for d in _walk(root, MAX_DEPTH))
+        return any((d / UMETRACK_FILE).is_file() or (d / MANO_FILE).is_file() for d in walk_dirs(root, MAX_DEPTH))
 
     def find_sequences(self, root: Path) -> list[Sequence]:
         out = []
-        for d in _walk(root, MAX_DEPTH):
+        for d in walk_dirs(root, MAX_DEPTH):
             if not _is_sequence(d):
                 continue
             meta = {}
