@@ -52,6 +52,8 @@ __all__ = [
     "load_mano_model",
     "mano_layer",
     "axis_angle_to_matrix",
+    "read_param_pickle",
+    "as_float_array",
 ]
 
 ENV_MANO_DIR = "UNIDEX_MANO_DIR"
@@ -194,6 +196,67 @@ def _densify(d: dict, field: str, path: Path) -> np.ndarray:
         return out
     except (KeyError, TypeError, ValueError) as err:
         raise InputError(f"{path}: field '{field}' is a sparse matrix this loader cannot read ({err})") from err
+
+
+class _ParamUnpickler(_ManoUnpickler):
+    """For datasets' MANO *parameter* pickles: numpy (and torch tensors when ``allow_torch``) only."""
+
+    def __init__(self, file, *, allow_torch: bool, path: Path):
+        super().__init__(file, encoding="latin1")
+        self._allow_torch, self._path = allow_torch, path
+
+    def find_class(self, module: str, name: str) -> Any:
+        if module == "torch" or module.startswith("torch."):
+            if not self._allow_torch:
+                raise pickle.UnpicklingError(f"unexpected torch object {module}.{name}")
+            from unidex_core._optional import require
+
+            require("torch", f"reading {self._path.name} (it stores torch tensors)")
+            return pickle.Unpickler.find_class(self, module, name)
+        if module.startswith(("chumpy", "scipy")):
+            raise pickle.UnpicklingError(f"unexpected class {module}.{name} in a parameter pickle")
+        return super().find_class(module, name)
+
+
+def read_param_pickle(path: str | os.PathLike, *, allow_torch: bool = False) -> Any:
+    """Read a dataset's pickle of MANO parameters with a restricted unpickler.
+
+    Only numpy arrays, plain containers and (with ``allow_torch``, e.g. TACO) torch tensors are
+    accepted; anything else is refused rather than executed.
+
+    Raises:
+        InputError: missing, truncated or corrupt file, or a class outside the allowed set.
+        MissingDependencyError: the file stores torch tensors and torch is not installed.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as err:
+        raise InputError(f"{p}: cannot read ({err.strerror})") from err
+    try:
+        return _ParamUnpickler(io.BytesIO(raw), allow_torch=allow_torch, path=p).load()
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError, TypeError,
+            IndexError, KeyError, RuntimeError) as err:
+        from unidex_core.errors import MissingDependencyError
+
+        if isinstance(err, MissingDependencyError):
+            raise
+        raise InputError(f"{p}: truncated or corrupt pickle ({type(err).__name__}: {err})") from err
+
+
+def as_float_array(value: Any, size: int, what: str) -> np.ndarray:
+    """A numpy or torch value -> flat ``(size,)`` float64, or :class:`InputError` naming ``what``."""
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    try:
+        a = np.asarray(value, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{what}: not numeric ({err})") from err
+    if a.shape != (size,):
+        raise InputError(f"{what}: expected {size} values, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{what}: contains NaN or infinite values")
+    return a
 
 
 @dataclass(frozen=True)
