@@ -98,7 +98,9 @@ def inspect_cmd(source: str | None, input_dir: Path, as_json: bool, keypoints_ou
     for s in seqs:
         fps = f"{s['fps']:.2f} fps" if s.get("fps") else "fps unknown"
         hands = ", ".join(f"{k} {v}" for k, v in s.get("hands", {}).items())
-        click.echo(f"\n{s['id']}: {s['num_frames']} frames at {fps}; hands: {hands}; "
+        total = s.get("sequence_frames")
+        frames = f"{s['num_frames']} frames in clips" + (f" (of {total})" if total is not None else "")
+        click.echo(f"\n{s['id']}: {frames} at {fps}; hands: {hands}; "
                    f"modalities: {', '.join(s.get('modalities', [])) or '-'}; {_fmt_size(s)}")
         for c in s["clips"]:
             lang = c["language"] if c["language"] else "-"

@@ -70,9 +70,12 @@ def _inspect_sequence(reader: SourceReader, seq: Sequence) -> dict[str, Any]:
                 problems.append(Problem(seq.id, "error", f"clip {clip.clip_id} declares {clip.num_frames} frames "
                                                          f"but yields {n}"))
             row["fps"] = clip.fps
+            if clip.sequence.num_frames is not None:
+                row["sequence_frames"] = clip.sequence.num_frames
     except _DATA_ERRORS as err:
         problems.append(_problem(seq, err))
-    row["num_frames"] = len(frames_seen)
+    row["num_frames"] = len(frames_seen)  # frames inside clips
+    row.setdefault("sequence_frames", seq.num_frames)
     row["modalities"] = sorted(modalities)
     row["problems"] = [{"severity": p.severity, "message": p.message} for p in problems]
     return row
