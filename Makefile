@@ -11,6 +11,8 @@
 PYTHON ?= python3
 VENV ?= .venv
 TORCH ?= torch==2.13.0
+# extra pip arguments for the torch step only (e.g. --index-url of a CPU-only mirror)
+TORCH_PIP_ARGS ?=
 PYTEST_ARGS ?=
 
 PY := $(VENV)/bin/python
@@ -44,7 +46,7 @@ $(PY):
 
 # the list of plugin folders is part of the stamp, so a new plugin triggers a re-install
 $(STAMP): $(PY) $(MANIFESTS) Makefile
-	$(PY) -m pip install --quiet "$(TORCH)"
+	$(PY) -m pip install --quiet $(TORCH_PIP_ARGS) "$(TORCH)"
 	$(PY) -m pip install --quiet "$(TORCH)" -e ".[all,dev]" $(foreach p,$(PLUGINS),-e "$(p)")
 	@echo "$(PLUGINS)" > $@
 

@@ -6,6 +6,8 @@ loads, and that random in-limit joints and wrist poses survive FAAS encode -> de
 
 from __future__ import annotations
 
+import textwrap
+
 import click
 import numpy as np
 
@@ -73,7 +75,8 @@ def demo(hands: tuple[str, ...], seed: int, samples: int) -> None:
         o_side = side if side in other.sides else next(iter(other.sides))
         q_o, _ = faas.decode(other, v0, sides=[o_side])[o_side]
         click.echo(f"\nThe same vector decoded for {other.name}/{o_side} (cross-hand transfer, mimic enforced):")
-        click.echo("  " + ", ".join(f"{n}={v:+.3f}" for n, v in zip(faas.faas_map(other, o_side).joint_names, q_o)))
+        pairs = ", ".join(f"{n}={v:+.3f}" for n, v in zip(faas.faas_map(other, o_side).joint_names, q_o))
+        click.echo(textwrap.fill(pairs, width=100, initial_indent="  ", subsequent_indent="  "))
     status = "ok" if worst < 1e-9 else "FAILED"
     click.echo(f"\nround trip {status}: largest error {worst:.2e}")
     if worst >= 1e-9:
