@@ -81,10 +81,11 @@ class Retargeter:
     def targets_in_base(self, tips_world, T_world_hand, T_offset=None) -> np.ndarray:
         """``(B, m, 3)`` world targets -> the hand base frame: ``inv(T_world_hand @ T_offset) @ x``."""
         T_off = self.T_offset if T_offset is None else T_offset
-        T_world_base = np.asarray(T_world_hand, float) @ T_off
-        T_base_world = invert_transform(T_world_base)
-        x = np.asarray(tips_world, float)
-        return np.einsum("bij,bnj->bni", T_base_world[:, :3, :3], x) + T_base_world[:, None, :3, 3]
+        with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf frames become NaN targets (marked invalid)
+            T_world_base = np.asarray(T_world_hand, float) @ T_off
+            T_base_world = invert_transform(T_world_base)
+            x = np.asarray(tips_world, float)
+            return np.einsum("bij,bnj->bni", T_base_world[:, :3, :3], x) + T_base_world[:, None, :3, 3]
 
     def check_inputs(self, tips_world, T_world_hand) -> tuple[np.ndarray, np.ndarray]:
         tips = np.asarray(tips_world, dtype=np.float64)
