@@ -19,6 +19,7 @@ SPEC = SourceSpec(
     homepage="https://taeinkwon.com/projects/h2o/",
     license="research only (registration at h2odataset.ethz.ch)",
     reader="unidex_sources.h2o.reader:H2OReader",
+    synthetic="unidex_core.testing.fixtures.h2o:write_synthetic",
 )
 
 
