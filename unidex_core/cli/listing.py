@@ -31,10 +31,12 @@ def hand_summary(spec) -> dict:
 
 
 def _table(rows: list[dict], cols: list[str]) -> None:
+    """Print ``rows`` as aligned columns; a key's trailing ``_`` (a derived display value) is not shown."""
     if not rows:
         return
-    widths = {c: max(len(c), *(len(str(r[c])) for r in rows)) for c in cols}
-    click.echo("  ".join(c.upper().ljust(widths[c]) for c in cols).rstrip())
+    heads = {c: c.rstrip("_").upper() for c in cols}
+    widths = {c: max(len(heads[c]), *(len(str(r[c])) for r in rows)) for c in cols}
+    click.echo("  ".join(heads[c].ljust(widths[c]) for c in cols).rstrip())
     for r in rows:
         click.echo("  ".join(str(r[c]).ljust(widths[c]) for c in cols).rstrip())
 
