@@ -82,6 +82,8 @@ def inspect_cmd(source: str | None, input_dir: Path, as_json: bool, keypoints_ou
     kwargs = _parse_options(options)
     if mano_dir is not None:
         kwargs["mano_dir"] = mano_dir
+    if keypoints_out is not None and keypoints_out.suffix != ".npz":
+        raise InputError(f"--keypoints-out {keypoints_out}: the file name must end in .npz")
     reader = open_reader(source, **kwargs)
     report = inspect_source(reader, input_dir)
     if keypoints_out is not None:

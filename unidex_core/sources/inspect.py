@@ -113,6 +113,9 @@ def export_keypoints(reader: SourceReader, root: str | Path, out: str | Path) ->
     Returns:
         ``{sequence id: number of frames written}``.
     """
+    out = Path(out)
+    if out.suffix != ".npz":
+        raise InputError(f"--keypoints-out {out}: the file name must end in .npz")
     arrays: dict[str, np.ndarray] = {}
     written: dict[str, int] = {}
     for seq in reader.sequences(root):
@@ -129,9 +132,6 @@ def export_keypoints(reader: SourceReader, root: str | Path, out: str | Path) ->
             arrays[f"{seq.id}/{side}_T_world_hand"] = np.stack([h.T_world_hand for h in hands])
         arrays[f"{seq.id}/T_world_camera"] = np.stack([f.T_world_camera for f in frames])
         written[seq.id] = len(frames)
-    out = Path(out)
-    if out.suffix != ".npz":
-        raise InputError(f"--keypoints-out {out}: the file name must end in .npz")
     out.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out, **arrays)
     return written
