@@ -151,6 +151,9 @@ def test_plugin_registers_and_detects(fx, unidex_registry):
 
     reg = unidex_registry(plugin)
     assert reg.sources.names() == ["h2o"]
+    from unidex_core.testing import check_source
+
+    assert check_source(reg.sources.get("h2o")) == {"source": "h2o"}
     assert reg.detect_source(fx.root) == "h2o"
     assert reg.detect_source(fx.cam4.parent) == "h2o"
 

@@ -129,6 +129,9 @@ def test_plugin_registers_and_detects(fx, unidex_registry, tmp_path):
 
     reg = unidex_registry(plugin)
     assert reg.sources.names() == ["hot3d"]
+    from unidex_core.testing import check_source
+
+    assert check_source(reg.sources.get("hot3d")) == {"source": "hot3d"}
     assert reg.detect_source(fx.root) == "hot3d"
     (tmp_path / "other").mkdir()
     assert reg.detect_source(tmp_path / "other") is None
