@@ -139,9 +139,9 @@ def test_duplicate_hand_names_raise_naming_both_distributions(fake_entry_points,
     with pytest.raises(DuplicateNameError) as info:
         registry.build_registry(discover=True)
     msg = str(info.value)
-    assert "hand 'example' is registered twice" in msg
-    assert "plugin 'first' (distribution unidex-hands-example)" in msg
-    assert "plugin 'second' (distribution acme-hands)" in msg
+    # the first one loaded (entry points load in name order) is named first
+    assert ("hand 'example' is registered twice: by plugin 'first' (distribution unidex-hands-example) "
+            "and by plugin 'second' (distribution acme-hands)") in msg
     assert "UNIDEX_LOAD_PLUGINS" in msg
 
 

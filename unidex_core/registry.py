@@ -157,7 +157,7 @@ class Registry:
             ("register_policies", self.policies),
         ):
             hook = getattr(self.pm.hook, hook_name)
-            for impl in reversed(hook.get_hookimpls()):  # registration order
+            for impl in hook.get_hookimpls():  # registration order (pluggy lists them so; it calls LIFO)
                 pname = self.pm.get_name(impl.plugin) or "?"
                 dist = self._dists.get(pname, (None, None))[0]
                 staged: list[Any] = []
