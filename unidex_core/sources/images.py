@@ -14,7 +14,7 @@ import numpy as np
 
 from unidex_core.errors import InputError, MissingDependencyError
 
-__all__ = ["image_size", "read_rgb", "read_depth", "read_gray", "write_png", "write_jpeg"]
+__all__ = ["image_size", "read_rgb", "read_depth", "read_gray", "write_png", "write_jpeg", "resize_nearest"]
 
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -91,6 +91,21 @@ def read_depth(path: str | Path, units_per_metre: float) -> np.ndarray:
             f"got dtype {a.dtype} with shape {a.shape}"
         )
     return (a.astype(np.float32) / np.float32(units_per_metre)).astype(np.float32)
+
+
+def resize_nearest(a, size: tuple[int, int]) -> np.ndarray:
+    """Nearest-neighbour resize of ``(H, W, ...)`` to ``size`` = (width, height) (a no-op when equal).
+
+    Pixel centres map to pixel centres, like ``cv2.INTER_NEAREST`` on exact ratios; suited to depth
+    and label images, where interpolating would invent values.
+    """
+    a = np.asarray(a)
+    w, h = size
+    if a.shape[:2] == (h, w):
+        return a
+    ys = np.minimum(((np.arange(h) + 0.5) * a.shape[0] / h).astype(int), a.shape[0] - 1)
+    xs = np.minimum(((np.arange(w) + 0.5) * a.shape[1] / w).astype(int), a.shape[1] - 1)
+    return a[ys][:, xs]
 
 
 def write_png(path: str | Path, array) -> Path:

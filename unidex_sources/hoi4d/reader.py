@@ -33,7 +33,7 @@ import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.geometry import transform_points
-from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence
+from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence, scale_intrinsics
 from unidex_core.sources.mano import as_float_array, mano_layer, read_param_pickle, resolve_mano_dir
 from unidex_sources.hoi4d.tasks import (
     CATEGORIES,
@@ -307,9 +307,24 @@ class Hoi4dReader(BaseSourceReader):
                          first("action/color.json"), video, n)
 
     @staticmethod
-    def _fps(files: _SeqFiles) -> tuple[float, float | None]:
-        """(fps, duration_s): frames / duration from ``action/color.json`` when present, else the decode rate."""
+    def _video_info(files: _SeqFiles):
+        """Headers of ``align_rgb/image.mp4`` (None when absent or unreadable)."""
+        if "video" not in files.cache:
+            from unidex_core.sources.mp4 import mp4_info
+
+            try:
+                files.cache["video"] = mp4_info(files.video) if files.video else None
+            except InputError:
+                files.cache["video"] = None
+        return files.cache["video"]
+
+    def _fps(self, files: _SeqFiles) -> tuple[float, float | None]:
+        """(fps, duration_s) of the decoded frames: their count over the recording's duration, taken from
+        ``action/color.json`` or else the ``image.mp4`` headers; the official decode rate without either."""
         dur = _duration(files.events) if files.events else None
+        if dur is None:
+            info = self._video_info(files)
+            dur = info.num_frames / info.fps if info and info.fps > 0 else None
         if dur and files.num_frames:
             return files.num_frames / dur, dur
         return DECODE_FPS, dur
@@ -434,6 +449,9 @@ class Hoi4dReader(BaseSourceReader):
         fps = self._fps(files)[0]
         probe = files.rgb.get(min(files.rgb)) if files.rgb else (files.depth.get(min(files.depth)) if files.depth else None)
         size = image_size(probe) if probe is not None else DEFAULT_SIZE
+        info = self._video_info(files)
+        if info is not None and all(info.size) and tuple(info.size) != tuple(size):
+            K = scale_intrinsics(K, info.size, size)  # intrin.npy is for the video; frames were decoded smaller
         hands = {}
         for side in ("left", "right"):
             kp_c, T_c, valid = self._hands_camera(files, side)
@@ -513,12 +531,11 @@ def _depth_loader(path: Path | None, size: tuple[int, int]):
         return None
 
     def load():
-        from unidex_core.sources.images import read_depth
+        from unidex_core.sources.images import read_depth, resize_nearest
 
         if not path.exists():
             return None
-        d = read_depth(path, DEPTH_UNITS_PER_METRE)
-        return _fit(d, size)
+        return resize_nearest(read_depth(path, DEPTH_UNITS_PER_METRE), size)
 
     return load
 
@@ -543,12 +560,3 @@ def _mask_loader(path: Path | None, colours: list[tuple[int, int, int]]):
 
     return load
 
-
-def _fit(a: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Nearest-neighbour resize of ``(H, W)`` to ``size`` = (width, height) when they differ."""
-    w, h = size
-    if a.shape[:2] == (h, w):
-        return a
-    ys = np.minimum((np.arange(h) + 0.5) * a.shape[0] / h, a.shape[0] - 1).astype(int)
-    xs = np.minimum((np.arange(w) + 0.5) * a.shape[1] / w, a.shape[1] - 1).astype(int)
-    return a[ys][:, xs]

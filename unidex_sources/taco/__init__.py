@@ -1,0 +1,35 @@
+"""UniDex source plugin: TACO (egocentric RGB-D of tool-action-object triplets, MANO hand poses).
+
+The reader is imported only when the source is used (``SourceSpec.reader``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from unidex_core import hookimpl
+from unidex_core.specs import SourceSpec
+
+SPEC = SourceSpec(
+    name="taco",
+    display_name="TACO",
+    description="Egocentric RGB-D of bimanual tool use, one (action, tool, target) triplet per folder "
+                "(Liu et al., CVPR 2024); MANO hands in the mocap world; needs the MANO model (--mano-dir) "
+                "and torch to read the hand-pose pickles.",
+    modalities=("rgb", "depth", "hands", "language"),
+    homepage="https://taco2024.github.io",
+    license="CC-BY-4.0 (dataset); MANO: MPI MANO licence",
+    reader="unidex_sources.taco.reader:TacoReader",
+)
+
+
+@hookimpl
+def register_sources(register):
+    register(SPEC)
+
+
+@hookimpl
+def detect_source(path: Path):
+    from unidex_sources.taco.reader import looks_like_taco
+
+    return "taco" if looks_like_taco(path) else None
