@@ -12,8 +12,10 @@ A sequence is ``<subject>/<env>/<n>/`` (e.g. ``subject1/h1/0``; the ego archives
     mask/000000.png             optional (not in the release): grey, 0 = human hand
 
 Keypoints are already in the unified (manopth) order; the reader moves them to the world with
-``cam_pose``. H2O stores no wrist rotation, so ``T_world_hand`` comes from
-:func:`~unidex_core.sources.base.wrist_frame_from_keypoints`. Clips are the maximal runs of one
+``cam_pose``. H2O stores no wrist rotation, so ``T_world_hand`` is built from the keypoints with the
+convention the official UniDex code uses for H2O (:func:`h2o_wrist_frame`: x towards the index MCP,
+z = x cross (little MCP - wrist), y = z cross x, origin at the wrist), because the per-(H2O, hand)
+dummy-base offsets shipped with the hands were calibrated against exactly that frame. Clips are the maximal runs of one
 non-zero action label, with the label's text as language; without labels a sequence is one clip
 without language. Frame rate 30 fps (the capture rate; H2O stores no timestamps).
 """
@@ -40,10 +42,26 @@ from unidex_core.sources.base import (
     intrinsics_matrix,
     scale_intrinsics,
     walk_dirs,
-    wrist_frame_from_keypoints,
 )
 
-__all__ = ["H2OReader", "ACTION_LABELS", "VERBS", "OBJECTS", "FPS", "DEPTH_UNITS_PER_METRE"]
+def h2o_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
+    """``T_world_hand`` (4, 4) from ``(21, 3)`` keypoints, the official UniDex H2O convention (both sides alike).
+
+    ``x = n(J5 - J0)``, ``y' = n(J17 - J0)``, ``z = n(x cross y')``, ``y = z cross x``, origin ``J0``.
+    """
+    from unidex_core.geometry import make_transform
+
+    kp = np.asarray(keypoints, dtype=np.float64)
+    def n(v):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    x = n(kp[..., 5, :] - kp[..., 0, :])
+    yp = n(kp[..., 17, :] - kp[..., 0, :])
+    z = n(np.cross(x, yp))
+    y = np.cross(z, x)
+    return make_transform(np.stack([x, y, z], axis=-1), kp[..., 0, :])
+
+
+__all__ = ["H2OReader", "h2o_wrist_frame", "ACTION_LABELS", "VERBS", "OBJECTS", "FPS", "DEPTH_UNITS_PER_METRE"]
 
 NAME = "h2o"
 CAMERA = "cam4"
@@ -281,7 +299,7 @@ class H2OReader(BaseSourceReader):
         hands = {}
         for side, (valid, kp) in loaded.hands.items():
             if valid[i]:
-                hands[side] = HandObs(kp[i], wrist_frame_from_keypoints(kp[i], side), True)
+                hands[side] = HandObs(kp[i], h2o_wrist_frame(kp[i]), True)
             else:
                 hands[side] = HandObs.missing()
         rgb_p, depth_p, mask_p = cam / "rgb" / f"{k}.png", cam / "depth" / f"{k}.png", cam / "mask" / f"{k}.png"
