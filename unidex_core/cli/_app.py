@@ -102,3 +102,5 @@ from unidex_core.cli import sources as _sources  # noqa: E402,F401
 from unidex_core.cli import retarget as _retarget  # noqa: E402,F401
 from unidex_core.cli import demo as _demo  # noqa: E402,F401
 from unidex_core.cli import convert as _convert  # noqa: E402,F401
+from unidex_core.cli import urdf as _urdf  # noqa: E402,F401
+from unidex_core.cli import calibrate as _calibrate  # noqa: E402,F401

@@ -1,0 +1,170 @@
+"""The viser web GUI over a :class:`~unidex_core.gui.session.CalibrationSession`.
+
+Six offset sliders (x, y, z in metres within +-0.3; roll, pitch, yaw in radians within +-pi), the IK
+weights (log10), a frame scrubber with play, and Auto / Reset / Save buttons. Every change re-solves
+the session's frames through the library's retargeting and redraws the robot hand, the human
+skeleton, the scene cloud and the per-fingertip residuals.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+from unidex_core._optional import require
+from unidex_core.gui.session import CalibrationSession
+from unidex_core.specs import Offset
+
+__all__ = ["CalibrationApp"]
+
+_AXES = (("x", 0.3, 0.001), ("y", 0.3, 0.001), ("z", 0.3, 0.001),
+         ("roll", math.pi, 0.005), ("pitch", math.pi, 0.005), ("yaw", math.pi, 0.005))
+
+
+def _bones():
+    from unidex_core.sources.base import BONES
+
+    return np.array(BONES)
+
+
+class CalibrationApp:
+    """Serve the GUI for ``session`` on ``host:port`` (``port=0``: a free port)."""
+
+    def __init__(self, session: CalibrationSession, host: str = "127.0.0.1", port: int = 8080,
+                 save_to: str | None = None, title: str | None = None):
+        viser = require("viser", "the calibration GUI")
+        self.session = session
+        self.save_to = save_to
+        self.saved_path = None
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.frame = 0
+        self._lock = threading.RLock()
+        self._updating = False
+        self._playing = False
+        gui = self.server.gui
+        gui.add_markdown(f"### {title or 'UniDex calibration'}\n{session.spec.display_name} ({session.side}) "
+                         f"on **{session.source}**, clip `{session.data.clip_id}`, {len(session.data.indices)} frames")
+        with gui.add_folder("Dummy-base offset"):
+            vec = session.offset.as_vector()
+            self.sliders = [gui.add_slider(name, -lim, lim, step, float(np.clip(v, -lim, lim)))
+                            for (name, lim, step), v in zip(_AXES, vec)]
+        with gui.add_folder("IK weights (log10)"):
+            self.w_rest = gui.add_slider("log10 w_rest", -10.0, -2.0, 0.1, math.log10(max(session.weights["w_rest"], 1e-10)))
+            self.w_prev = gui.add_slider("log10 w_prev", -10.0, -2.0, 0.1, math.log10(max(session.weights["w_prev"], 1e-10)))
+        n = len(session.data.indices)
+        self.scrubber = gui.add_slider("frame", 0, max(0, n - 1), 1, 0)
+        self.play = gui.add_checkbox("play", False)
+        self.auto_btn = gui.add_button("Auto calibrate")
+        self.reset_btn = gui.add_button("Reset to default")
+        self.save_btn = gui.add_button("Save")
+        self.status = gui.add_markdown("")
+        for s in self.sliders:
+            s.on_update(lambda _e: self._on_offset())
+        self.w_rest.on_update(lambda _e: self._on_weights())
+        self.w_prev.on_update(lambda _e: self._on_weights())
+        self.scrubber.on_update(lambda _e: self._on_frame())
+        self.play.on_update(lambda _e: self._on_play())
+        self.auto_btn.on_click(lambda _e: self._on_auto())
+        self.reset_btn.on_click(lambda _e: self._on_reset())
+        self.save_btn.on_click(lambda _e: self._on_save())
+        self.redraw()
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    # -- callbacks --------------------------------------------------------------------------------
+    def _on_offset(self):
+        if self._updating:
+            return
+        with self._lock:
+            self.session.set_offset(Offset.from_vector([s.value for s in self.sliders]))
+            self.redraw()
+
+    def _on_weights(self):
+        with self._lock:
+            self.session.set_weight("w_rest", 10 ** self.w_rest.value)
+            self.session.set_weight("w_prev", 10 ** self.w_prev.value)
+            self.redraw()
+
+    def _on_frame(self):
+        with self._lock:
+            self.frame = int(self.scrubber.value)
+            self.redraw()
+
+    def _on_play(self):
+        if self.play.value and not self._playing:
+            self._playing = True
+            threading.Thread(target=self._player, daemon=True).start()
+
+    def _player(self):
+        n = len(self.session.data.indices)
+        while self.play.value:
+            time.sleep(1 / 10)
+            self.scrubber.value = (int(self.scrubber.value) + 1) % max(1, n)
+        self._playing = False
+
+    def _set_sliders(self, off: Offset):
+        self._updating = True
+        try:
+            for s, (name, lim, _), v in zip(self.sliders, _AXES, off.as_vector()):
+                s.value = float(np.clip(v, -lim, lim))
+        finally:
+            self._updating = False
+
+    def _on_auto(self):
+        with self._lock:
+            self.status.content = "running automatic calibration ..."
+            off = self.session.auto()
+            self._set_sliders(off)
+            self.redraw()
+
+    def _on_reset(self):
+        with self._lock:
+            self.session.reset()
+            self._set_sliders(self.session.offset)
+            self.redraw()
+
+    def _on_save(self):
+        with self._lock:
+            self.saved_path = self.session.save(self.save_to)
+            self.redraw(extra=f"\n\nsaved to `{self.saved_path}`")
+
+    # -- drawing ----------------------------------------------------------------------------------
+    def redraw(self, extra: str = "") -> None:
+        s, i = self.session, min(self.frame, len(self.session.data.indices) - 1)
+        scene = self.server.scene
+        res = s.solve()
+        cloud = s.scene_points(i)
+        if cloud is not None:
+            scene.add_point_cloud("/scene", cloud[0].astype(np.float32), (cloud[1] * 255).astype(np.uint8),
+                                  point_size=0.003, precision="float32")
+        kp = s.data.keypoints[i]
+        if np.isfinite(kp).all():
+            scene.add_point_cloud("/human/keypoints", kp.astype(np.float32), (30, 120, 255), point_size=0.008,
+                                  precision="float32")
+            b = _bones()
+            scene.add_line_segments("/human/skeleton", kp[b].astype(np.float32), (30, 120, 255), thickness=0.003)
+        mesh = s.robot_mesh(i)
+        if mesh is not None:
+            scene.add_mesh_simple("/robot/hand", mesh[0].astype(np.float32), mesh[1].astype(np.uint32),
+                                  color=(200, 200, 205), opacity=0.85)
+            scene.add_point_cloud("/robot/tips", s.robot_tips(i).astype(np.float32), (255, 60, 40), point_size=0.008,
+                                  precision="float32")
+        fingers = s.spec.fingers
+        r = res.residual_mm[i]
+        rows = " | ".join(f"{f} {v:.1f}" for f, v in zip(fingers, r)) if res.valid[i] else "hand not valid in this frame"
+        mean = np.nanmean(res.residual_mm) if np.isfinite(res.residual_mm).any() else float("nan")
+        off = s.offset
+        self.status.content = (
+            f"**mean residual: {mean:.2f} mm** (start {s.residual_initial_mm:.2f} mm)\n\n"
+            f"frame {s.data.indices[i]}: {rows} (mm)\n\n"
+            f"offset xyz {np.round(off.xyz, 4).tolist()} rpy {np.round(off.rpy, 4).tolist()}" + extra
+        )
+
+    def stop(self) -> None:
+        self.play.value = False
+        self.server.stop()
