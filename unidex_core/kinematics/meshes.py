@@ -58,6 +58,8 @@ class LinkGeometry:
     link: str
     vertices: np.ndarray
     faces: np.ndarray
+    closed: bool = True
+    """Closed with outward-facing triangles (consistent winding, positive volume): back faces can be culled."""
 
     @property
     def area(self) -> float:
@@ -77,6 +79,7 @@ class HandGeometry:
         vertex_link: ``(V,)`` index into ``links`` of each vertex.
         face_link: ``(F,)`` index into ``links`` of each face.
         face_area: ``(F,)`` triangle areas (m^2; invariant under posing).
+        face_closed: ``(F,)`` the face belongs to a closed, outward-wound link mesh.
     """
 
     urdf: str
@@ -86,6 +89,7 @@ class HandGeometry:
     vertex_link: np.ndarray
     face_link: np.ndarray
     face_area: np.ndarray
+    face_closed: np.ndarray
 
     @property
     def link_names(self) -> tuple[str, ...]:
@@ -190,9 +194,10 @@ def _load_geometry(path: str, mtime: int) -> HandGeometry:
             mesh.apply_transform(transform_from_xyz_rpy(xyz, rpy))
             parts.append(mesh)
         if parts:
+            closed = all(bool(m.is_watertight and m.is_winding_consistent and m.volume > 0) for m in parts)
             m = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
             links.append(LinkGeometry(name, np.asarray(m.vertices, dtype=np.float64),
-                                      np.asarray(m.faces, dtype=np.int64)))
+                                      np.asarray(m.faces, dtype=np.int64), closed))
     if not links:
         raise SpecError(path, "no link has <visual> geometry; nothing to draw or sample")
     nv = np.cumsum([0] + [len(g.vertices) for g in links])
@@ -202,9 +207,10 @@ def _load_geometry(path: str, mtime: int) -> HandGeometry:
     face_link = np.repeat(np.arange(len(links)), [len(g.faces) for g in links])
     tri = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    for arr in (vertices, faces, vertex_link, face_link, area):
+    face_closed = np.array([g.closed for g in links])[face_link]
+    for arr in (vertices, faces, vertex_link, face_link, area, face_closed):
         arr.setflags(write=False)
-    return HandGeometry(path, tuple(links), vertices, faces, vertex_link, face_link, area)
+    return HandGeometry(path, tuple(links), vertices, faces, vertex_link, face_link, area, face_closed)
 
 
 def hand_geometry(spec: HandSpec, side: str) -> HandGeometry:

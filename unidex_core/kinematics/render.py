@@ -1,6 +1,6 @@
 """Pictures of hands (``unidex show-hand NAME --image out.png``): matplotlib, Agg backend, no display.
 
-For each side, the hand is drawn open (every independent joint at the in-limit value nearest 0) and
+For each side, the hand is drawn open (every FAAS slot at 0, within the joint limits) and
 half-closed (every independent joint at the middle of its range; mimic joints follow their masters),
 seen from the palm side with the fingers pointing up. Links are coloured by finger, fingertips are
 marked and named, every actuated joint carries its FAAS slot number (grey boxes: mimic joints), the
@@ -38,15 +38,19 @@ FINGER_COLOURS = {
 def preview_configurations(spec: HandSpec, side: str) -> tuple[np.ndarray, np.ndarray]:
     """The ``open`` and ``half-closed`` joint vectors ``(n_actuated,)`` (URDF order) drawn in the picture.
 
-    Open: each independent joint at the value nearest 0 within its limits; half-closed: at the middle
-    of its range (the range that keeps every mimic slave within its own limits). Mimic joints follow.
+    Open: every FAAS slot at 0 (flexion 0 = open, the same pose on every hand and side), i.e. each
+    independent joint at ``-offset / scale``; half-closed: each independent joint at the middle of its
+    range. Both are clipped to the range that keeps every mimic slave within its own limits, and the
+    mimic joints follow their masters.
     """
+    from unidex_core.faas import SLOTS_PER_HAND, faas_map
     from unidex_core.kinematics.mimic import MimicMap
 
     info = spec.urdf_info(side)  # type: ignore[arg-type]
     mm = MimicMap.from_urdf_info(info)
     lo, hi = mm.independent_limits(info)
-    return mm.expand(np.clip(0.0, lo, hi)), mm.expand((lo + hi) / 2.0)
+    q_zero = faas_map(spec, side).decode_joints(np.zeros(SLOTS_PER_HAND), enforce_mimic=False)
+    return mm.expand(np.clip(mm.reduce(q_zero), lo, hi)), mm.expand((lo + hi) / 2.0)
 
 
 @dataclass
@@ -172,10 +176,72 @@ def _label_box(text: str, fontsize: float, pt: float) -> np.ndarray:
     return np.array([0.62 * fontsize * len(text) + 5.0, 1.25 * fontsize + 4.0]) * pt
 
 
+def _zbuffer(tri: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
+    """Rasterise triangles ``(F, 3, 3)`` (pixel x, pixel y, depth; larger depth = nearer) into an
+    ``n x n`` image; returns the index of the visible face per pixel ``(n, n)`` (-1: background).
+
+    Row ``i`` is pixel-centre y = ``i + 0.5``. Only faces with ``keep`` are drawn.
+    """
+    depth = np.full((n, n), -np.inf)
+    face = np.full((n, n), -1, dtype=np.int64)
+    x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]
+    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    lo = np.floor(tri[..., :2].min(1) - 0.5).astype(int) + 1  # first pixel centre inside the bbox
+    hi = np.floor(tri[..., :2].max(1) - 0.5).astype(int)
+    lo, hi = np.clip(lo, 0, n - 1), np.clip(hi, -1, n - 1)
+    todo = keep & (np.abs(area) > 1e-12) & (hi >= lo).all(1)
+    for f in np.flatnonzero(todo):
+        (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = x[f], y[f], z[f]
+        px = np.arange(lo[f, 0], hi[f, 0] + 1) + 0.5
+        py = (np.arange(lo[f, 1], hi[f, 1] + 1) + 0.5)[:, None]
+        w0 = ((x1 - px) * (y2 - py) - (x2 - px) * (y1 - py)) / area[f]
+        w1 = ((x2 - px) * (y0 - py) - (x0 - px) * (y2 - py)) / area[f]
+        w2 = 1.0 - w0 - w1
+        zz = w0 * z0 + w1 * z1 + w2 * z2
+        win = (slice(lo[f, 1], hi[f, 1] + 1), slice(lo[f, 0], hi[f, 0] + 1))
+        upd = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9) & (zz > depth[win])
+        depth[win][upd] = zz[upd]
+        face[win][upd] = f
+    return face
+
+
+def _shaded_image(tri: np.ndarray, keep: np.ndarray, colour: np.ndarray, face_link: np.ndarray, half: float,
+                  pixels: int, supersample: int = 2) -> np.ndarray:
+    """RGBA image ``(pixels, pixels, 4)`` of triangles in data units ``[-half, half]^2``, transparent background.
+
+    Rendered at ``supersample`` times the resolution and averaged down (anti-aliasing); pixels where
+    the visible link changes get a dark outline.
+    """
+    n = pixels * supersample
+    px = (tri[..., :2] + half) * (n / (2 * half))
+    face = _zbuffer(np.concatenate([px, tri[..., 2:]], axis=-1), keep, n)
+    hit = face >= 0
+    link = np.where(hit, face_link[np.maximum(face, 0)], -1)
+    rgba = np.zeros((n, n, 4))
+    rgba[hit, :3] = colour[face[hit]]
+    rgba[hit, 3] = 1.0
+    edge = np.zeros((n, n), dtype=bool)
+    for axis in (0, 1):
+        d = np.diff(link, axis=axis) != 0
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (0, 1)
+        edge |= np.pad(d, pad)
+        pad[axis] = (1, 0)
+        edge |= np.pad(d, pad)
+    edge &= hit
+    rgba[edge, :3] *= 0.35
+    # average down: premultiplied alpha keeps edges against the background clean
+    rgba[..., :3] *= rgba[..., 3:]
+    small = rgba.reshape(pixels, supersample, pixels, supersample, 4).mean(axis=(1, 3))
+    alpha = small[..., 3:]
+    small[..., :3] = np.where(alpha > 0, small[..., :3] / np.maximum(alpha, 1e-12), 0.0)
+    return small
+
+
 def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], view: _View, with_slots: bool,
-                scale: float, pt: float) -> None:
-    """Draw one posed hand (``poses``: link -> ``(4, 4)``) into ``ax``; ``pt`` = data units per point."""
-    from matplotlib.collections import PolyCollection
+                scale: float, pt: float, half: float, pixels: int) -> None:
+    """Draw one posed hand (``poses``: link -> ``(4, 4)``) into ``ax`` (limits ``[-half, half]``, ``pixels``
+    wide); ``pt`` = data units per point."""
     from matplotlib.colors import to_rgb
 
     from unidex_core.faas import faas_map
@@ -187,18 +253,18 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
     verts, faces = posed_vertices(spec, side, poses)
     finger_of = _finger_of_links(info, spec.fingers, hs.fingertip_links)
 
-    # --- the mesh: painter's algorithm, Lambert shading, colour by finger ---------------------------
-    tri = view.project(verts)[faces]  # (F, 3, 3)
+    # --- the mesh: z-buffer, flat Lambert shading, colour by finger, outlines between links -------
+    tri = view.project(verts)[faces]  # (F, 3, 3): screen x, y (data units), depth
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-15)
-    normal *= np.sign(normal[:, 2:3] + 1e-12)  # face the viewer (robust to winding)
+    front = ~geo.face_closed | (normal[:, 2] > 0)  # cull back faces of closed meshes
+    normal *= np.sign(normal[:, 2:3] + 1e-12)  # face the viewer (open meshes may be wound either way)
     light = _unit(np.array([-0.35, 0.45, 1.0]))
-    shade = 0.42 + 0.58 * np.clip(normal @ light, 0.0, 1.0)
-    base = np.array([to_rgb(FINGER_COLOURS[finger_of.get(geo.links[i].link, "palm")]) for i in geo.face_link])
-    colour = np.clip(base * shade[:, None], 0, 1)
-    order = np.argsort(tri[:, :, 2].mean(1))  # far first
-    ax.add_collection(PolyCollection(tri[order, :, :2], facecolors=colour[order], edgecolors=colour[order] * 0.88,
-                                     linewidths=0.25, zorder=1))
+    shade = 0.45 + 0.55 * np.clip(normal @ light, 0.0, 1.0)
+    link_rgb = np.array([to_rgb(FINGER_COLOURS[finger_of.get(g.link, "palm")]) for g in geo.links])
+    colour = np.clip(link_rgb[geo.face_link] * shade[:, None], 0, 1)
+    ax.imshow(_shaded_image(tri, front, colour, geo.face_link, half, pixels), extent=(-half, half, -half, half),
+              origin="lower", interpolation="bilinear", zorder=1)
 
     # --- what gets a label: fingertips always, joints (FAAS slots) in the panel with_slots ----------
     labels: list[dict] = []
@@ -339,8 +405,9 @@ def hand_picture(spec: HandSpec, path: str | Path, sides: Iterable[str] | None =
             ax.set_axis_off()
             bb = ax.get_position()
             pt = 2 * half / (min(bb.width * figw, bb.height * height) * 72.0)
+            pixels = int(round(min(bb.width * figw, bb.height * height) * dpi))
             _draw_panel(ax, spec, side, {k: v[b] for k, v in both.items()}, view, with_slots=(c == 0),
-                        scale=size, pt=pt)
+                        scale=size, pt=pt, half=half, pixels=pixels)
             ax.set_title(f"{side} hand, {title}", fontsize=11)
         kax = fig.add_subplot(grid[r, 2])
         kax.set_axis_off()
