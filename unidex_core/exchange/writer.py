@@ -1,0 +1,884 @@
+"""Streaming, atomic and resumable writer of LeRobot v3.0 datasets (native pyarrow, no lerobot import).
+
+Usage::
+
+    from unidex_core.exchange import DatasetWriter, faas_features
+
+    w = DatasetWriter(out, fps=30, features=faas_features(pointcloud_points=10_000),
+                      robot_type="shadow", info_extra={"hands": ["shadow"], "source": "hot3d"})
+    for key, frames in clips:                      # key: a stable id, e.g. "P0001/clip03/shadow"
+        if w.is_committed(key):                    # after resume=True
+            continue
+        with w.begin_episode(key) as ep:           # leaving the block without commit() discards it
+            for f in frames:
+                ep.add_frame({"observation.state": ..., "action": ..., ...})   # or ep.add_frames(arrays)
+            ep.commit("pick up the mug")
+    w.finalize()                                   # marks the dataset complete
+
+    DatasetWriter(out, resume=True)                # after a crash: fps/features come from the folder
+
+Frames hold exactly the declared features (numpy arrays of the declared shape; dtypes are cast
+within their kind, e.g. float64 -> float32, 0/1 -> bool). The LeRobot bookkeeping columns
+(``timestamp = frame_index / fps``, ``frame_index``, ``episode_index``, ``index``, ``task_index``)
+are written by the writer.
+
+Workers (other processes) can build episodes without the writer: ``EpisodeSpool(**w.spool_args(),
+key=key)`` ... ``spool.finish(task)`` returns a picklable :class:`SpooledEpisode` that the parent
+commits with ``w.commit_spooled(spooled)``.
+
+Layout and guarantees (docs/dataset.md):
+
+- every committed episode becomes its own ``data/chunk-CCC/file-FFF.parquet`` (episode ``i`` in
+  chunk ``i // chunks_size``, file ``i % chunks_size``); frames are spooled to an Arrow IPC file
+  under ``.unidex-spool/`` while the episode is recorded, so memory does not grow with its length;
+- ``meta/episodes/chunk-CCC/file-MMM.parquet`` hold the episode rows (``meta_rows_per_file`` rows
+  each, the last one rewritten per commit), ``meta/tasks.parquet``, ``meta/info.json``,
+  ``meta/stats.json`` and our ``meta/unidex.json``; ``meta/unidex_progress.jsonl`` is the journal;
+- commit order: task table -> data file (temp + rename) -> journal line -> episode row (the commit
+  point: the episodes table is rewritten atomically) -> stats.json, info.json. A kill at any
+  moment leaves metadata that claims only episodes whose data file is complete; ``resume=True``
+  deletes temp files, spools and orphan data files, drops journal lines of unclaimed episodes and
+  rebuilds info/stats from the episodes table;
+- ``finalize()`` writes ``"complete": true`` and the episode keys into ``meta/unidex.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from unidex_core._version import __version__
+from unidex_core.errors import InputError
+from unidex_core.exchange import _io
+from unidex_core.exchange._stats import (
+    STAT_KEYS,
+    RunningStats,
+    StatsAggregate,
+    episode_stats_for_indices,
+    stats_to_json,
+)
+from unidex_core.exchange.features import (
+    DEFAULT_KEYS,
+    FeatureSpec,
+    arrow_schema,
+    default_features,
+    feature_specs,
+    lerobot_features,
+)
+
+__all__ = [
+    "CODEBASE_VERSION",
+    "DATA_PATH",
+    "EPISODES_PATH",
+    "INFO_PATH",
+    "STATS_PATH",
+    "TASKS_PATH",
+    "UNIDEX_PATH",
+    "JOURNAL_PATH",
+    "SPOOL_DIR",
+    "DatasetWriter",
+    "EpisodeSpool",
+    "EpisodeWriter",
+    "SpooledEpisode",
+]
+
+CODEBASE_VERSION = "v3.0"
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+INFO_PATH = "meta/info.json"
+STATS_PATH = "meta/stats.json"
+TASKS_PATH = "meta/tasks.parquet"
+UNIDEX_PATH = "meta/unidex.json"
+JOURNAL_PATH = "meta/unidex_progress.jsonl"
+SPOOL_DIR = ".unidex-spool"
+LOCK_NAME = ".unidex.lock"
+FORMAT_NAME = "unidex-lerobot"
+FORMAT_VERSION = 1
+_RESERVED_UNIDEX_KEYS = ("format", "format_version", "complete", "library", "library_version",
+                         "codebase_version", "writer", "episodes_committed", "episode_keys")
+_META_FILE_BUDGET = 1 << 20  # bytes of stats per episodes-meta file before rolling over
+
+
+def _slug(key: str) -> str:
+    import hashlib
+
+    h = hashlib.blake2b(key.encode(), digest_size=6).hexdigest()
+    return f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', key)[:48]}-{h}"
+
+
+def _check_key(key: Any) -> str:
+    if not isinstance(key, str) or not key or "\n" in key:
+        raise InputError(f"episode key {key!r} must be a non-empty one-line string (e.g. 'clip03/shadow')")
+    return key
+
+
+def _check_task(task: Any, key: str) -> str:
+    if not isinstance(task, str) or not task.strip():
+        raise InputError(f"episode '{key}': task must be a non-empty string (the language instruction), "
+                         f"got {task!r}")
+    return task
+
+
+def _coerce(spec: FeatureSpec, value: Any, batched: bool, where: str) -> np.ndarray:
+    """``value`` as an array of ``spec``'s dtype, shape ``(T, *shape)`` (batched) or ``(1, *shape)``."""
+    arr = np.asarray(value)
+    want = spec.shape
+    if spec.is_scalar:
+        if batched and arr.ndim == 1:
+            arr = arr[:, None]
+        elif not batched and arr.ndim == 0:
+            arr = arr.reshape(1)
+    if not batched:
+        arr = arr[None]
+    if arr.shape[1:] != want:
+        exp = f"(T, {', '.join(map(str, want))})" if batched else str(want)
+        got = arr.shape if batched else arr.shape[1:]
+        raise InputError(f"{where}: feature '{spec.name}' has shape {tuple(got)}, expected {exp}")
+    dt = spec.np_dtype
+    if arr.dtype == dt:
+        return arr
+    if dt.kind == "b":
+        if arr.dtype.kind in "iuf" and np.isin(arr, (0, 1)).all():
+            return arr.astype(bool)
+        raise InputError(f"{where}: feature '{spec.name}' is bool; got {arr.dtype} values other than 0/1")
+    if arr.dtype.kind in "biuf" and np.can_cast(arr.dtype, dt, casting="same_kind"):
+        return arr.astype(dt)
+    raise InputError(f"{where}: feature '{spec.name}' is {spec.dtype}; cannot store {arr.dtype} values in it")
+
+
+def _to_arrow(spec: FeatureSpec, arr: np.ndarray):
+    """(T, *shape) numpy -> the Arrow array of ``spec``'s storage type."""
+    import pyarrow as pa
+
+    t = arr.shape[0]
+    flat = pa.array(np.ascontiguousarray(arr).reshape(-1))
+    if spec.is_scalar:
+        return flat
+    if len(spec.shape) == 1:
+        return pa.FixedSizeListArray.from_arrays(flat, spec.shape[0])
+    out = flat
+    n = t * spec.size
+    for dim in reversed(spec.shape):
+        n //= dim
+        out = pa.ListArray.from_arrays(pa.array(np.arange(0, n * dim + 1, dim, dtype=np.int32)), out)
+    return out
+
+
+@dataclass
+class SpooledEpisode:
+    """A finished, not yet committed episode: its spool file, task and statistics (picklable)."""
+
+    key: str
+    task: str
+    length: int
+    path: str
+    features: dict
+    stats: dict = field(repr=False)
+
+
+class EpisodeSpool:
+    """Records one episode's frames into an Arrow IPC spool file with streaming statistics.
+
+    Args:
+        spool_dir: where the spool file goes (``DatasetWriter.spool_args()`` gives it).
+        features: the dataset's features (FeatureSpec list or LeRobot dict, defaults excluded).
+        key: the episode key (stable across reruns: it seeds the quantile subsample).
+        batch_bytes: frames are buffered up to about this many bytes, then written as one batch.
+    """
+
+    def __init__(self, spool_dir: str | Path, features, key: str, batch_bytes: int = 8 << 20):
+        self.key = _check_key(key)
+        self.specs = feature_specs(features)
+        self._features_json = lerobot_features(self.specs, include_defaults=False)
+        spool = Path(spool_dir)
+        spool.mkdir(parents=True, exist_ok=True)
+        self.path = spool / f"{_slug(key)}-{os.getpid()}-{id(self):x}.arrow"
+        row_bytes = sum(s.size * s.np_dtype.itemsize for s in self.specs.values())
+        self._batch_rows = max(1, int(batch_bytes) // max(row_bytes, 1))
+        self._buf: dict[str, list[np.ndarray]] = {n: [] for n in self.specs}
+        self._buf_rows = 0
+        self._rows = 0
+        self._stats = {n: RunningStats(s, key) for n, s in self.specs.items()}
+        self._sink = None
+        self._ipc = None
+        self.state = "open"
+
+    def __len__(self) -> int:
+        return self._rows + self._buf_rows
+
+    # -- adding frames ------------------------------------------------------------------------
+    def _check_keys(self, frame: Mapping, what: str) -> None:
+        if self.state != "open":
+            raise InputError(f"episode '{self.key}' is {self.state}; no more frames can be added")
+        if not isinstance(frame, Mapping):
+            raise InputError(f"episode '{self.key}': {what} must be a dict of feature name -> array")
+        got, want = set(frame), set(self.specs)
+        if got != want:
+            parts = []
+            if want - got:
+                parts.append(f"missing {', '.join(sorted(want - got))}")
+            extra = got - want
+            if extra:
+                bad = sorted(extra)
+                hint = " (timestamp/indices are written by the writer; the task goes to commit())" \
+                    if extra & (set(DEFAULT_KEYS) | {"task"}) else ""
+                parts.append(f"unknown {', '.join(bad)}{hint}")
+            raise InputError(f"episode '{self.key}': {what} keys do not match the dataset features: "
+                             f"{'; '.join(parts)}. Declared: {', '.join(self.specs)}")
+
+    def add_frame(self, frame: Mapping[str, Any]) -> None:
+        """Add one frame: ``{feature: array of the feature's shape}``."""
+        self._check_keys(frame, "frame")
+        where = f"episode '{self.key}' frame {len(self)}"
+        arrays = {n: _coerce(s, frame[n], False, where) for n, s in self.specs.items()}
+        self._append(arrays, 1)
+
+    def add_frames(self, frames: Mapping[str, Any]) -> None:
+        """Add T frames at once: ``{feature: array (T, *shape)}`` (scalars may be (T,))."""
+        self._check_keys(frames, "frames")
+        where = f"episode '{self.key}' frames from {len(self)}"
+        arrays = {n: _coerce(s, frames[n], True, where) for n, s in self.specs.items()}
+        lengths = {n: a.shape[0] for n, a in arrays.items()}
+        if len(set(lengths.values())) != 1:
+            raise InputError(f"{where}: features have different frame counts: {lengths}")
+        t = next(iter(lengths.values()))
+        if t:
+            self._append(arrays, t)
+
+    def _append(self, arrays: dict[str, np.ndarray], t: int) -> None:
+        for n, a in arrays.items():
+            self._buf[n].append(a)
+        self._buf_rows += t
+        if self._buf_rows >= self._batch_rows:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._buf_rows:
+            return
+        import pyarrow as pa
+
+        cols = {n: (np.concatenate(parts) if len(parts) > 1 else parts[0]) for n, parts in self._buf.items()}
+        for n, a in cols.items():
+            self._stats[n].update(a)
+        if self._ipc is None:
+            self._schema = arrow_schema(self.specs, with_defaults=False)
+            self._sink = pa.OSFile(str(self.path), "wb")
+            self._ipc = pa.ipc.new_file(self._sink, self._schema)
+        batch = pa.RecordBatch.from_arrays([_to_arrow(self.specs[n], cols[n]) for n in self.specs],
+                                           schema=self._schema)
+        self._ipc.write_batch(batch)
+        self._rows += self._buf_rows
+        self._buf = {n: [] for n in self.specs}
+        self._buf_rows = 0
+
+    def _close_files(self) -> None:
+        if self._ipc is not None:
+            self._ipc.close()
+            self._sink.close()
+            self._ipc = self._sink = None
+
+    # -- ending ---------------------------------------------------------------------------------
+    def finish(self, task: str) -> SpooledEpisode:
+        """Close the spool; the episode must have at least one frame."""
+        task = _check_task(task, self.key)
+        if self.state != "open":
+            raise InputError(f"episode '{self.key}' is already {self.state}")
+        if len(self) == 0:
+            raise InputError(f"episode '{self.key}' has no frames; skip it instead of committing it")
+        self._flush()
+        self._close_files()
+        self.state = "finished"
+        stats = {n: rs.result() for n, rs in self._stats.items()}
+        return SpooledEpisode(self.key, task, self._rows, str(self.path), self._features_json, stats)
+
+    def abort(self) -> None:
+        """Discard the episode and its spool file."""
+        if self.state in ("aborted", "committed"):
+            return
+        self._close_files()
+        self.state = "aborted"
+        self._buf = {n: [] for n in self.specs}
+        try:
+            self.path.unlink()
+        except FileNotFoundError:
+            pass
+
+
+class EpisodeWriter(EpisodeSpool):
+    """An :class:`EpisodeSpool` bound to its :class:`DatasetWriter`; ``commit(task)`` writes it.
+
+    As a context manager, leaving the block without ``commit()`` (or with an exception) aborts it.
+    """
+
+    def __init__(self, writer: DatasetWriter, key: str, batch_bytes: int = 8 << 20):
+        super().__init__(writer.spool_dir, writer.specs, key, batch_bytes=batch_bytes)
+        self._writer = writer
+
+    def commit(self, task: str) -> int:
+        """Write the episode into the dataset; returns its ``episode_index``."""
+        spooled = self.finish(task)  # raises (episode still open) on a bad task or no frames
+        try:
+            index = self._writer.commit_spooled(spooled)
+        except BaseException:
+            self.abort()
+            raise
+        self._writer._open_keys.discard(self.key)
+        self.state = "committed"
+        return index
+
+    def abort(self) -> None:
+        super().abort()
+        self._writer._open_keys.discard(self.key)
+
+    def __enter__(self) -> EpisodeWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.state != "committed":
+            self.abort()
+
+
+def _stats_columns_schema(specs: Mapping[str, FeatureSpec]):
+    import pyarrow as pa
+
+    fields = []
+    for name, spec in specs.items():
+        kind = spec.np_dtype.kind
+        ext = pa.bool_() if kind == "b" else pa.int64() if kind in "iu" else pa.float64()
+        for k in STAT_KEYS:
+            t = ext if k in ("min", "max") else pa.int64() if k == "count" else pa.float64()
+            fields.append(pa.field(f"stats/{name}/{k}", pa.list_(t)))
+    return fields
+
+
+def _episodes_schema(specs: Mapping[str, FeatureSpec]):
+    import pyarrow as pa
+
+    head = [
+        pa.field("episode_index", pa.int64()), pa.field("tasks", pa.list_(pa.string())),
+        pa.field("length", pa.int64()), pa.field("data/chunk_index", pa.int64()),
+        pa.field("data/file_index", pa.int64()), pa.field("dataset_from_index", pa.int64()),
+        pa.field("dataset_to_index", pa.int64()),
+    ]
+    tail = [pa.field("meta/episodes/chunk_index", pa.int64()), pa.field("meta/episodes/file_index", pa.int64())]
+    return pa.schema(head + _stats_columns_schema(specs) + tail)
+
+
+def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[str, FeatureSpec]) -> dict:
+    row = {}
+    for name, spec in specs.items():
+        st = ep_stats[name]
+        for k in STAT_KEYS:
+            v = np.asarray(st[k]).reshape(-1)
+            if k in ("min", "max") and spec.np_dtype.kind in "biu" and not np.isfinite(v.astype(float)).all():
+                raise InputError(f"stats of '{name}': {k} is not finite")
+            row[f"stats/{name}/{k}"] = v.tolist()
+    return row
+
+
+def _stats_from_row(row: Mapping[str, Any], specs: Mapping[str, FeatureSpec]) -> dict:
+    return {name: {k: np.asarray(row[f"stats/{name}/{k}"]) for k in STAT_KEYS} for name in specs}
+
+
+class DatasetWriter:
+    """Writes a LeRobot v3.0 dataset episode by episode (module docstring).
+
+    Args:
+        root: the dataset folder (created; it must be empty or absent unless ``resume``/``overwrite``).
+        fps: frames per second (an integer, as LeRobot stores it). Optional with ``resume``.
+        features: :class:`FeatureSpec` list or LeRobot features dict (without the 5 defaults).
+            Optional with ``resume``; when given it must match the folder's.
+        robot_type: ``info.json``'s robot_type (e.g. the hand name).
+        info_extra: JSON-serialisable provenance stored at the top level of ``meta/unidex.json``
+            (hands, sides, source, calibration ...). With ``resume`` its keys must agree with the
+            stored ones (new keys are added).
+        resume: continue the dataset in ``root`` (after a crash, or to add episodes).
+        overwrite: delete the dataset in ``root`` and start a new one.
+        chunks_size: files per ``chunk-XXX`` folder (LeRobot's default 1000).
+        durable: fsync files and renames (survives power loss, not only a killed process).
+    """
+
+    def __init__(self, root: str | Path, fps: float | None = None, features=None, robot_type: str | None = None,
+                 info_extra: Mapping[str, Any] | None = None, *, resume: bool = False, overwrite: bool = False,
+                 chunks_size: int = 1000, durable: bool = True):
+        import pyarrow  # noqa: F401  (fail early with a clear message when missing)
+
+        if resume and overwrite:
+            raise InputError("choose one of resume=True (continue the dataset) and overwrite=True (replace it)")
+        self.root = Path(root)
+        self.durable = durable
+        self._open_keys: set[str] = set()
+        self._lock_fh = None
+        self._broken: BaseException | None = None
+        self._closed = False
+        extra = dict(info_extra or {})
+        try:
+            json.dumps(extra)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"info_extra must be JSON-serialisable: {err}") from None
+        clash = sorted(set(extra) & set(_RESERVED_UNIDEX_KEYS))
+        if clash:
+            raise InputError(f"info_extra keys {clash} are reserved in meta/unidex.json; "
+                             f"reserved: {', '.join(_RESERVED_UNIDEX_KEYS)}")
+
+        holds = self._holds_dataset()
+        if self.root.exists() and not self.root.is_dir():
+            raise InputError(f"output {self.root} exists and is not a folder")
+        if holds and not (resume or overwrite):
+            raise InputError(f"output folder {self.root} already holds a dataset; pass resume=True (--resume) "
+                             f"to continue it or overwrite=True (--overwrite) to replace it")
+        if not holds and self._non_empty():
+            raise InputError(f"output folder {self.root} is not empty and holds no dataset; "
+                             f"choose an empty or new folder (it is never deleted, even with overwrite=True)")
+        if holds and overwrite:
+            self._lock()
+            self._clear_dataset()
+            holds = False
+        if holds:  # resume
+            self._lock()
+            self._open_existing(fps, features, robot_type, extra)
+        else:
+            # (resume=True on an absent or empty folder starts a new dataset: the first run died early)
+            if fps is None or features is None:
+                raise InputError(f"new dataset {self.root}: fps and features are required")
+            self.root.mkdir(parents=True, exist_ok=True)
+            self._lock()
+            self._create(fps, features, robot_type, extra, chunks_size)
+
+    # -- folder checks ------------------------------------------------------------------------
+    def _holds_dataset(self) -> bool:
+        return (self.root / INFO_PATH).is_file() or (self.root / UNIDEX_PATH).is_file()
+
+    def _non_empty(self) -> bool:
+        if not self.root.is_dir():
+            return False
+        return any(p.name != LOCK_NAME for p in self.root.iterdir())
+
+    def _clear_dataset(self) -> None:
+        for p in self.root.iterdir():
+            if p.name == LOCK_NAME:
+                continue
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p)
+            else:
+                p.unlink()
+
+    def _lock(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - not POSIX
+            return
+        self.root.mkdir(parents=True, exist_ok=True)
+        fh = open(self.root / LOCK_NAME, "a+")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            raise InputError(f"output folder {self.root} is being written by another process "
+                             f"(lock {self.root / LOCK_NAME}); wait for it or stop it first") from None
+        self._lock_fh = fh
+
+    def _unlock(self) -> None:
+        if self._lock_fh is not None:
+            try:
+                (self.root / LOCK_NAME).unlink()
+            except FileNotFoundError:
+                pass
+            self._lock_fh.close()
+            self._lock_fh = None
+
+    # -- creation / reopening -----------------------------------------------------------------
+    def _init_state(self, fps, specs, robot_type, extra, chunks_size, rows_per_file) -> None:
+        self.fps = fps
+        self.specs: dict[str, FeatureSpec] = specs
+        self.robot_type = robot_type
+        self.info_extra = extra
+        self.chunks_size = int(chunks_size)
+        self.meta_rows_per_file = int(rows_per_file)
+        self.spool_dir = self.root / SPOOL_DIR
+        self._all_specs = {**specs, **default_features()}
+        self._ep_schema = _episodes_schema(self._all_specs)
+        self._data_schema = arrow_schema(specs)
+        self._keys: dict[str, int] = {}
+        self._lengths: list[int] = []
+        self._tasks: dict[str, int] = {}
+        self._tail_rows: list[dict] = []
+        self._n = 0
+        self._frames = 0
+        self._agg = StatsAggregate(self._all_specs)
+
+    @staticmethod
+    def _check_fps(fps) -> int:
+        try:
+            f = float(fps)
+        except (TypeError, ValueError):
+            raise InputError(f"fps must be a positive integer, got {fps!r}") from None
+        if not f > 0 or f != int(f):
+            raise InputError(f"fps must be a positive integer (LeRobot stores an int), got {fps!r}")
+        return int(f)
+
+    def _create(self, fps, features, robot_type, extra, chunks_size) -> None:
+        specs = feature_specs(features)
+        if int(chunks_size) < 1:
+            raise InputError(f"chunks_size must be >= 1, got {chunks_size}")
+        n_channels = sum(s.shape[-1] for s in {**specs, **default_features()}.values())
+        rows = max(1, min(1000, _META_FILE_BUDGET // (n_channels * len(STAT_KEYS) * 8)))
+        self._init_state(self._check_fps(fps), specs, robot_type, extra, chunks_size, rows)
+        shutil.rmtree(self.spool_dir, ignore_errors=True)
+        self._write_unidex(complete=False)
+        self._write_info()
+
+    def _open_existing(self, fps, features, robot_type, extra) -> None:
+        import pyarrow.parquet as pq
+
+        where = str(self.root)
+        try:
+            unidex = json.loads((self.root / UNIDEX_PATH).read_text())
+            info = json.loads((self.root / INFO_PATH).read_text())
+        except FileNotFoundError as err:
+            raise InputError(f"{where}: holds a dataset not written by unidex (missing {err.filename}); "
+                             f"it cannot be resumed; pass overwrite=True to replace it") from None
+        except json.JSONDecodeError as err:
+            raise InputError(f"{where}: unreadable metadata ({err}); pass overwrite=True to replace it") from None
+        if unidex.get("format") != FORMAT_NAME:
+            raise InputError(f"{where}/{UNIDEX_PATH}: not a unidex dataset (format={unidex.get('format')!r})")
+        specs = feature_specs({k: v for k, v in info["features"].items() if k not in DEFAULT_KEYS})
+        problems = []
+        if fps is not None and self._check_fps(fps) != info["fps"]:
+            problems.append(f"fps {fps} != {info['fps']}")
+        if features is not None:
+            given = feature_specs(features)
+            if lerobot_features(given, False) != lerobot_features(specs, False):
+                diff = sorted(set(given) ^ set(specs)) or [
+                    n for n in given if given[n].to_lerobot() != specs[n].to_lerobot()]
+                problems.append(f"features differ ({', '.join(diff)})")
+        if robot_type is not None and robot_type != info.get("robot_type"):
+            problems.append(f"robot_type {robot_type!r} != {info.get('robot_type')!r}")
+        stored_extra = {k: v for k, v in unidex.items() if k not in _RESERVED_UNIDEX_KEYS}
+        for k, v in extra.items():
+            if k in stored_extra and stored_extra[k] != v:
+                problems.append(f"info_extra['{k}'] {v!r} != stored {stored_extra[k]!r}")
+        if problems:
+            raise InputError(f"cannot resume {where}: the run differs from the dataset: {'; '.join(problems)}. "
+                             f"Use the same settings, or overwrite=True to start again")
+        stored_extra.update(extra)
+        self._init_state(info["fps"], specs, info.get("robot_type"), stored_extra, info.get("chunks_size", 1000),
+                         unidex.get("writer", {}).get("meta_rows_per_file", 100))
+        # 1. temp files and spools of the crashed run
+        shutil.rmtree(self.spool_dir, ignore_errors=True)
+        for p in list(self.root.rglob("*")):
+            if _io.is_tmp_name(p.name) and p.is_file():
+                p.unlink()
+        # 2. the episodes table is the truth
+        rows: list[dict] = []
+        for path in sorted((self.root / "meta" / "episodes").glob("*/*.parquet")):
+            rows.extend(pq.read_table(path).to_pylist())
+        for i, row in enumerate(rows):
+            if row["episode_index"] != i:
+                raise InputError(f"{where}: episodes table is not contiguous at row {i} "
+                                 f"(episode_index {row['episode_index']}); cannot resume")
+        referenced = set()
+        for row in rows:
+            rel = DATA_PATH.format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
+            path = self.root / rel
+            if not path.is_file() or pq.read_metadata(path).num_rows != row["length"]:
+                raise InputError(f"{where}: episode {row['episode_index']} claims {rel}, which is missing or "
+                                 f"has the wrong length; cannot resume")
+            referenced.add(path.resolve())
+        n = len(rows)
+        # 3. the journal: keep lines of claimed episodes only
+        keys: dict[str, int] = {}
+        jpath = self.root / JOURNAL_PATH
+        kept: list[str] = []
+        dropped = False
+        if jpath.is_file():
+            for line in jpath.read_text().splitlines():
+                try:
+                    rec = json.loads(line)
+                    idx = int(rec["episode_index"])
+                    key = rec["key"]
+                except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+                    dropped = True
+                    continue
+                if idx < n and key not in keys:
+                    keys[key] = idx
+                    kept.append(json.dumps(rec))
+                else:
+                    dropped = True
+        if sorted(keys.values()) != list(range(n)):
+            raise InputError(f"{where}: the journal {JOURNAL_PATH} lacks the keys of some committed episodes; "
+                             f"cannot resume")
+        if dropped:
+            _io.atomic_write_bytes(jpath, ("\n".join(kept) + "\n" if kept else "").encode(), self.durable)
+        # 4. orphan data files (renamed into place, never claimed)
+        for p in (self.root / "data").glob("*/*.parquet"):
+            if p.resolve() not in referenced:
+                p.unlink()
+        # 5. in-memory state
+        if (self.root / TASKS_PATH).is_file():
+            import pandas as pd
+
+            tasks = pd.read_parquet(self.root / TASKS_PATH)
+            self._tasks = {str(t): int(i) for t, i in zip(tasks.index, tasks["task_index"])}
+        self._keys = keys
+        self._n = n
+        self._lengths = [int(r["length"]) for r in rows]
+        self._frames = int(sum(self._lengths))
+        for row in rows:
+            self._agg.add(_stats_from_row(row, self._all_specs))
+        r = self.meta_rows_per_file
+        self._tail_rows = rows[(n // r) * r:] if n % r else []
+        self._write_stats()
+        self._write_info()
+        self._write_unidex(complete=False)
+
+    # -- public state -------------------------------------------------------------------------
+    @property
+    def num_episodes(self) -> int:
+        return self._n
+
+    @property
+    def num_frames(self) -> int:
+        return self._frames
+
+    @property
+    def committed_keys(self) -> dict[str, int]:
+        """``{episode key: episode_index}`` of the committed episodes."""
+        return dict(self._keys)
+
+    def is_committed(self, key: str) -> bool:
+        return key in self._keys
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._keys
+
+    def spool_args(self) -> dict:
+        """Keyword arguments for an :class:`EpisodeSpool` in another process (add ``key=``)."""
+        return {"spool_dir": str(self.spool_dir), "features": lerobot_features(self.specs, include_defaults=False)}
+
+    # -- episodes ------------------------------------------------------------------------------
+    def _check_usable(self) -> None:
+        if self._closed:
+            raise InputError(f"dataset writer for {self.root} is closed (finalized or closed)")
+        if self._broken is not None:
+            raise InputError(f"dataset writer for {self.root} failed earlier ({self._broken}); reopen it with "
+                             f"resume=True") from self._broken
+
+    def begin_episode(self, key: str, batch_bytes: int = 8 << 20) -> EpisodeWriter:
+        """Start recording the episode ``key`` (unique in the dataset)."""
+        self._check_usable()
+        key = _check_key(key)
+        if key in self._keys:
+            raise InputError(f"episode '{key}' is already committed (episode {self._keys[key]}) in {self.root}; "
+                             f"check writer.is_committed(key) to skip it")
+        if key in self._open_keys:
+            raise InputError(f"episode '{key}' is already being recorded")
+        ep = EpisodeWriter(self, key, batch_bytes=batch_bytes)
+        self._open_keys.add(key)
+        return ep
+
+    def commit_spooled(self, ep: SpooledEpisode) -> int:
+        """Commit a finished :class:`SpooledEpisode`; returns its ``episode_index``."""
+        self._check_usable()
+        if ep.key in self._keys:
+            raise InputError(f"episode '{ep.key}' is already committed (episode {self._keys[ep.key]})")
+        if ep.features != lerobot_features(self.specs, include_defaults=False):
+            raise InputError(f"episode '{ep.key}' was recorded with other features than the dataset's")
+        try:
+            index = self._commit(ep)
+        except BaseException as err:
+            self._broken = err
+            raise
+        try:
+            os.unlink(ep.path)
+        except FileNotFoundError:
+            pass
+        return index
+
+    def _commit(self, ep: SpooledEpisode) -> int:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        i, length = self._n, int(ep.length)
+        start = self._frames
+        task_index = self._task_index(ep.task)  # (a) the task table, before anything refers to it
+        chunk, fidx = divmod(i, self.chunks_size)
+        rel = DATA_PATH.format(chunk_index=chunk, file_index=fidx)
+        final = self.root / rel
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _io.tmp_path(final)
+        # (b) the data file: spool batches + bookkeeping columns, temp name then rename
+        with pa.memory_map(ep.path, "r") as src:
+            reader = pa.ipc.open_file(src)
+            if reader.num_record_batches == 0 and length:
+                raise InputError(f"episode '{ep.key}': spool {ep.path} is empty")
+            with pq.ParquetWriter(tmp, self._data_schema, compression="snappy") as out:
+                done = 0
+                for b in range(reader.num_record_batches):
+                    batch = reader.get_batch(b)
+                    t = batch.num_rows
+                    fi = np.arange(done, done + t, dtype=np.int64)
+                    cols = [c.storage if isinstance(c.type, pa.ExtensionType) else c for c in batch.columns]
+                    cols += [
+                        pa.array((fi / self.fps).astype(np.float32)),
+                        pa.array(fi),
+                        pa.array(np.full(t, i, dtype=np.int64)),
+                        pa.array(fi + start),
+                        pa.array(np.full(t, task_index, dtype=np.int64)),
+                    ]
+                    out.write_batch(pa.RecordBatch.from_arrays(cols, schema=self._data_schema))
+                    done += t
+        if done != length:
+            tmp.unlink()
+            raise InputError(f"episode '{ep.key}': spool holds {done} frames, expected {length}")
+        _io.replace_durably(tmp, final, self.durable)
+        # (c) the journal line (a line past the episodes table is dropped on resume)
+        self._journal({"key": ep.key, "episode_index": i, "length": length, "task": ep.task, "data_file": rel})
+        # (d) the episode row: rewriting the last episodes file is the commit point
+        fi = np.arange(length, dtype=np.int64)
+        stats = dict(ep.stats)
+        d = default_features()
+        stats["timestamp"] = episode_stats_for_indices(d["timestamp"], (fi / self.fps).astype(np.float32), ep.key)
+        stats["frame_index"] = episode_stats_for_indices(d["frame_index"], fi, ep.key)
+        stats["episode_index"] = episode_stats_for_indices(d["episode_index"], np.full(length, i), ep.key)
+        stats["index"] = episode_stats_for_indices(d["index"], fi + start, ep.key)
+        stats["task_index"] = episode_stats_for_indices(d["task_index"], np.full(length, task_index), ep.key)
+        m = i // self.meta_rows_per_file
+        mchunk, mfile = divmod(m, self.chunks_size)
+        row = {
+            "episode_index": i, "tasks": [ep.task], "length": length,
+            "data/chunk_index": chunk, "data/file_index": fidx,
+            "dataset_from_index": start, "dataset_to_index": start + length,
+            **_stats_row(stats, self._all_specs),
+            "meta/episodes/chunk_index": mchunk, "meta/episodes/file_index": mfile,
+        }
+        rows = self._tail_rows + [row]
+        mpath = self.root / EPISODES_PATH.format(chunk_index=mchunk, file_index=mfile)
+        mpath.parent.mkdir(parents=True, exist_ok=True)
+        mtmp = _io.tmp_path(mpath)
+        pq.write_table(pa.Table.from_pylist(rows, schema=self._ep_schema), mtmp, compression="snappy")
+        _io.replace_durably(mtmp, mpath, self.durable)
+        # committed
+        self._tail_rows = rows if len(rows) < self.meta_rows_per_file else []
+        self._n += 1
+        self._frames += length
+        self._lengths.append(length)
+        self._keys[ep.key] = i
+        self._agg.add(stats)
+        # (e) derived metadata
+        self._write_stats()
+        self._write_info()
+        return i
+
+    def _task_index(self, task: str) -> int:
+        if task not in self._tasks:
+            self._tasks[task] = len(self._tasks)
+            self._write_tasks()
+        return self._tasks[task]
+
+    def _journal(self, rec: dict) -> None:
+        path = self.root / JOURNAL_PATH
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a") as fh:
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            if self.durable:
+                os.fsync(fh.fileno())
+
+    # -- metadata files --------------------------------------------------------------------------
+    def info(self) -> dict:
+        """The current ``meta/info.json`` content."""
+        return {
+            "codebase_version": CODEBASE_VERSION,
+            "robot_type": self.robot_type,
+            "total_episodes": self._n,
+            "total_frames": self._frames,
+            "total_tasks": len(self._tasks),
+            "chunks_size": self.chunks_size,
+            "data_files_size_in_mb": 100,
+            "video_files_size_in_mb": 200,
+            "fps": self.fps,
+            "splits": {"train": f"0:{self._n}"} if self._n else {},
+            "data_path": DATA_PATH,
+            "video_path": None,
+            "features": lerobot_features(self.specs),
+        }
+
+    def _write_info(self) -> None:
+        _io.atomic_write_json(self.root / INFO_PATH, self.info(), self.durable)
+
+    def _write_stats(self) -> None:
+        _io.atomic_write_json(self.root / STATS_PATH, stats_to_json(self._agg.result()), self.durable)
+
+    def _write_tasks(self) -> None:
+        import pandas as pd
+
+        path = self.root / TASKS_PATH
+        path.parent.mkdir(parents=True, exist_ok=True)
+        names = list(self._tasks)
+        df = pd.DataFrame({"task_index": np.array([self._tasks[t] for t in names], dtype=np.int64)},
+                          index=pd.Index(names))
+        tmp = _io.tmp_path(path)
+        df.to_parquet(tmp, engine="pyarrow")
+        _io.replace_durably(tmp, path, self.durable)
+
+    def _write_unidex(self, complete: bool) -> None:
+        doc = {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "complete": complete,
+            "library": "unidex-core",
+            "library_version": __version__,
+            "codebase_version": CODEBASE_VERSION,
+            "writer": {"meta_rows_per_file": self.meta_rows_per_file, "journal": JOURNAL_PATH},
+            **self.info_extra,
+            "episodes_committed": self._n,
+        }
+        if complete:
+            by_index = sorted(self._keys.items(), key=lambda kv: kv[1])
+            doc["episode_keys"] = [k for k, _ in by_index]
+        _io.atomic_write_json(self.root / UNIDEX_PATH, doc, self.durable)
+
+    # -- ending ------------------------------------------------------------------------------------
+    def finalize(self) -> None:
+        """Mark the dataset complete (``meta/unidex.json``) and close the writer."""
+        self._check_usable()
+        if self._open_keys:
+            raise InputError(f"episodes still being recorded: {', '.join(sorted(self._open_keys))}; "
+                             f"commit or abort them before finalize()")
+        if self._n == 0:
+            raise InputError(f"no episode was committed to {self.root}; an empty dataset cannot be finalized")
+        self._write_stats()
+        self._write_info()
+        self._write_unidex(complete=True)
+        self.close()
+
+    def close(self) -> None:
+        """Release the folder without marking it complete (resume later with ``resume=True``)."""
+        if self._closed:
+            return
+        self._closed = True
+        shutil.rmtree(getattr(self, "spool_dir", self.root / SPOOL_DIR), ignore_errors=True)
+        self._unlock()
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close()
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            if self._lock_fh is not None:
+                self._lock_fh.close()
+        except Exception:
+            pass
+
