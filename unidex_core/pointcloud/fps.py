@@ -1,0 +1,174 @@
+"""Farthest-point sampling (FPS): deterministic, with interchangeable backends (numpy, fpsample, open3d).
+
+``farthest_point_indices(xyz, n)`` returns the indices FPS picks: the start point, then each time
+the point farthest (Euclidean, xyz only) from all points picked so far. Backends:
+
+* ``"numpy"``: the exact O(P n) loop in pick order, ties to the lowest index; always available;
+* ``"fpsample"``: `fpsample <https://pypi.org/project/fpsample/>`_'s bucket KD-line FPS (QuickFPS),
+  by far the fastest on CPU. Deterministic for a given input, with the same spread as the exact
+  loop (minimum pairwise distance within a few %), but not the same indices: in fpsample 1.0.2 the
+  bucket variants do not honour ``start`` and reorder ties and near-ties;
+* ``"open3d"``: ``PointCloud.farthest_point_down_sample`` (open3d-cpu), exact FPS from ``start``,
+  returned in index order rather than pick order; kept for comparison, it is not faster than the
+  numpy loop on 2 cores and its import costs ~1 s.
+
+``backend="auto"`` takes fpsample when it imports, else numpy (measured in
+``benchmarks/pointcloud.py``; see docs/pointcloud.md). ``farthest_point_sample`` pads by
+repetition when there are fewer than ``n`` points and returns how many are real.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from functools import lru_cache
+
+import numpy as np
+
+from unidex_core.errors import InputError, UnknownNameError
+
+__all__ = ["FPS_BACKENDS", "available_fps_backends", "farthest_point_indices", "farthest_point_sample"]
+
+FPS_BACKENDS = ("fpsample", "numpy", "open3d")
+"""Names accepted by ``backend`` (besides ``"auto"``), fastest first."""
+
+
+@lru_cache(maxsize=None)
+def _importable(module: str) -> bool:
+    try:
+        if importlib.util.find_spec(module) is None:
+            return False
+        importlib.import_module(module)  # open3d can be installed yet fail to load its shared libraries
+        return True
+    except Exception:
+        return False
+
+
+def available_fps_backends() -> tuple[str, ...]:
+    """The backends that work in this environment, fastest first (``"numpy"`` is always there)."""
+    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable(b))
+
+
+def _resolve(backend: str) -> str:
+    if backend == "auto":
+        return "fpsample" if _importable("fpsample") else "numpy"
+    if backend not in FPS_BACKENDS:
+        raise UnknownNameError("FPS backend", backend, ("auto", *FPS_BACKENDS))
+    if backend != "numpy" and not _importable(backend):
+        from unidex_core._optional import require
+
+        require(backend, f"farthest-point sampling with backend '{backend}'")
+        raise InputError(f"FPS backend '{backend}' is installed but does not load")  # pragma: no cover
+    return backend
+
+
+def _fps_numpy(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
+    cols = [np.ascontiguousarray(xyz[:, k], dtype=np.float64) for k in range(3)]
+    d = np.full(len(xyz), np.inf)
+    tmp, acc = np.empty_like(d), np.empty_like(d)
+    idx = np.empty(n, dtype=np.int64)
+    j = start
+    for i in range(n):
+        idx[i] = j
+        np.subtract(cols[0], cols[0][j], out=acc)
+        np.multiply(acc, acc, out=acc)
+        for c in cols[1:]:
+            np.subtract(c, c[j], out=tmp)
+            np.multiply(tmp, tmp, out=tmp)
+            acc += tmp
+        np.minimum(d, acc, out=d)
+        j = int(d.argmax())
+    return idx
+
+
+def _fpsample_height(p: int) -> int:
+    """KD-line tree height: buckets of ~512 points (h = 9 at 307k points, 7 at 77k)."""
+    return int(np.clip(np.floor(np.log2(max(p, 2))) - 9, 1, 9))
+
+
+def _fps_fpsample(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
+    import fpsample
+
+    pc = np.ascontiguousarray(xyz, dtype=np.float32)
+    h = _fpsample_height(len(pc))
+    if 2 ** h > len(pc) or len(pc) < 64:
+        return np.asarray(fpsample.fps_sampling(pc, n, start_idx=start), dtype=np.int64)
+    return np.asarray(fpsample.bucket_fps_kdline_sampling(pc, n, h=h, start_idx=start), dtype=np.int64)
+
+
+def _fps_open3d(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
+    import open3d as o3d
+
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(xyz, dtype=np.float64)))
+    # open3d returns points, not indices: carry each point's index in its colour channel (exact < 2**53)
+    tag = np.zeros((len(xyz), 3))
+    tag[:, 0] = np.arange(len(xyz))
+    pcd.colors = o3d.utility.Vector3dVector(tag)
+    out = pcd.farthest_point_down_sample(n, start)
+    return np.asarray(out.colors)[:, 0].round().astype(np.int64)
+
+
+_IMPL = {"numpy": _fps_numpy, "fpsample": _fps_fpsample, "open3d": _fps_open3d}
+
+
+def _xyz_of(points) -> np.ndarray:
+    p = np.asarray(points)
+    if p.ndim != 2 or p.shape[1] < 3:
+        raise InputError(f"points must have shape (P, D) with D >= 3 (xyz first), got {p.shape}")
+    return p[:, :3]
+
+
+def _start_index(p: int, start: int | None, rng) -> int:
+    if rng is not None:
+        return int(np.random.default_rng(rng).integers(p))
+    s = 0 if start is None else int(start)
+    if not 0 <= s < p:
+        raise InputError(f"FPS start index {s} is outside [0, {p})")
+    return s
+
+
+def farthest_point_indices(points, n: int, *, start: int | None = 0, rng=None, backend: str = "auto") -> np.ndarray:
+    """Indices of ``min(n, P)`` farthest-point samples, in pick order.
+
+    Args:
+        points: ``(P, D)``, xyz in the first three columns (other columns are ignored).
+        n: how many to pick.
+        start: index of the first pick (deterministic default 0).
+        rng: a seed or ``np.random.Generator``; when given, the start index is drawn from it instead.
+        backend: ``"auto"`` or one of :data:`FPS_BACKENDS`.
+
+    Returns:
+        ``(min(n, P),) int64`` distinct indices (pick order for numpy; see the module docstring for
+        the others). When ``P <= n`` every point is returned in its original order.
+    """
+    xyz = _xyz_of(points)
+    if n < 1:
+        raise InputError(f"FPS needs n >= 1 points, got {n}")
+    p = len(xyz)
+    if p <= n:
+        return np.arange(p, dtype=np.int64)
+    if not np.isfinite(xyz).all():
+        raise InputError("points contain NaN or inf coordinates; drop them before FPS")
+    name = _resolve(backend)
+    return _IMPL[name](xyz, int(n), _start_index(p, start, rng))
+
+
+def farthest_point_sample(points, n: int, *, start: int | None = 0, rng=None,
+                          backend: str = "auto") -> tuple[np.ndarray, int]:
+    """Exactly ``n`` points chosen by FPS, padded by repetition when there are fewer.
+
+    Args: as :func:`farthest_point_indices`.
+
+    Returns:
+        ``(samples (n, D) with the dtype of points, n_real)``: ``n_real = min(n, P)`` distinct
+        points first, then (when ``P < n``) the same points repeated cyclically. With ``P = 0`` the
+        samples are zeros and ``n_real = 0``.
+    """
+    pts = np.asarray(points)
+    _xyz_of(pts)
+    idx = farthest_point_indices(pts, n, start=start, rng=rng, backend=backend)
+    if len(idx) == 0:
+        return np.zeros((n, pts.shape[1]), dtype=pts.dtype), 0
+    real = len(idx)
+    if real < n:
+        idx = np.resize(idx, n)  # cyclic repetition
+    return pts[idx], real
