@@ -13,7 +13,7 @@ pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugi
 from unidex_core.sources import SourceReader, open_reader  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL, ManoNotFoundError  # noqa: E402
 from unidex_core.sources.mp4 import write_mp4_header  # noqa: E402
-from unidex_core.testing.fixtures.taco import FPS, K, SIZE, write_taco  # noqa: E402
+from unidex_core.testing.fixtures.taco import FPS, SIZE, K, write_taco  # noqa: E402
 from unidex_sources.taco.reader import TacoReader, instruction, parse_triplet  # noqa: E402
 
 TOL = 1e-5
@@ -74,7 +74,8 @@ def test_images_depth_language_and_fps(fx):
             np.testing.assert_allclose(f.depth(), fx.depth_m[sid][f.index], atol=1e-6)  # 0.25 mm units
             assert f.mask is None and set(f.modalities) == {"rgb", "depth", "hands"}
     assert parse_triplet("(stir, spoon, bowl)") == ("stir", "spoon", "bowl")
-    assert parse_triplet("stir spoon bowl") is None and instruction("(cut, knife, apple)") == "cut the apple with the knife"
+    assert parse_triplet("stir spoon bowl") is None
+    assert instruction("(cut, knife, apple)") == "cut the apple with the knife"
 
 
 def test_fps_and_native_size_come_from_the_video(fx):
@@ -134,7 +135,8 @@ def test_truncated_pose_file_and_wrong_units(fx):
     d["00001"]["hand_trans"] = d["00001"]["hand_trans"] * 1000  # millimetres
     with open(fx.folder(b, "Hand_Poses") / "left_hand.pkl", "wb") as f:
         pickle.dump(d, f)
-    write_png(fx.folder(b, "Egocentric_Depth_Videos") / "depthframes" / "00000.png", np.ones((SIZE[1], SIZE[0]), np.uint8))
+    eight_bit = np.ones((SIZE[1], SIZE[0]), np.uint8)
+    write_png(fx.folder(b, "Egocentric_Depth_Videos") / "depthframes" / "00000.png", eight_bit)
     reader = TacoReader(mano_dir=fx.mano_dir)
     msgs = {p.sequence: [] for p in reader.problems(fx.root)}
     for p in reader.problems(fx.root):
@@ -180,3 +182,14 @@ def test_plugin_registers_and_detects(fx, unidex_registry):
     assert reg.sources.get("taco").reader == "unidex_sources.taco.reader:TacoReader"
     assert reg.detect_source(fx.root) == "taco" and reg.detect_source(fx.mano_dir) is None
     assert len(open_reader("taco", mano_dir=str(fx.mano_dir)).sequences(fx.root)) == 2
+
+
+def test_a_missing_left_model_is_a_problem_not_a_crash(fx, tmp_path):
+    import shutil
+
+    only_right = tmp_path / "mano_right_only"
+    only_right.mkdir()
+    shutil.copy(fx.mano_dir / "MANO_RIGHT.pkl", only_right)
+    reader = TacoReader(mano_dir=only_right)
+    probs = reader.problems(fx.root)
+    assert len(probs) == 2 and all("left hand needs MANO" in p.message and "MANO_LEFT.pkl" in p.message for p in probs)

@@ -34,7 +34,13 @@ import numpy as np
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.geometry import transform_points
 from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence, scale_intrinsics
-from unidex_core.sources.mano import as_float_array, mano_layer, read_param_pickle, resolve_mano_dir
+from unidex_core.sources.mano import (
+    as_float_array,
+    load_mano_model,
+    mano_layer,
+    read_param_pickle,
+    resolve_mano_dir,
+)
 from unidex_sources.hoi4d.tasks import (
     CATEGORIES,
     LEFT_HAND_LABEL,
@@ -176,7 +182,8 @@ class Hoi4dReader(BaseSourceReader):
         self.mano_dir = resolve_mano_dir(self.config.get("mano_dir"))  # fails early, saying where to get MANO
         self.clip_mode = self.config.get("clips", "task")
         if self.clip_mode not in CLIP_MODES:
-            raise InputError(f"source 'hoi4d': option clips='{self.clip_mode}' is not valid; valid: {', '.join(CLIP_MODES)}")
+            raise InputError(f"source 'hoi4d': option clips='{self.clip_mode}' is not valid; "
+                             f"valid: {', '.join(CLIP_MODES)}")
         self._files: dict[str, _SeqFiles] = {}
 
     # -- protocol ---------------------------------------------------------------------------------
@@ -243,7 +250,8 @@ class Hoi4dReader(BaseSourceReader):
         if n == 0:
             return out + [Problem(sid, "error", "no frames: no align_rgb/*.jpg, align_depth/*.png or hand pickles")]
         if not files.rgb:
-            hint = f" ({files.video.name} present: decode it with the HOI4D toolkit's utils/decode.py)" if files.video else ""
+            hint = (f" ({files.video.name} present: decode it with the HOI4D toolkit's utils/decode.py)"
+                    if files.video else "")
             out.append(Problem(sid, "warning", f"no decoded colour frames in align_rgb/{hint}"))
         if files.depth:
             missing = sorted(set(range(n)) - set(files.depth))
@@ -276,6 +284,11 @@ class Hoi4dReader(BaseSourceReader):
         for side in ("right", "left"):
             _, hand_problems = self._hand_params(files, side)
             out.extend(Problem(sid, sev, msg) for sev, msg in hand_problems)
+            if any(x is not None for x in self._hand_params(files, side)[0]):
+                try:
+                    load_mano_model(side, self.mano_dir)
+                except UnidexError as e:
+                    out.append(Problem(sid, "error", f"the {side} hand needs MANO: {e}"))
         return out
 
     # -- files --------------------------------------------------------------------------------------
@@ -447,7 +460,7 @@ class Hoi4dReader(BaseSourceReader):
         except InputError:
             T_wc = np.broadcast_to(np.eye(4), (files.num_frames, 4, 4))  # reported by problems()
         fps = self._fps(files)[0]
-        probe = files.rgb.get(min(files.rgb)) if files.rgb else (files.depth.get(min(files.depth)) if files.depth else None)
+        probe = files.rgb[min(files.rgb)] if files.rgb else (files.depth[min(files.depth)] if files.depth else None)
         size = image_size(probe) if probe is not None else DEFAULT_SIZE
         info = self._video_info(files)
         if info is not None and all(info.size) and tuple(info.size) != tuple(size):
@@ -458,9 +471,12 @@ class Hoi4dReader(BaseSourceReader):
             kp_w = transform_points(T_wc, kp_c)
             hands[side] = (kp_w, T_wc @ T_c, valid)
         c = int(files.key[2][1:])
-        colours = [palette_colour(RIGHT_HAND_LABEL)] + ([palette_colour(LEFT_HAND_LABEL[c])] if c in LEFT_HAND_LABEL else [])
+        colours = [palette_colour(RIGHT_HAND_LABEL)]
+        if c in LEFT_HAND_LABEL:
+            colours.append(palette_colour(LEFT_HAND_LABEL[c]))
         for i in range(start, end):
-            obs = {side: (HandObs(kp[i], T[i], True) if v[i] else HandObs.missing()) for side, (kp, T, v) in hands.items()}
+            obs = {side: (HandObs(kp[i], T[i], True) if v[i] else HandObs.missing())
+                   for side, (kp, T, v) in hands.items()}
             yield Frame(
                 index=i,
                 timestamp_s=i / fps,

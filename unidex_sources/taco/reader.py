@@ -32,7 +32,13 @@ import numpy as np
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.geometry import invert_transform
 from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence, scale_intrinsics
-from unidex_core.sources.mano import as_float_array, mano_layer, read_param_pickle, resolve_mano_dir
+from unidex_core.sources.mano import (
+    as_float_array,
+    load_mano_model,
+    mano_layer,
+    read_param_pickle,
+    resolve_mano_dir,
+)
 
 __all__ = ["TacoReader", "MANO_SETTINGS", "DEPTH_UNITS_PER_METRE", "DOCUMENTED_FPS", "looks_like_taco",
            "parse_triplet"]
@@ -194,6 +200,11 @@ class TacoReader(BaseSourceReader):
         for side in ("right", "left"):
             _, problems = self._hand_params(files, side, n)
             out.extend(Problem(sid, sev, msg) for sev, msg in problems)  # type: ignore[arg-type]
+            if any(x is not None for x in self._hand_params(files, side, n)[0][0]):
+                try:
+                    load_mano_model(side, self.mano_dir)
+                except UnidexError as e:
+                    out.append(Problem(sid, "error", f"the {side} hand needs MANO: {e}"))
         return out
 
     # -- files --------------------------------------------------------------------------------------
@@ -297,7 +308,8 @@ class TacoReader(BaseSourceReader):
         try:
             data = read_param_pickle(pose_file, allow_torch=True)
             if not isinstance(data, dict):
-                raise InputError(f"{pose_file}: expected a dict keyed by 5-digit frame numbers, got {type(data).__name__}")
+                raise InputError(f"{pose_file}: expected a dict keyed by 5-digit frame numbers, "
+                                 f"got {type(data).__name__}")
             if shape_file is None:
                 raise InputError(f"{side}_hand_shape.pkl not found (the hand's MANO shape)")
             shape = read_param_pickle(shape_file, allow_torch=True)
@@ -320,8 +332,8 @@ class TacoReader(BaseSourceReader):
                 bad.append(f"{e}")
                 continue
             if np.linalg.norm(trans) > 50.0:
-                bad.append(f"frame {i + 1:05d} hand_trans {trans.round(2).tolist()} is far from the origin; TACO stores "
-                           "metres (wrong unit?)")
+                bad.append(f"frame {i + 1:05d} hand_trans {trans.round(2).tolist()} is far from the origin; "
+                           "TACO stores metres (wrong unit?)")
                 continue
             params[i] = (pose, trans)
         if bad:
