@@ -158,3 +158,28 @@ def test_corrupt_pickle_is_an_input_error(tmp_path):
     (tmp_path / "MANO_RIGHT.pkl").write_bytes(pickle.dumps({"v_template": np.zeros((778, 3))}, protocol=2))
     with pytest.raises(InputError, match="missing field"):
         load_mano_model("right", tmp_path)
+
+
+@pytest.mark.parametrize("flat,pca", [(True, False), (False, True)])
+def test_matches_smplx_when_installed(tmp_path, flat, pca):
+    """Cross-check against smplx's MANO (an independent implementation) on the fake model."""
+    smplx = pytest.importorskip("smplx", reason="smplx is not installed (optional cross-check)")
+    torch = pytest.importorskip("torch")
+    sparse = pytest.importorskip("scipy.sparse")
+    from unidex_core.sources.mano import ManoModel
+
+    rng = np.random.default_rng(5)
+    for side in ("right", "left"):
+        arrays = fake_mano_arrays(side)
+        with open(tmp_path / f"MANO_{side.upper()}.pkl", "wb") as f:  # plain pickle: smplx cannot read chumpy
+            pickle.dump({**arrays, "J_regressor": sparse.csc_matrix(arrays["J_regressor"])}, f)
+        ref_layer = smplx.MANO(str(tmp_path), is_rhand=side == "right", use_pca=pca, num_pca_comps=12,
+                               flat_hand_mean=flat)
+        go, hp = rng.normal(scale=0.7, size=(4, 3)), rng.normal(scale=0.4, size=(4, 12 if pca else 45))
+        be, tr = rng.normal(size=(4, 10)), rng.normal(scale=0.2, size=(4, 3))
+        ref = ref_layer(global_orient=torch.tensor(go).float(), hand_pose=torch.tensor(hp).float(),
+                        betas=torch.tensor(be).float(), transl=torch.tensor(tr).float(), return_verts=True)
+        ours = ManoLayer(ManoModel.from_dict(arrays, side), use_pca=pca, ncomps=12, flat_hand_mean=flat)(
+            np.c_[go, hp], betas=be, trans=tr, return_vertices=True)
+        np.testing.assert_allclose(ours.joints, ref.joints.detach().numpy()[:, :16], atol=1e-6)
+        np.testing.assert_allclose(ours.vertices, ref.vertices.detach().numpy(), atol=1e-6)
