@@ -16,6 +16,10 @@ manopth's ``use_pca=False, flat_hand_mean=True, center_idx=0`` (the wrist lands 
 Depth PNGs are uint16 in 0.25 mm (4000 per metre). Decoded frames are what the reader consumes;
 decode the videos with the official ffmpeg commands (TACO README) into ``colorframes/`` and
 ``depthframes/`` next to them.
+
+``T_world_hand`` follows the wrist convention of the official UniDex code for TACO
+(:func:`taco_wrist_frame`), the frame the shipped per-(TACO, hand) dummy-base offsets were
+calibrated against, rather than MANO's global orient.
 """
 
 from __future__ import annotations
@@ -32,7 +36,26 @@ import numpy as np
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.geometry import invert_transform
 from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence, scale_intrinsics
-from unidex_core.sources.mano import (
+def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
+    """``(..., 21, 3)`` keypoints -> ``(..., 4, 4)`` wrist poses, the official UniDex TACO convention.
+
+    ``x = n(mean(J8, J11, J14) - J0)``, ``z = n(x cross (J11 - J8))``, ``y = n(z cross x)``, origin ``J0``
+    (manopth order: J8 index tip, J11 middle DIP, J14 ring PIP — reproduced as the official code has it).
+    """
+    from unidex_core.geometry import make_transform
+
+    kp = np.asarray(keypoints, dtype=np.float64)
+
+    def n(v):
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+    x = n(kp[..., [8, 11, 14], :].mean(axis=-2) - kp[..., 0, :])
+    z = n(np.cross(x, kp[..., 11, :] - kp[..., 8, :]))
+    y = n(np.cross(z, x))
+    return make_transform(np.stack([x, y, z], axis=-1), kp[..., 0, :])
+
+
+from unidex_core.sources.mano import (  # noqa: E402
     as_float_array,
     load_mano_model,
     mano_layer,
@@ -355,7 +378,8 @@ class TacoReader(BaseSourceReader):
             idx = np.flatnonzero(valid)
             out = layer(np.stack([params[i][0] for i in idx]), betas=betas,
                         trans=np.stack([params[i][1] for i in idx]))
-            kp[idx], T[idx] = out.keypoints, out.T_params_wrist
+            kp[idx] = out.keypoints
+            T[idx] = taco_wrist_frame(out.keypoints)
         return kp, T, valid
 
     # -- frames -------------------------------------------------------------------------------------
