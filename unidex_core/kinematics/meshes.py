@@ -198,8 +198,9 @@ def _load_geometry(path: str, mtime: int) -> HandGeometry:
             m = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
             links.append(LinkGeometry(name, np.asarray(m.vertices, dtype=np.float64),
                                       np.asarray(m.faces, dtype=np.int64), closed))
-    if not links:
-        raise SpecError(path, "no link has <visual> geometry; nothing to draw or sample")
+    if not links:  # a kinematics-only URDF: empty geometry (pictures fall back to a stick figure)
+        e3, ei = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        return HandGeometry(path, (), e3, ei.reshape(0, 3), ei, ei, np.zeros(0), np.zeros(0, dtype=bool))
     nv = np.cumsum([0] + [len(g.vertices) for g in links])
     vertices = np.concatenate([g.vertices for g in links])
     faces = np.concatenate([g.faces + nv[i] for i, g in enumerate(links)])
@@ -218,12 +219,23 @@ def hand_geometry(spec: HandSpec, side: str) -> HandGeometry:
     return load_urdf_geometry(spec.urdf_path(side))  # type: ignore[arg-type]
 
 
+def _require_geometry(spec: HandSpec, side: str) -> HandGeometry:
+    geo = hand_geometry(spec, side)
+    if not geo.links:
+        raise SpecError(geo.urdf, "no link has <visual> geometry; there is no surface to mesh or sample")
+    return geo
+
+
 def _stack_poses(geo: HandGeometry, link_poses: Mapping[str, Any], what: str) -> tuple[np.ndarray, bool]:
     """``link -> (B,4,4) | (4,4)`` -> ``(B, L, 4, 4)`` for the links with geometry; and whether batched."""
     missing = [n for n in geo.link_names if n not in link_poses]
     if missing:
         raise InputError(f"{what}: link_poses lacks link(s) {missing} (has {sorted(link_poses)[:8]}...)")
     mats = [np.asarray(link_poses[n], dtype=np.float64) for n in geo.link_names]
+    if not mats:  # no geometry: only the batch shape matters
+        any_pose = np.asarray(next(iter(link_poses.values()), np.eye(4)))
+        batched = any_pose.ndim == 3
+        return np.zeros((any_pose.shape[0] if batched else 1, 0, 4, 4)), batched
     shapes = {m.shape for m in mats}
     if len(shapes) != 1:
         raise InputError(f"{what}: link poses have different shapes {sorted(shapes)}")
@@ -268,6 +280,7 @@ def posed_mesh(spec: HandSpec, side: str, link_poses: Mapping[str, Any], index: 
     """
     import trimesh
 
+    _require_geometry(spec, side)
     verts, faces = posed_vertices(spec, side, link_poses)
     if verts.ndim == 3:
         if not -verts.shape[0] <= index < verts.shape[0]:
@@ -291,25 +304,36 @@ def _body_samples(path: str, mtime: int, n: int, seed: int) -> tuple[np.ndarray,
     r1[flip], r2[flip] = 1.0 - r1[flip], 1.0 - r2[flip]
     tri = geo.vertices[geo.faces[face]]
     pts = tri[:, 0] + r1[:, None] * (tri[:, 1] - tri[:, 0]) + r2[:, None] * (tri[:, 2] - tri[:, 0])
-    pts.setflags(write=False)
     link = geo.face_link[face]
+    pts.setflags(write=False)
+    link.setflags(write=False)
     return pts, link
 
 
-def sample_surface(spec: HandSpec, side: str, link_poses: Mapping[str, Any], n: int, seed: int = 0) -> np.ndarray:
+def sample_surface(spec: HandSpec, side: str, link_poses: Mapping[str, Any], n: int, seed: int = 0,
+                   return_links: bool = False):
     """``n`` points on the posed hand's surface, uniform by area, deterministic in ``seed``.
 
     The points are drawn once on the unposed links and carried along by the link poses, so the
     same ``(n, seed)`` gives the same body points for every configuration (point ``i`` of frame ``t``
     and of frame ``t+1`` are the same spot on the hand).
 
+    Args:
+        link_poses: ``T_base_link`` per link, ``(B, 4, 4)`` or ``(4, 4)``.
+        return_links: also return, per point, the index ``(n,)`` of its link in
+            ``hand_geometry(spec, side).link_names``.
+
     Returns:
-        ``(n, 3)`` for ``(4, 4)`` poses, ``(B, n, 3)`` for ``(B, 4, 4)`` poses.
+        ``(n, 3)`` for ``(4, 4)`` poses, ``(B, n, 3)`` for ``(B, 4, 4)`` poses (and the link indices).
+
+    Raises:
+        SpecError: the URDF has no visual geometry. InputError: bad ``n`` or poses.
     """
-    if int(n) != n or n < 0:
+    if isinstance(n, bool) or int(n) != n or n < 0:
         raise InputError(f"n must be a non-negative integer, got {n!r}")
-    geo = hand_geometry(spec, side)
+    geo = _require_geometry(spec, side)
     T, batched = _stack_poses(geo, link_poses, f"hand '{spec.name}' side '{side}'")
     pts, link = _body_samples(geo.urdf, os.stat(geo.urdf).st_mtime_ns, int(n), int(seed))
     out = _pose_points(geo, T, pts, link)
-    return out if batched else out[0]
+    out = out if batched else out[0]
+    return (out, np.array(link)) if return_links else out

@@ -180,29 +180,55 @@ def _zbuffer(tri: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
     """Rasterise triangles ``(F, 3, 3)`` (pixel x, pixel y, depth; larger depth = nearer) into an
     ``n x n`` image; returns the index of the visible face per pixel ``(n, n)`` (-1: background).
 
-    Row ``i`` is pixel-centre y = ``i + 0.5``. Only faces with ``keep`` are drawn.
+    Row ``i`` is pixel-centre y = ``i + 0.5``. Only faces with ``keep`` are drawn. Vectorised over
+    triangles of similar bounding-box size; each pixel keeps the nearest candidate.
     """
-    depth = np.full((n, n), -np.inf)
-    face = np.full((n, n), -1, dtype=np.int64)
+    depth = np.full(n * n, -np.inf)
+    face = np.full(n * n, -1, dtype=np.int64)
     x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]
     area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
-    lo = np.floor(tri[..., :2].min(1) - 0.5).astype(int) + 1  # first pixel centre inside the bbox
-    hi = np.floor(tri[..., :2].max(1) - 0.5).astype(int)
+    lo = np.floor(tri[..., :2].min(1) - 0.5).astype(np.int64) + 1  # first pixel centre inside the bbox
+    hi = np.floor(tri[..., :2].max(1) - 0.5).astype(np.int64)
     lo, hi = np.clip(lo, 0, n - 1), np.clip(hi, -1, n - 1)
     todo = keep & (np.abs(area) > 1e-12) & (hi >= lo).all(1)
-    for f in np.flatnonzero(todo):
-        (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = x[f], y[f], z[f]
-        px = np.arange(lo[f, 0], hi[f, 0] + 1) + 0.5
-        py = (np.arange(lo[f, 1], hi[f, 1] + 1) + 0.5)[:, None]
-        w0 = ((x1 - px) * (y2 - py) - (x2 - px) * (y1 - py)) / area[f]
-        w1 = ((x2 - px) * (y0 - py) - (x0 - px) * (y2 - py)) / area[f]
+
+    def splat(f: np.ndarray, px: np.ndarray, py: np.ndarray, valid: np.ndarray) -> None:
+        """Candidates: faces ``f (T,)`` at pixel centres ``px``, ``py`` (broadcast to ``(T, a, b)``)."""
+        (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = ([v[f][:, k, None, None] for k in range(3)] for v in (x, y, z))
+        a = area[f][:, None, None]
+        w0 = ((x1 - px) * (y2 - py) - (x2 - px) * (y1 - py)) / a
+        w1 = ((x2 - px) * (y0 - py) - (x0 - px) * (y2 - py)) / a
         w2 = 1.0 - w0 - w1
         zz = w0 * z0 + w1 * z1 + w2 * z2
-        win = (slice(lo[f, 1], hi[f, 1] + 1), slice(lo[f, 0], hi[f, 0] + 1))
-        upd = (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9) & (zz > depth[win])
-        depth[win][upd] = zz[upd]
-        face[win][upd] = f
-    return face
+        ok = valid & (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
+        pix = (np.floor(py).astype(np.int64) * n + np.floor(px).astype(np.int64))
+        pix, zz = np.broadcast_to(pix, ok.shape)[ok], zz[ok]
+        ff = np.broadcast_to(f[:, None, None], ok.shape)[ok]
+        order = np.lexsort((zz, pix))  # per pixel, nearest last
+        pix_s = pix[order]
+        last = order[np.r_[pix_s[1:] != pix_s[:-1], True]] if len(order) else order
+        win = zz[last] > depth[pix[last]]
+        depth[pix[last][win]] = zz[last][win]
+        face[pix[last][win]] = ff[last][win]
+
+    # group triangles by bounding-box size (powers of two) and rasterise each group at once
+    span = hi - lo + 1
+    bins = np.maximum(2, 2 ** np.ceil(np.log2(np.maximum(span, 1)))).astype(np.int64)
+    todo_idx = np.flatnonzero(todo)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for f, (bw, bh) in zip(todo_idx, bins[todo_idx]):
+        groups.setdefault((int(bw), int(bh)), []).append(int(f))
+    for (bw, bh), members in groups.items():
+        members_arr = np.array(members)
+        chunk = max(1, 2_000_000 // (bw * bh))
+        gx, gy = np.arange(bw) + 0.5, np.arange(bh) + 0.5
+        for k in range(0, len(members_arr), chunk):
+            f = members_arr[k:k + chunk]
+            px = lo[f, 0][:, None, None] + gx[None, None, :]
+            py = lo[f, 1][:, None, None] + gy[None, :, None]
+            valid = (px < hi[f, 0][:, None, None] + 1) & (py < hi[f, 1][:, None, None] + 1)
+            splat(f, px, py, valid)
+    return face.reshape(n, n)
 
 
 def _shaded_image(tri: np.ndarray, keep: np.ndarray, colour: np.ndarray, face_link: np.ndarray, half: float,
@@ -261,10 +287,16 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
     normal *= np.sign(normal[:, 2:3] + 1e-12)  # face the viewer (open meshes may be wound either way)
     light = _unit(np.array([-0.35, 0.45, 1.0]))
     shade = 0.45 + 0.55 * np.clip(normal @ light, 0.0, 1.0)
-    link_rgb = np.array([to_rgb(FINGER_COLOURS[finger_of.get(g.link, "palm")]) for g in geo.links])
+    link_rgb = np.array([to_rgb(FINGER_COLOURS[finger_of.get(g.link, "palm")]) for g in geo.links]).reshape(-1, 3)
     colour = np.clip(link_rgb[geo.face_link] * shade[:, None], 0, 1)
-    ax.imshow(_shaded_image(tri, front, colour, geo.face_link, half, pixels), extent=(-half, half, -half, half),
-              origin="lower", interpolation="bilinear", zorder=1)
+    if geo.links:
+        ax.imshow(_shaded_image(tri, front, colour, geo.face_link, half, pixels),
+                  extent=(-half, half, -half, half), origin="lower", interpolation="bilinear", zorder=1)
+    else:  # a URDF without visuals: a stick figure of the kinematic tree
+        for j in info.joints:
+            seg = view.project(np.stack([poses[j.parent][:3, 3], poses[j.child][:3, 3]]))
+            c = FINGER_COLOURS[finger_of.get(j.child, "palm")]
+            ax.plot(seg[:, 0], seg[:, 1], "-", color=c, lw=4, solid_capstyle="round", zorder=1)
 
     # --- what gets a label: fingertips always, joints (FAAS slots) in the panel with_slots ----------
     labels: list[dict] = []
@@ -306,7 +338,7 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
     # --- place the labels outside the hand, apart from each other, with leader lines ---------------
     anchor = np.stack([lb["anchor"] for lb in labels])
     box = np.stack([_label_box(lb["text"], lb["fontsize"], pt) for lb in labels])
-    centre = view.project(np.stack([poses[lk][:3, 3] for lk in geo.link_names])).mean(0)[:2]
+    centre = view.project(np.stack([poses[lk][:3, 3] for lk in (geo.link_names or info.links)])).mean(0)[:2]
     away = anchor - centre
     away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
     gap = np.array([0.05 if lb["tip"] else 0.09 for lb in labels])[:, None] * scale
@@ -386,7 +418,8 @@ def hand_picture(spec: HandSpec, path: str | Path, sides: Iterable[str] | None =
         geo = hand_geometry(spec, side)
         keep = np.isin(geo.vertex_link, [i for i, g in enumerate(geo.links) if g.link in hand_links])
         verts, _ = posed_vertices(spec, side, both)
-        verts = verts[:, keep] if keep.any() else verts
+        origins = np.stack([both[lk][:, :3, 3] for lk in sorted(hand_links)], axis=1)  # (2, L, 3)
+        verts = np.concatenate([verts[:, keep], origins], axis=1)
         panels = (("open", 0, *_VIEW_OPEN), ("half-closed (mid-range)", 1, *_VIEW_HALF))
         views = []
         size = 0.0
