@@ -193,10 +193,27 @@ def test_render_box_occludes_plane_and_silhouette_is_exact():
         assert abs(int(near.sum()) - int(front.sum())) <= 2 * (H + W) // 4
 
 
+def uv_sphere(radius, centre, n_lat=40, n_lon=80):
+    """A closed latitude-longitude sphere ``(V, 3), (F, 3)``, poles on the optical axis."""
+    th = np.linspace(0, np.pi, n_lat + 1)[1:-1]
+    ph = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    ring = np.stack([np.outer(np.sin(th), np.cos(ph)), np.outer(np.sin(th), np.sin(ph)),
+                     np.repeat(np.cos(th)[:, None], n_lon, 1)], -1).reshape(-1, 3)
+    v = np.concatenate([[[0, 0, 1]], ring, [[0, 0, -1]]]) * radius + centre
+    faces, last = [], len(v) - 1
+    for j in range(n_lon):
+        k = (j + 1) % n_lon
+        faces.append([0, 1 + j, 1 + k])
+        faces.append([last, 1 + (n_lat - 2) * n_lon + k, 1 + (n_lat - 2) * n_lon + j])
+        for i in range(n_lat - 2):
+            a, b = 1 + i * n_lon, 1 + (i + 1) * n_lon
+            faces += [[a + j, b + j, b + k], [a + j, b + k, a + k]]
+    return v, np.array(faces)
+
+
 def test_render_sphere_centre_depth_and_empty_background():
-    trimesh = pytest.importorskip("trimesh")
-    m = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
-    depth = render_depth(m.vertices + [0.0, 0.0, 0.3], m.faces, K, (W, H))
+    V, F = uv_sphere(0.05, [0.0, 0.0, 0.3])
+    depth = render_depth(V, F, K, (W, H))
     c = depth[60, 80]  # pixel ray (0.0033, 0.0033, 1): almost the pole
     assert 0.25 <= c <= 0.252
     hit = np.isfinite(depth)
@@ -380,3 +397,49 @@ def test_scene_point_cloud_replaces_human_hand_by_robot_hand():
     # everything farther than 1.15 m: an empty, zero-padded cloud
     far, real = scene_point_cloud(np.full((H, W), 2.0, np.float32), rgb, K, n_points=100, return_count=True)
     assert real == 0 and far.shape == (100, 6) and not far.any()
+
+
+def raycast_depth(V, F, rays):
+    """Brute-force reference: nearest ray-triangle hit (Moller-Trumbore) for rays ``(R, 3)`` with z = 1."""
+    a, e1, e2 = V[F[:, 0]], V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    out = np.full(len(rays), np.inf)
+    for s in range(0, len(rays), 256):
+        r = rays[s:s + 256, None, :]
+        p = np.cross(r, e2[None])
+        det = (e1[None] * p).sum(-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            u = (-a[None] * p).sum(-1) * inv
+            q = np.cross(-a[None], e1[None])
+            v = (r * q).sum(-1) * inv
+            t = (e2[None] * q).sum(-1) * inv
+        hit = (np.abs(det) > 1e-15) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        out[s:s + 256] = np.where(hit, t, np.inf).min(1)  # t is z for rays with z = 1
+    return out
+
+
+def test_render_posed_hand_mesh_matches_ray_casting(example_spec):
+    pytest.importorskip("trimesh")
+    from unidex_core.kinematics.meshes import posed_vertices
+    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.render import preview_configurations
+
+    side = "right"
+    info = example_spec.urdf_info(side)
+    _, q_half = preview_configurations(example_spec, side)  # fingers half closed: self-occlusion
+    poses = link_poses_numpy(info, dict(zip(info.actuated_joints, q_half[:, None])), 1)
+    T_camera_base = make_transform(rotation_from_rpy([1.2, 0.3, -0.4]), [0.0, 0.0, 0.35])
+    poses = {k: T_camera_base @ v for k, v in poses.items()}  # T_camera_link
+    verts, faces = posed_vertices(example_spec, side, poses)
+    depth = render_depth(verts[0], faces, K, (W, H))
+    hit = np.isfinite(depth)
+    assert hit.sum() > 200 and (depth[hit] > 0.2).all() and (depth[hit] < 0.5).all()
+    uv = project(verts[0])
+    x0, y0 = np.maximum(np.floor(uv.min(0)).astype(int) - 1, 0)
+    x1, y1 = np.minimum(np.ceil(uv.max(0)).astype(int) + 1, [W - 1, H - 1])
+    assert not hit[:y0].any() and not hit[y1 + 1:].any() and not hit[:, :x0].any() and not hit[:, x1 + 1:].any()
+    win = (slice(y0, y1 + 1), slice(x0, x1 + 1))
+    ref = raycast_depth(verts[0], faces, pixel_rays()[win].reshape(-1, 3)).reshape(depth[win].shape)
+    np.testing.assert_array_equal(np.isfinite(depth[win]), np.isfinite(ref))  # the same silhouette
+    both = np.isfinite(ref)
+    np.testing.assert_allclose(depth[win][both], ref[both], rtol=1e-5)  # the same nearest surface
