@@ -10,7 +10,8 @@ Methods:
 
 * ``ours``: :class:`~unidex_core.retarget.SequenceRetargeter` with the default
   :class:`~unidex_core.retarget.RetargetConfig` (``ours-frame``: the stateless per-frame
-  :meth:`Retargeter.solve` on the same batch, for reference);
+  :meth:`Retargeter.solve` on the same batch; ``ours-smooth``: the sequence pass with
+  ``smoothing=2`` frames, the setting that trades fit to the noisy targets for low jitter);
 * ``pybullet``: ``calculateInverseKinematics2`` with the official UniDex settings (1000 iterations,
   residual 1e-3, damping 0.1, warm start from the previous frame, clip afterwards; hands with mimic
   joints use the official loop: 50 outer x 5 inner iterations, slaves overwritten, best kept);
@@ -45,7 +46,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_URDF = REPO.parent / "shared" / "reference" / "unidex-official" / "urdf" / "base"
-METHODS = ("ours", "ours-frame", "pybullet", "dex")
+METHODS = ("ours", "ours-frame", "ours-smooth", "pybullet", "dex")
 FPS = 30.0
 
 
@@ -98,7 +99,8 @@ def make_problem(spec, side: str, frames: int, seed: int, noise_mm: float) -> Pr
 class Row:
     method: str
     hand: str
-    fps: float | None = None
+    fps: float | None = None  # frames / median wall-clock seconds
+    fps_cpu: float | None = None  # frames / median process CPU seconds (robust to other jobs on the machine)
     err_mm: tuple[float, float, float] | None = None  # mean, p95, max vs noisy targets
     gt_err_mm: tuple[float, float, float] | None = None  # vs noise-free tips
     limit_viol: tuple[int, float] | None = None  # entries beyond a limit by > 1e-9 rad, largest excess
@@ -107,9 +109,10 @@ class Row:
     note: str = ""
     skipped: str | None = None
     timings: list[float] = field(default_factory=list)
+    cpu_timings: list[float] = field(default_factory=list)
 
 
-def score(row: Row, prob: Problem, q: np.ndarray, spec, seconds: list[float]) -> Row:
+def score(row: Row, prob: Problem, q: np.ndarray, spec, seconds: tuple[list[float], list[float]]) -> Row:
     import torch
 
     from unidex_core.kinematics import load_hand_model
@@ -125,8 +128,9 @@ def score(row: Row, prob: Problem, q: np.ndarray, spec, seconds: list[float]) ->
     excess = np.maximum(prob.lower - q, q - prob.upper)
     excess = np.where(np.isfinite(excess), excess, 0.0)
     mimic = np.abs(q - model.mimic.expand(model.mimic.reduce(q)))
-    row.fps = len(q) / float(np.median(seconds))
-    row.timings = [float(s) for s in seconds]
+    wall, cpu = seconds
+    row.fps, row.fps_cpu = len(q) / float(np.median(wall)), len(q) / float(np.median(cpu))
+    row.timings, row.cpu_timings = [float(s) for s in wall], [float(s) for s in cpu]
     row.err_mm, row.gt_err_mm = stats(e), stats(eg)
     row.limit_viol = (int((excess > 1e-9).sum()), float(max(excess.max(), 0.0)))
     row.mimic_err = float(np.nanmax(mimic)) if ok.any() else float("nan")
@@ -137,21 +141,22 @@ def score(row: Row, prob: Problem, q: np.ndarray, spec, seconds: list[float]) ->
 
 
 def timed(fn, repeats: int):
-    """Run ``fn`` ``repeats`` times; returns (last result, wall seconds per run)."""
-    out, secs = None, []
+    """Run ``fn`` ``repeats`` times; returns (last result, (wall seconds, process CPU seconds) per run)."""
+    out, wall, cpu = None, [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        secs.append(time.perf_counter() - t0)
-    return out, secs
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return out, (wall, cpu)
 
 
 # --- ours ------------------------------------------------------------------------------------------
-def run_ours(spec, prob: Problem, repeats: int, per_frame: bool = False):
+def run_ours(spec, prob: Problem, repeats: int, per_frame: bool = False, **config):
     from unidex_core.retarget import RetargetConfig, SequenceRetargeter
     from unidex_core.specs import Offset
 
-    rt = RetargetConfig(hand=spec, side=prob.side, offset=Offset()).build()
+    rt = RetargetConfig(hand=spec, side=prob.side, offset=Offset(), **config).build()
     T = np.broadcast_to(np.eye(4), (len(prob.tips), 4, 4))
     rt.solve(prob.tips[:8], T[:8])  # warm-up: torch kernels, constants (setup, not timed)
     if per_frame:
@@ -159,7 +164,7 @@ def run_ours(spec, prob: Problem, repeats: int, per_frame: bool = False):
         note = "Retargeter.solve (stateless, rest-pose start)"
     else:
         res, secs = timed(lambda: SequenceRetargeter(rt).process(prob.tips, T), repeats)
-        note = "SequenceRetargeter, default config"
+        note = "SequenceRetargeter, " + (", ".join(f"{k}={v}" for k, v in config.items()) or "default config")
     conv = float(res.converged.mean() * 100)
     return res.q, secs, f"{note}; {conv:.1f} % converged"
 
@@ -310,8 +315,8 @@ def fk_bound(spec, prob: Problem, repeats: int = 5) -> tuple[float, float]:
     model = load_hand_model(spec, prob.side)
     q = torch.as_tensor(prob.q_gt, dtype=torch.float64)
     model.tips_and_jacobian(q[:8])
-    _, s1 = timed(lambda: model.tips_and_jacobian(q, jacobian=False), repeats)
-    _, s2 = timed(lambda: model.tips_and_jacobian(q), repeats)
+    _, (_, s1) = timed(lambda: model.tips_and_jacobian(q, jacobian=False), repeats)
+    _, (_, s2) = timed(lambda: model.tips_and_jacobian(q), repeats)
     return len(q) / float(np.median(s1)), len(q) / float(np.median(s2))
 
 
@@ -327,18 +332,18 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
           f"{len(prob.tips)} frames; noise mean {np.linalg.norm(prob.tips - prob.tips_gt, axis=-1).mean() * 1000:.2f} mm; "
           f"ground-truth jitter {gt_jit:.4f} rad/frame", file=out)
     if bound:
-        print(f"   FK bound (our kernel, batch {len(prob.tips)}): {bound[0]:,.0f} frames/s positions, "
-              f"{bound[1]:,.0f} frames/s positions + Jacobian", file=out)
-    print(f"   {'method':<11}{'frames/s':>10}  {'err vs noisy mm':>22}  {'err vs clean GT mm':>22}  "
+        print(f"   FK bound (our kernel, one call on batch {len(prob.tips)}, CPU time): {bound[0]:,.0f} frames/s "
+              f"positions, {bound[1]:,.0f} frames/s positions + Jacobian", file=out)
+    print(f"   {'method':<12}{'frames/s':>17}  {'err vs noisy mm':>22}  {'err vs clean GT mm':>22}  "
           f"{'limit viol':>16}  {'mimic err':>9}  {'jitter (GT)':>16}", file=out)
-    print(f"   {'':<11}{'':>10}  {'mean    p95     max':>22}  {'mean    p95     max':>22}  "
+    print(f"   {'':<12}{'wall     CPU':>17}  {'mean    p95     max':>22}  {'mean    p95     max':>22}  "
           f"{'n / max rad':>16}  {'rad':>9}  {'rad/frame':>16}", file=out)
     for r in rows:
         if r.skipped:
-            print(f"   {r.method:<11}skipped: {r.skipped}", file=out)
+            print(f"   {r.method:<12}skipped: {r.skipped}", file=out)
             continue
         lv = f"{r.limit_viol[0]} / {r.limit_viol[1]:.1e}"
-        print(f"   {r.method:<11}{r.fps:>10,.0f}  {fmt3(r.err_mm):>22}  {fmt3(r.gt_err_mm):>22}  {lv:>16}  "
+        print(f"   {r.method:<12}{r.fps:>8,.0f} {r.fps_cpu:>8,.0f}  {fmt3(r.err_mm):>22}  {fmt3(r.gt_err_mm):>22}  {lv:>16}  "
               f"{r.mimic_err:9.1e}  {r.jitter:.4f} ({gt_jit:.4f})", file=out)
     for r in rows:
         if r.note and not r.skipped:
@@ -348,7 +353,7 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
     if ours is None:
         return
     for p in peers:
-        print(f"   ours/{p.method}: speed x{ours.fps / p.fps:,.1f}, mean err (noisy) x{ours.err_mm[0] / p.err_mm[0]:.2f}, "
+        print(f"   ours/{p.method}: speed x{ours.fps / p.fps:,.1f} (CPU time x{ours.fps_cpu / p.fps_cpu:,.1f}), mean err (noisy) x{ours.err_mm[0] / p.err_mm[0]:.2f}, "
               f"mean err (clean) x{ours.gt_err_mm[0] / p.gt_err_mm[0]:.2f}, jitter x{ours.jitter / p.jitter:.2f}",
               file=out)
     checks = [
@@ -360,6 +365,9 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
     for p in peers:
         checks.append((f"speed >= {need[p.method]:.0f} x {p.method} ({ours.fps / p.fps:.1f} x)",
                        ours.fps >= need[p.method] * p.fps))
+    smooth = next((r for r in rows if r.method == "ours-smooth" and not r.skipped), None)
+    if smooth is not None:
+        checks.append((f"ours-smooth jitter <= 1.2 x GT ({smooth.jitter / gt_jit:.2f} x)", smooth.jitter <= 1.2 * gt_jit))
     if peers:
         best = min(p.err_mm[0] for p in peers)
         checks.append((f"mean err <= best peer ({ours.err_mm[0]:.2f} vs {best:.2f} mm)", ours.err_mm[0] <= best))
@@ -442,6 +450,7 @@ def main(argv=None) -> int:
     runners = {
         "ours": lambda s, p, r: run_ours(s, p, r),
         "ours-frame": lambda s, p, r: run_ours(s, p, r, per_frame=True),
+        "ours-smooth": lambda s, p, r: run_ours(s, p, r, smoothing=2.0),
         "pybullet": run_pybullet,
         "dex": run_dex,
     }
