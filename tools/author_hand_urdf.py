@@ -12,8 +12,9 @@ main.urdf``). What is carried over and what is not:
   as a few numbers in ``hand.toml`` (``retarget``); our root link is the hand's base link;
 * dropped: inertials, collision shapes, meshes, ``<dynamics>``;
 * new: simple visual geometry of our own, enough for rendering and point clouds: a cylinder (with a
-  rounded end) from each link's origin to each of its child joints, a box hull over the joint origins for
-  palm-like links (three or more children), a sphere at knuckles whose child joint sits at the origin.
+  rounded end) from each link's origin to each of its child joints; for palm-like links (three or more
+  children) a box over the joint origins with its edges along the reference root frame's axes (the canonical
+  wrist axes: X into the palm, Z along the fingers); a sphere at knuckles whose child joint sits at the origin.
 
 Runtime code never reads the reference; the generated files are committed. Usage::
 
@@ -34,7 +35,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from unidex_core.geometry import rotation_from_rpy, rpy_from_rotation  # noqa: E402
+from unidex_core.geometry import rpy_from_rotation  # noqa: E402
+from unidex_core.kinematics.reference import link_poses_numpy  # noqa: E402
+from unidex_core.urdf_info import parse_urdf_info  # noqa: E402
 
 HANDS = ("Ability", "Allegro", "Inspire", "Leap", "Oymotion", "Shadow", "Wuji", "Xhand")
 # reference folder of each dataset calibration -> our source id
@@ -134,26 +137,24 @@ def _visual(origin_xyz, R, geometry: str, material: str) -> str:
             f"<geometry>{geometry}</geometry><material name=\"{material}\"/></visual>")
 
 
-def _palm_box(points: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Oriented (PCA) box around ``points`` ``(N, 3)`` padded by ``r``: (centre, R, size)."""
-    c = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - c)
-    R = vt.T.copy()
-    if np.linalg.det(R) < 0:
-        R[:, 2] *= -1
-    local = (points - c) @ R
+def _palm_box(points: np.ndarray, r: float, R_frame_link: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Box around ``points`` ``(N, 3)`` (link frame) padded by ``r``, its edges along the axes of a frame.
+
+    ``R_frame_link`` is the link's rotation in that frame (the reference's dummy base, whose axes are the
+    canonical wrist axes: X into the palm, Z along the fingers). Returns (centre, R_link_box, size).
+    """
+    local = points @ R_frame_link.T
     lo, hi = local.min(axis=0), local.max(axis=0)
-    size = np.maximum(hi - lo + 2 * r, 2.5 * r)
-    return c + R @ ((lo + hi) / 2), R, size
+    return R_frame_link.T @ ((lo + hi) / 2), R_frame_link.T, np.maximum(hi - lo + 2 * r, 2.5 * r)
 
 
-def link_visuals(name: str, kids: dict, rigid: set[str], palms: set[str], r: float) -> list[str]:
+def link_visuals(name: str, kids: dict, rigid: set[str], palms: set[str], r: float, R_frame: dict) -> list[str]:
     out = []
     ch = kids.get(name, [])
     far = [(c, p) for c, p, _ in ch if np.linalg.norm(p) > MIN_SEGMENT]
     if name in palms:
         pts = np.array([np.zeros(3)] + [p for _, p in far])
-        c, R, size = _palm_box(pts, r)
+        c, R, size = _palm_box(pts, r, R_frame[name])
         out.append(_visual(c, R, f'<box size="{_vec(size)}"/>', "unidex_palm"))
         return out
     radius = 1.6 * r if name in rigid else r
@@ -175,6 +176,9 @@ def author(ref_path: Path, robot_name: str, source_label: str) -> str:
     rigid = _rigid_to_root(ref.base, joints)
     palms = {lk for lk, ch in kids.items() if sum(np.linalg.norm(p) > MIN_SEGMENT for _, p, _ in ch) >= 3}
     r = _finger_radius(kids, sorted(palms))
+    # link orientations in the reference's root frame at the zero configuration (palm boxes follow its axes)
+    poses = link_poses_numpy(parse_urdf_info(ref_path.read_text(encoding="utf-8"), str(ref_path)), {}, 1)
+    R_frame = {lk: T[0, :3, :3] for lk, T in poses.items()}
     lines = [
         '<?xml version="1.0"?>',
         f"<!-- {robot_name}: authored by tools/author_hand_urdf.py for the UniDex project. Kinematics (link and",
@@ -191,7 +195,7 @@ def author(ref_path: Path, robot_name: str, source_label: str) -> str:
         if el.tag == "link":
             if name == ref.root:
                 continue
-            vis = link_visuals(name, kids, rigid, palms, r)
+            vis = link_visuals(name, kids, rigid, palms, r, R_frame)
             lines += [f'  <link name="{name}">', *vis, "  </link>"] if vis else [f'  <link name="{name}"/>']
             continue
         if el is ref.root_joint:

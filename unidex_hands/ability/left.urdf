@@ -16,7 +16,7 @@
     <origin xyz="24.0476665e-3 3.78124745e-3 32.32964923e-3" rpy="3.14148426 0.08848813 3.14036612"/>
   </joint>
   <link name="thumb_base">
-    <visual><origin xyz="0.007556 -0.008459 -0.040612" rpy="-2.001634 1.032909 -0.338203"/><geometry><box size="0.096002 0.067923 0.020086"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="0.022461 -0.00768 -0.035492" rpy="-3.053104 0.000015 1.569402"/><geometry><box size="0.031364 0.074853 0.082802"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="thumb_L1">
     <visual><origin xyz="0.013914 0 -0.007375" rpy="2.058202 0 1.570796"/><geometry><cylinder radius="0.008034" length="0.031496"/></geometry><material name="unidex_finger"/></visual>

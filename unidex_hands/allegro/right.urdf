@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="base_link">
-    <visual><origin xyz="-0.007761 0.002503 -0.046544" rpy="0.576868 -1.451599 -0.518732"/><geometry><box size="0.122392 0.112686 0.04479"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.0091 0 -0.0475" rpy="0 0 0"/><geometry><box size="0.0442 0.113 0.121"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="wrist_link"/>
   <joint name="palm_lower_to_dummy" type="fixed">

@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="hand_base_link">
-    <visual><origin xyz="-0.006432 -0.06881 0.003867" rpy="-1.697505 -0.014905 1.608802"/><geometry><box size="0.152291 0.072693 0.032094"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.008337 -0.06855 0.00339" rpy="-1.570796 0.000003 -3.141593"/><geometry><box size="0.032636 0.073147 0.152491"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="thumb_proximal_base">
     <visual><origin xyz="0.004993 0.004912 -0.00445" rpy="2.495942 -0.834717 1.570796"/><geometry><cylinder radius="0.007695" length="0.016597"/></geometry><material name="unidex_finger"/></visual>

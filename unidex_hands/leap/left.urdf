@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="palm_lower">
-    <visual><origin xyz="-0.033904 0.02973 -0.013077" rpy="0.08247 -0.01657 -2.609153"/><geometry><box size="0.139706 0.113553 0.045473"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.05 0.048029 -0.010811" rpy="0 1.570796 0"/><geometry><box size="0.047622 0.122058 0.126"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="wrist_link"/>
   <joint name="palm_lower_to_dummy" type="fixed">

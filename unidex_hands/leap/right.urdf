@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="palm_lower">
-    <visual><origin xyz="-0.048589 -0.027111 -0.011772" rpy="-0.029015 0.014381 -3.033613"/><geometry><box size="0.128784 0.116328 0.046799"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.05 -0.022392 -0.010811" rpy="0 1.570796 0"/><geometry><box size="0.047622 0.1169 0.126"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="wrist_link"/>
   <joint name="palm_lower_to_dummy" type="fixed">

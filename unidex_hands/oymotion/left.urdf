@@ -14,7 +14,7 @@
     <origin xyz="0.075 -0.01 0" rpy="-1.57079 -1.57079 1.57079"/>
   </joint>
   <link name="base_link">
-    <visual><origin xyz="0.015939 -0.003052 0.002585" rpy="-1.375332 0.067797 -3.01923"/><geometry><box size="0.131544 0.076109 0.041768"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="0.016984 -0.000482 -0.000565" rpy="-1.570803 0.000004 1.570796"/><geometry><box size="0.046562 0.07692 0.132648"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="ff_proximal_link">
     <visual><origin xyz="-0.016972 0.000905 -0.005804" rpy="3.091201 -1.241291 3.141593"/><geometry><cylinder radius="0.008309" length="0.035919"/></geometry><material name="unidex_finger"/></visual>

@@ -14,7 +14,7 @@
     <origin xyz="0.075 -0.01 0" rpy="-1.57079 -1.57079 1.57079"/>
   </joint>
   <link name="base_link">
-    <visual><origin xyz="0.015875 -0.003041 -0.000396" rpy="1.364671 -0.144259 -3.016364"/><geometry><box size="0.131211 0.07644 0.041353"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="0.016941 -0.000459 0.006808" rpy="-1.570803 0.000004 1.570796"/><geometry><box size="0.04693 0.077618 0.133059"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="ff_proximal_link">
     <visual><origin xyz="-0.016972 -0.000905 -0.005804" rpy="-3.0912 -1.241289 3.141593"/><geometry><cylinder radius="0.00847" length="0.03592"/></geometry><material name="unidex_finger"/></visual>

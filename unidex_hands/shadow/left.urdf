@@ -19,7 +19,7 @@
     <origin xyz="0 -0.010 0.21301" rpy="0 0 0"/>
   </joint>
   <link name="palm">
-    <visual><origin xyz="-0.007513 0.000042 0.049813" rpy="1.731527 -1.318722 3.115794"/><geometry><box size="0.118114 0.08131 0.026453"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.000499 -0.000466 0.0495" rpy="0 0 -1.57097"/><geometry><box size="0.034128 0.084887 0.116889"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <joint name="ee_fixed_joint" type="fixed">
     <parent link="palm"/>

@@ -19,7 +19,7 @@
     <origin xyz="0 -0.010 0.21301" rpy="0 0 0"/>
   </joint>
   <link name="palm">
-    <visual><origin xyz="0.006173 0.000905 0.049721" rpy="1.446807 -1.357344 0.066039"/><geometry><box size="0.117708 0.082038 0.032671"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="0.000501 -0.000461 0.0495" rpy="0 0 -1.57097"/><geometry><box size="0.034116 0.08489 0.116889"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <joint name="ee_fixed_joint" type="fixed">
     <parent link="palm"/>

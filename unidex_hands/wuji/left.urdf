@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="base_link">
-    <visual><origin xyz="0.045313 -0.00018 -0.000438" rpy="-1.534719 -0.07043 -0.133729"/><geometry><box size="0.107637 0.082513 0.029516"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="0.045958 -0.000968 0.002284" rpy="1.570796 0 1.570796"/><geometry><box size="0.037042 0.081493 0.109974"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="CMC_joint">
     <visual><origin xyz="0.00784 -0.001331 0.002706" rpy="0.159088 1.238485 0"/><geometry><cylinder radius="0.009029" length="0.0168"/></geometry><material name="unidex_finger"/></visual>

@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="base_link">
-    <visual><origin xyz="-0.045312 0.00018 0.000438" rpy="1.534718 0.070439 3.007864"/><geometry><box size="0.107636 0.082513 0.029516"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.045958 0.000968 -0.002284" rpy="1.570796 0 -1.570796"/><geometry><box size="0.037042 0.081492 0.109974"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="CMC_joint">
     <visual><origin xyz="-0.00728 0.001917 -0.002883" rpy="2.90151 -1.193754 3.141593"/><geometry><cylinder radius="0.009029" length="0.016122"/></geometry><material name="unidex_finger"/></visual>

@@ -8,7 +8,7 @@
   <material name="unidex_palm"><color rgba="0.42 0.45 0.50 1"/></material>
   <material name="unidex_finger"><color rgba="0.78 0.80 0.83 1"/></material>
   <link name="hand_link">
-    <visual><origin xyz="0.004595 -0.004753 -0.056351" rpy="1.364118 -1.338062 0.141844"/><geometry><box size="0.124055 0.074139 0.025932"/></geometry><material name="unidex_palm"/></visual>
+    <visual><origin xyz="-0.00475 -0.00475 -0.0541" rpy="3.14159 0 -1.570803"/><geometry><box size="0.025679 0.078679 0.124379"/></geometry><material name="unidex_palm"/></visual>
   </link>
   <link name="left_hand_ee_link"/>
   <joint name="ee_joint" type="fixed">
