@@ -155,8 +155,12 @@ def crop_box(points, lo, hi) -> np.ndarray:
         raise InputError(f"crop_box: points must be (P, D) with D >= 3, got {p.shape}")
     if lo.shape != (3,) or hi.shape != (3,) or (lo > hi).any():
         raise InputError(f"crop_box: lo and hi must be (3,) with lo <= hi, got lo={lo.tolist()} hi={hi.tolist()}")
-    xyz = p[:, :3]
-    return p[((xyz >= lo) & (xyz <= hi)).all(axis=1)]
+    keep = np.ones(len(p), dtype=bool)
+    for k in range(3):  # column by column against Python floats: no float64 copy of float32 points
+        col = p[:, k]
+        keep &= col >= float(lo[k])
+        keep &= col <= float(hi[k])
+    return p[keep]
 
 
 def box_gl_to_cv(lo, hi) -> tuple[np.ndarray, np.ndarray]:
