@@ -57,7 +57,7 @@ def limits(spec: HandSpec, side: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def decode_slots(spec: HandSpec, side: str, slots, enforce_mimic: bool = True) -> np.ndarray:
-    """Joint slots ``(B, 32)`` -> joint values ``(B, n)`` through :func:`unidex_core.faas.decode`, clipped to the limits."""
+    """Joint slots ``(B, 32)`` -> joint values ``(B, n)`` via :func:`unidex_core.faas.decode`, clipped to the limits."""
     slots = np.atleast_2d(np.asarray(slots, dtype=float))
     vec = np.zeros((len(slots), faas.DIM))
     vec[:, faas.WRIST[side]] = faas.UNSEEN_POSE9

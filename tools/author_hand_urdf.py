@@ -94,7 +94,8 @@ def _children(joints) -> dict[str, list[tuple[str, np.ndarray, bool]]]:
     for j in joints:
         o = j.find("origin")
         xyz = _floats(o.get("xyz") if o is not None else None)
-        out.setdefault(j.find("parent").get("link"), []).append((j.find("child").get("link"), xyz, j.get("type") != "fixed"))
+        child, movable = j.find("child").get("link"), j.get("type") != "fixed"
+        out.setdefault(j.find("parent").get("link"), []).append((child, xyz, movable))
     return out
 
 
