@@ -216,7 +216,7 @@ class LocalDataset:
             if k not in self.features:
                 problems.append(f"feature '{k}' missing from info.features")
         missing_stats = [k for k in self.features if k not in self.stats]
-        if missing_stats:
+        if missing_stats and n:
             problems.append(f"stats.json lacks {', '.join(missing_stats)}")
         referenced = set()
         start = 0
@@ -269,7 +269,7 @@ class LocalDataset:
                     problems.append(f"orphan data file {p.relative_to(self.root)} (no episode refers to it)")
         leftovers = [p for p in self.root.rglob("*") if _io.is_tmp_name(p.name)]
         if leftovers:
-            problems.append(f"{len(leftovers)} temp file(s) left, e.g. {leftovers[0].relative_to(self.root)}")
+            problems.append(f"temp files left ({len(leftovers)}), e.g. {leftovers[0].relative_to(self.root)}")
         if self.unidex is not None:
             if not self.unidex.get("complete"):
                 problems.append("meta/unidex.json: the dataset is not finalized (complete=false)")

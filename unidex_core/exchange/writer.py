@@ -145,8 +145,8 @@ def _coerce(spec: FeatureSpec, value: Any, batched: bool, where: str) -> np.ndar
     dt = spec.np_dtype
     if arr.dtype == dt:
         return arr
-    if dt.kind == "b":
-        if arr.dtype.kind in "iuf" and np.isin(arr, (0, 1)).all():
+    if dt.kind == "b" and arr.dtype.kind in "iuf":
+        if np.isin(arr, (0, 1)).all():
             return arr.astype(bool)
         raise InputError(f"{where}: feature '{spec.name}' is bool; got {arr.dtype} values other than 0/1")
     if arr.dtype.kind in "biuf" and np.can_cast(arr.dtype, dt, casting="same_kind"):
@@ -403,12 +403,14 @@ class DatasetWriter:
         resume: continue the dataset in ``root`` (after a crash, or to add episodes).
         overwrite: delete the dataset in ``root`` and start a new one.
         chunks_size: files per ``chunk-XXX`` folder (LeRobot's default 1000).
+        meta_rows_per_file: episode rows per ``meta/episodes`` file (default: about 1 MB of stats
+            per file, at most 1000 rows); the last file is rewritten at each commit.
         durable: fsync files and renames (survives power loss, not only a killed process).
     """
 
     def __init__(self, root: str | Path, fps: float | None = None, features=None, robot_type: str | None = None,
                  info_extra: Mapping[str, Any] | None = None, *, resume: bool = False, overwrite: bool = False,
-                 chunks_size: int = 1000, durable: bool = True):
+                 chunks_size: int = 1000, meta_rows_per_file: int | None = None, durable: bool = True):
         import pyarrow  # noqa: F401  (fail early with a clear message when missing)
 
         if resume and overwrite:
@@ -429,6 +431,11 @@ class DatasetWriter:
             raise InputError(f"info_extra keys {clash} are reserved in meta/unidex.json; "
                              f"reserved: {', '.join(_RESERVED_UNIDEX_KEYS)}")
 
+        if self.root.exists() and not self.root.is_dir():
+            raise InputError(f"output {self.root} exists and is not a folder")
+        if self._unfinished_creation():  # a run killed while creating the folder: start it again
+            self._lock()
+            self._clear_dataset()
         holds = self._holds_dataset()
         if self.root.exists() and not self.root.is_dir():
             raise InputError(f"output {self.root} exists and is not a folder")
@@ -451,16 +458,31 @@ class DatasetWriter:
                 raise InputError(f"new dataset {self.root}: fps and features are required")
             self.root.mkdir(parents=True, exist_ok=True)
             self._lock()
-            self._create(fps, features, robot_type, extra, chunks_size)
+            self._create(fps, features, robot_type, extra, chunks_size, meta_rows_per_file)
 
     # -- folder checks ------------------------------------------------------------------------
     def _holds_dataset(self) -> bool:
         return (self.root / INFO_PATH).is_file() or (self.root / UNIDEX_PATH).is_file()
 
-    def _non_empty(self) -> bool:
+    def _unfinished_creation(self) -> bool:
+        """Only our lock, temp files and at most one of unidex.json/info.json: a creation cut short."""
         if not self.root.is_dir():
             return False
-        return any(p.name != LOCK_NAME for p in self.root.iterdir())
+        real = [p for p in self.root.rglob("*")
+                if p.is_file() and p.name != LOCK_NAME and not _io.is_tmp_name(p.name)]
+        rel = {p.relative_to(self.root).as_posix() for p in real}
+        if not rel or not rel <= {UNIDEX_PATH, INFO_PATH} or rel == {UNIDEX_PATH, INFO_PATH}:
+            return False
+        if rel == {INFO_PATH}:  # info.json alone could be somebody else's dataset
+            return False
+        return True
+
+    def _non_empty(self) -> bool:
+        """Anything but our lock file and temp files."""
+        if not self.root.is_dir():
+            return False
+        return any(p.is_file() and p.name != LOCK_NAME and not _io.is_tmp_name(p.name)
+                   for p in self.root.rglob("*"))
 
     def _clear_dataset(self) -> None:
         for p in self.root.iterdir():
@@ -472,6 +494,8 @@ class DatasetWriter:
                 p.unlink()
 
     def _lock(self) -> None:
+        if self._lock_fh is not None:
+            return
         try:
             import fcntl
         except ImportError:  # pragma: no cover - not POSIX
@@ -525,14 +549,21 @@ class DatasetWriter:
             raise InputError(f"fps must be a positive integer (LeRobot stores an int), got {fps!r}")
         return int(f)
 
-    def _create(self, fps, features, robot_type, extra, chunks_size) -> None:
+    def _create(self, fps, features, robot_type, extra, chunks_size, rows_per_file=None) -> None:
         specs = feature_specs(features)
         if int(chunks_size) < 1:
             raise InputError(f"chunks_size must be >= 1, got {chunks_size}")
         n_channels = sum(s.shape[-1] for s in {**specs, **default_features()}.values())
         rows = max(1, min(1000, _META_FILE_BUDGET // (n_channels * len(STAT_KEYS) * 8)))
+        if rows_per_file is not None:
+            if int(rows_per_file) < 1:
+                raise InputError(f"meta_rows_per_file must be >= 1, got {rows_per_file}")
+            rows = int(rows_per_file)
         self._init_state(self._check_fps(fps), specs, robot_type, extra, chunks_size, rows)
         shutil.rmtree(self.spool_dir, ignore_errors=True)
+        for p in list(self.root.rglob("*")):  # temp files of a creation cut short
+            if _io.is_tmp_name(p.name) and p.is_file():
+                p.unlink()
         self._write_unidex(complete=False)
         self._write_info()
 
@@ -624,10 +655,9 @@ class DatasetWriter:
                 p.unlink()
         # 5. in-memory state
         if (self.root / TASKS_PATH).is_file():
-            import pandas as pd
-
-            tasks = pd.read_parquet(self.root / TASKS_PATH)
-            self._tasks = {str(t): int(i) for t, i in zip(tasks.index, tasks["task_index"])}
+            tasks = pq.read_table(self.root / TASKS_PATH).to_pydict()
+            self._tasks = {str(t): int(i) for t, i in sorted(zip(tasks["__index_level_0__"], tasks["task_index"]),
+                                                             key=lambda ti: ti[1])}
         self._keys = keys
         self._n = n
         self._lengths = [int(r["length"]) for r in rows]
@@ -819,15 +849,32 @@ class DatasetWriter:
         _io.atomic_write_json(self.root / STATS_PATH, stats_to_json(self._agg.result()), self.durable)
 
     def _write_tasks(self) -> None:
-        import pandas as pd
+        """``meta/tasks.parquet`` as pandas writes it (index = task string), with pyarrow alone."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
 
         path = self.root / TASKS_PATH
         path.parent.mkdir(parents=True, exist_ok=True)
         names = list(self._tasks)
-        df = pd.DataFrame({"task_index": np.array([self._tasks[t] for t in names], dtype=np.int64)},
-                          index=pd.Index(names))
+        pandas_meta = {
+            "index_columns": ["__index_level_0__"],
+            "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
+                                "metadata": {"encoding": "UTF-8"}}],
+            "columns": [
+                {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+                 "metadata": None},
+                {"name": None, "field_name": "__index_level_0__", "pandas_type": "unicode", "numpy_type": "object",
+                 "metadata": None},
+            ],
+            "creator": {"library": "pyarrow", "version": pa.__version__},
+            "pandas_version": "2.2.0",
+        }
+        schema = pa.schema([pa.field("task_index", pa.int64()), pa.field("__index_level_0__", pa.string())],
+                           metadata={b"pandas": json.dumps(pandas_meta).encode()})
+        table = pa.table([pa.array([self._tasks[t] for t in names], pa.int64()), pa.array(names, pa.string())],
+                         schema=schema)
         tmp = _io.tmp_path(path)
-        df.to_parquet(tmp, engine="pyarrow")
+        pq.write_table(table, tmp)
         _io.replace_durably(tmp, path, self.durable)
 
     def _write_unidex(self, complete: bool) -> None:
