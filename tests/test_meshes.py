@@ -205,3 +205,16 @@ def test_a_urdf_without_visuals_has_no_surface(toy_specs):
         sample_surface(spec, "right", poses, 10)
     with pytest.raises(SpecError, match="no link has <visual> geometry"):
         posed_mesh(spec, "right", poses)
+
+
+def test_torch_link_poses_from_the_hand_model(example_spec):
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("pytorch_kinematics")
+    from unidex_core.kinematics import load_hand_model
+
+    q = preview_configurations(example_spec, "right")[1]
+    model = load_hand_model(example_spec, "right")
+    tq = torch.tensor(q[None], dtype=torch.float64, requires_grad=True)
+    from_torch = posed_vertices(example_spec, "right", model.link_poses(tq))[0]
+    from_numpy = posed_vertices(example_spec, "right", _poses(example_spec, "right", q))[0]
+    np.testing.assert_allclose(from_torch, from_numpy, atol=1e-9)

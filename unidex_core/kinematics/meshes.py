@@ -12,7 +12,9 @@ and batched::
     pts = sample_surface(spec, "right", poses, n=2048, seed=0)                     # (B, 2048, 3)
 
 Poses are ``T_base_link`` (the pose of each link in the hand's base frame, or in any frame you
-like: the output is in the frame the poses are given in). Heavy imports happen inside functions.
+like: the output is in the frame the poses are given in), numpy or torch (e.g. from
+``load_hand_model(spec, side).link_poses(q)``; results are numpy). Heavy imports happen inside
+functions.
 """
 
 from __future__ import annotations
@@ -226,14 +228,21 @@ def _require_geometry(spec: HandSpec, side: str) -> HandGeometry:
     return geo
 
 
+def _as_numpy(T: Any) -> np.ndarray:
+    """numpy or torch (any device, with or without grad) -> float64 numpy."""
+    if hasattr(T, "detach"):
+        T = T.detach().cpu().numpy()
+    return np.asarray(T, dtype=np.float64)
+
+
 def _stack_poses(geo: HandGeometry, link_poses: Mapping[str, Any], what: str) -> tuple[np.ndarray, bool]:
     """``link -> (B,4,4) | (4,4)`` -> ``(B, L, 4, 4)`` for the links with geometry; and whether batched."""
     missing = [n for n in geo.link_names if n not in link_poses]
     if missing:
         raise InputError(f"{what}: link_poses lacks link(s) {missing} (has {sorted(link_poses)[:8]}...)")
-    mats = [np.asarray(link_poses[n], dtype=np.float64) for n in geo.link_names]
+    mats = [_as_numpy(link_poses[n]) for n in geo.link_names]
     if not mats:  # no geometry: only the batch shape matters
-        any_pose = np.asarray(next(iter(link_poses.values()), np.eye(4)))
+        any_pose = _as_numpy(next(iter(link_poses.values()), np.eye(4)))
         batched = any_pose.ndim == 3
         return np.zeros((any_pose.shape[0] if batched else 1, 0, 4, 4)), batched
     shapes = {m.shape for m in mats}

@@ -354,6 +354,12 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
                 bbox=dict(boxstyle="round,pad=0.2", fc=lb["face"], ec=lb["edge"], lw=0.5, alpha=0.95))
 
 
+def _affine(scale: float, offset: float) -> str:
+    """``scale * q + offset`` written short: ``q``, ``-q``, ``2q+0.1``."""
+    head = {1.0: "q", -1.0: "-q"}.get(float(scale), f"{scale:g}q")
+    return head + (f"{offset:+.4g}" if offset else "")
+
+
 def _key_text(spec: HandSpec, side: str) -> str:
     from unidex_core.faas import faas_map, slot_label
 
@@ -364,7 +370,7 @@ def _key_text(spec: HandSpec, side: str) -> str:
         name = fm.joint_names[j]
         m = info.joint(name).mimic
         tail = f"  = {m.multiplier:g}*{m.master}" + (f"{m.offset:+g}" if m.offset else "") if m else ""
-        sc = "" if fm.scale[j] == 1 and fm.offset[j] == 0 else f" [{fm.scale[j]:g}q{fm.offset[j]:+g}]"
+        sc = "" if fm.scale[j] == 1 and fm.offset[j] == 0 else f" [slot={_affine(fm.scale[j], fm.offset[j])}]"
         rows.append(f"{int(fm.slots[j]):2d} {slot_label(int(fm.slots[j])):<16s} {name}{sc}{tail}")
     return "FAAS slot  role  joint\n" + "\n".join(rows)
 
