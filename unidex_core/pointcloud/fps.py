@@ -5,12 +5,13 @@ the point farthest (Euclidean, xyz only) from all points picked so far. Backends
 
 * ``"numpy"``: the exact O(P n) loop in pick order, ties to the lowest index; always available;
 * ``"fpsample"``: `fpsample <https://pypi.org/project/fpsample/>`_'s bucket KD-line FPS (QuickFPS),
-  by far the fastest on CPU. Deterministic for a given input, with the same spread as the exact
-  loop (minimum pairwise distance within a few %), but not the same indices: in fpsample 1.0.2 the
-  bucket variants do not honour ``start`` and reorder ties and near-ties;
+  by far the fastest on CPU (two orders of magnitude over the loop). Deterministic for a given
+  input, with the spread of the exact loop (the same minimum spacing and covering radius on the
+  benchmark scene, within 1 % on uniform noise), but not the same indices: in fpsample 1.0.2 the
+  bucket variants do not honour ``start`` and may order near-ties differently;
 * ``"open3d"``: ``PointCloud.farthest_point_down_sample`` (open3d-cpu), exact FPS from ``start``,
-  returned in index order rather than pick order; kept for comparison, it is not faster than the
-  numpy loop on 2 cores and its import costs ~1 s.
+  returned in index order rather than pick order; kept for comparison: it is no faster than the
+  float32 numpy loop on 2 cores, needs ``libusb-1.0`` to load, and its import costs ~1 s.
 
 ``backend="auto"`` takes fpsample when it imports, else numpy (measured in
 ``benchmarks/pointcloud.py``; see docs/pointcloud.md). ``farthest_point_sample`` pads by
@@ -62,8 +63,10 @@ def _resolve(backend: str) -> str:
 
 
 def _fps_numpy(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
-    cols = [np.ascontiguousarray(xyz[:, k], dtype=np.float64) for k in range(3)]
-    d = np.full(len(xyz), np.inf)
+    # float32 halves the memory traffic of this memory-bound loop (squared distances of metre-scale
+    # points keep ~7 significant digits: ties aside, the same picks as float64)
+    cols = [np.ascontiguousarray(xyz[:, k], dtype=np.float32) for k in range(3)]
+    d = np.full(len(xyz), np.inf, dtype=np.float32)
     tmp, acc = np.empty_like(d), np.empty_like(d)
     idx = np.empty(n, dtype=np.int64)
     j = start
