@@ -10,7 +10,8 @@ Differences from LeRobot, on purpose:
 
 - NaN-aware: NaN entries (a missing hand's residuals) are ignored; a channel with no finite value
   in an episode gets NaN statistics there and no weight in the aggregate.
-- Streaming: one pass, bounded memory. Moments are exact (Chan's parallel update in float64);
+- Streaming: one pass, bounded memory. Moments are float64 (per batch sums, merged with Chan's
+  parallel update);
   quantiles are exact up to ``QUANTILE_SAMPLES`` rows per channel and beyond that come from a
   uniform random subsample of rows (bottom-k priorities, seeded per episode, so reruns give the
   same numbers). LeRobot itself estimates quantiles from 5000-bin histograms.
@@ -80,29 +81,49 @@ class RunningStats:
         if t == 0:
             return
         self.frames += t
-        x = np.asarray(batch).reshape(-1, self.channels).astype(np.float64, copy=False)
-        finite = np.isfinite(x)
-        nb = finite.sum(axis=0).astype(np.float64)
-        xz = np.where(finite, x, 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mb = np.where(nb > 0, xz.sum(axis=0) / np.maximum(nb, 1), 0.0)
-            m2b = (np.where(finite, x - mb, 0.0) ** 2).sum(axis=0)
-            n = self._n + nb
-            delta = mb - self._mean
-            self._mean = np.where(n > 0, self._mean + delta * (nb / np.maximum(n, 1)), 0.0)
-            self._m2 = self._m2 + m2b + delta**2 * self._n * nb / np.maximum(n, 1)
+        x = np.asarray(batch).reshape(-1, self.channels)
+        if x.dtype.kind == "f":
+            finite = np.isfinite(x)
+            all_finite = bool(finite.all())
+        else:
+            all_finite = True
+        if all_finite:  # fast path: one pass per moment, float64 accumulators
+            nb = np.full(self.channels, float(x.shape[0]))
+            s1 = x.sum(axis=0, dtype=np.float64)
+            mb = s1 / nb
+            s2 = np.einsum("ij,ij->j", x, x, dtype=np.float64) if x.dtype.kind == "f" else \
+                (x.astype(np.float64) ** 2).sum(axis=0)
+            m2b = np.maximum(s2 - s1 * mb, 0.0)
+            bmin, bmax = x.min(axis=0).astype(np.float64), x.max(axis=0).astype(np.float64)
+        else:
+            x64 = x.astype(np.float64)
+            nb = finite.sum(axis=0).astype(np.float64)
+            xz = np.where(finite, x64, 0.0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mb = np.where(nb > 0, xz.sum(axis=0) / np.maximum(nb, 1), 0.0)
+            m2b = (np.where(finite, x64 - mb, 0.0) ** 2).sum(axis=0)
+            bmin, bmax = np.fmin.reduce(x64, axis=0), np.fmax.reduce(x64, axis=0)
+        n = self._n + nb
+        delta = mb - self._mean
+        safe = np.maximum(n, 1)
+        self._mean = np.where(n > 0, self._mean + delta * (nb / safe), 0.0)
+        self._m2 = self._m2 + m2b + delta**2 * self._n * nb / safe
         self._n = n
-        self._min = np.fmin(self._min, np.fmin.reduce(x, axis=0))
-        self._max = np.fmax(self._max, np.fmax.reduce(x, axis=0))
-        # bottom-k priority sample of rows: uniform without replacement, bounded memory
+        self._min = np.fmin(self._min, bmin)
+        self._max = np.fmax(self._max, bmax)
+        # bottom-k priority sample of rows (uniform without replacement): only rows whose priority
+        # beats the current k-th smallest can enter, so a full sample costs little per batch
         pri = self._rng.random(x.shape[0])
-        rows = np.concatenate([self._res_rows, x])
-        pris = np.concatenate([self._res_pri, pri])
-        if pris.shape[0] > self._k:
-            keep = np.argpartition(pris, self._k - 1)[: self._k]
-            keep.sort()
-            rows, pris = rows[keep], pris[keep]
-        self._res_rows, self._res_pri = rows, pris
+        if self._res_pri.shape[0] >= self._k:
+            cand = np.flatnonzero(pri < self._res_pri.max())
+            x, pri = x[cand], pri[cand]
+        if pri.shape[0]:
+            rows = np.concatenate([self._res_rows, x.astype(np.float64)])
+            pris = np.concatenate([self._res_pri, pri])
+            if pris.shape[0] > self._k:
+                keep = np.argpartition(pris, self._k - 1)[: self._k]
+                rows, pris = rows[keep], pris[keep]
+            self._res_rows, self._res_pri = rows, pris
 
     def result(self) -> dict[str, np.ndarray]:
         """The episode's statistics: arrays of shape (C,), ``count`` (1,)."""

@@ -531,6 +531,8 @@ class DatasetWriter:
         self._all_specs = {**specs, **default_features()}
         self._ep_schema = _episodes_schema(self._all_specs)
         self._data_schema = arrow_schema(specs)
+        # dictionary encoding only pays for discrete columns; on float arrays it is slow and useless
+        self._dictionary_columns = [n for n, s in self._all_specs.items() if s.np_dtype.kind in "biu"]
         self._keys: dict[str, int] = {}
         self._lengths: list[int] = []
         self._tasks: dict[str, int] = {}
@@ -746,11 +748,12 @@ class DatasetWriter:
         final.parent.mkdir(parents=True, exist_ok=True)
         tmp = _io.tmp_path(final)
         # (b) the data file: spool batches + bookkeeping columns, temp name then rename
-        with pa.memory_map(ep.path, "r") as src:
+        with pa.OSFile(ep.path, "rb") as src:  # read batch by batch (a memory map would stay resident)
             reader = pa.ipc.open_file(src)
             if reader.num_record_batches == 0 and length:
                 raise InputError(f"episode '{ep.key}': spool {ep.path} is empty")
-            with pq.ParquetWriter(tmp, self._data_schema, compression="snappy") as out:
+            with pq.ParquetWriter(tmp, self._data_schema, compression="snappy",
+                                  use_dictionary=self._dictionary_columns) as out:
                 done = 0
                 for b in range(reader.num_record_batches):
                     batch = reader.get_batch(b)
