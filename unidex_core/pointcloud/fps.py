@@ -10,7 +10,7 @@ the point farthest (Euclidean, xyz only) from all points picked so far. Backends
   benchmark scene, within 1 % on uniform noise), but not the same indices: in fpsample 1.0.2 the
   bucket variants do not honour ``start`` and may order near-ties differently;
 * ``"open3d"``: ``PointCloud.farthest_point_down_sample`` (open3d-cpu), exact FPS from ``start``,
-  returned in index order rather than pick order; kept for comparison: it is no faster than the
+  returned in index order rather than pick order; kept for comparison: it is within +-40 % of the
   float32 numpy loop on 2 cores, needs ``libusb-1.0`` to load, and its import costs ~1 s.
 
 ``backend="auto"`` takes fpsample when it imports, else numpy (measured in

@@ -6,8 +6,9 @@ centres is solved from the three barycentric edge functions at once (no per-pixe
 the spans are expanded into pixels with ``np.repeat`` and the nearest surface per pixel is kept
 with ``np.maximum.at`` on ``1/z``. ``1/z`` is affine in screen space over a planar triangle, so
 the depth is exact for planes, not an approximation, and occlusion is per-pixel correct. Pixels
-on an edge shared by two triangles are covered by both (no cracks). About 10-20 ms for a
-5k-triangle hand covering ~50k pixels at 640x480 on one core (``benchmarks/pointcloud.py``).
+on an edge shared by two triangles are covered by both (no cracks). About 4 ms (15 ms on a busy
+machine) for the 5,260-triangle Shadow hand covering ~20k pixels at 640x480
+(``benchmarks/pointcloud.py``).
 
 Conventions: vertices in the **OpenCV camera frame** (x right, y down, z forward), metres;
 ``K`` ``(3, 3)``; ``size = (width, height)``; pixel centres at integer coordinates, so pixel
