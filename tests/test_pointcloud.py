@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from unidex_core.errors import InputError, UnknownNameError
+from unidex_core.errors import InputError, MissingDependencyError, UnknownNameError
 from unidex_core.geometry import invert_transform, make_transform, rotation_from_rpy
 from unidex_core.pointcloud import (
     available_fps_backends,
@@ -357,6 +357,9 @@ def test_fps_pads_by_repetition_and_checks_inputs():
     np.testing.assert_array_equal(out, pts[[0, 1, 2, 0, 1, 2, 0]])
     out, real = farthest_point_sample(np.zeros((0, 6), np.float32), 4)
     assert real == 0 and out.shape == (4, 6) and not out.any()
+    for missing in set(("fpsample", "open3d")) - set(available_fps_backends()):
+        with pytest.raises(MissingDependencyError, match="pip install"):
+            farthest_point_indices(np.random.rand(50, 3), 5, backend=missing)
     with pytest.raises(UnknownNameError, match="numpy"):
         farthest_point_indices(np.random.rand(50, 3), 5, backend="quickfps")
     with pytest.raises(InputError, match="NaN"):

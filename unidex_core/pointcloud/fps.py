@@ -55,10 +55,13 @@ def _resolve(backend: str) -> str:
     if backend not in FPS_BACKENDS:
         raise UnknownNameError("FPS backend", backend, ("auto", *FPS_BACKENDS))
     if backend != "numpy" and not _importable(backend):
-        from unidex_core._optional import require
+        from unidex_core.errors import MissingDependencyError
 
-        require(backend, f"farthest-point sampling with backend '{backend}'")
-        raise InputError(f"FPS backend '{backend}' is installed but does not load")  # pragma: no cover
+        package = {"fpsample": "fpsample", "open3d": "open3d-cpu"}[backend]
+        hint = " (and the system library libusb-1.0)" if backend == "open3d" else ""
+        raise MissingDependencyError(package, "pointcloud", f"farthest-point sampling with backend '{backend}'",
+                                     install=f"install it with: pip install {package}{hint}, "
+                                             f"or use backend='auto' / 'numpy'")
     return backend
 
 

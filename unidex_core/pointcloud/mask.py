@@ -325,7 +325,12 @@ def human_hand_mask(
         ``(H, W) bool``. All False when no method applies (no keypoints, no mask, no segmenter).
     """
     w, h = _check_size(size)
-    kp = None if keypoints_cam is None else np.asarray(keypoints_cam, dtype=np.float64).reshape(-1, NUM_KEYPOINTS, 3)
+    kp = None
+    if keypoints_cam is not None:
+        kp = np.asarray(keypoints_cam, dtype=np.float64)
+        if kp.shape[-2:] != (NUM_KEYPOINTS, 3) or kp.ndim not in (2, 3):
+            raise InputError(f"keypoints_cam must have shape (21, 3) or (k, 21, 3), got {kp.shape}")
+        kp = kp.reshape(-1, NUM_KEYPOINTS, 3)
     if segmenter is not None:
         if rgb is None:
             raise InputError("human_hand_mask: a segmenter needs the rgb image")
