@@ -272,7 +272,8 @@ def compare_layouts(ours: Path, ref: Path, rep: Report) -> None:
     for k in st_b:
         for s in st_b[k]:
             va, vb = np.asarray(st_a.get(k, {}).get(s)), np.asarray(st_b[k][s])
-            if va.shape != vb.shape or va.dtype.kind != vb.dtype.kind and not {va.dtype.kind, vb.dtype.kind} <= set("fi"):
+            kinds_differ = va.dtype.kind != vb.dtype.kind and not {va.dtype.kind, vb.dtype.kind} <= set("fi")
+            if va.shape != vb.shape or kinds_differ:
                 shapes_ok = False
                 notes.append(f"{k}/{s}: {va.shape}{va.dtype} vs {vb.shape}{vb.dtype}")
             elif s in ("min", "max", "mean", "std", "count") and not np.allclose(

@@ -384,8 +384,12 @@ def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[
     return row
 
 
-def _stats_from_row(row: Mapping[str, Any], specs: Mapping[str, FeatureSpec]) -> dict:
-    return {name: {k: np.asarray(row[f"stats/{name}/{k}"]) for k in STAT_KEYS} for name in specs}
+def _list_column_to_numpy(column) -> np.ndarray:
+    """A ``list<T>`` column whose lists all have length C -> (rows, C)."""
+    arr = column.combine_chunks() if column.num_chunks != 1 else column.chunk(0)
+    rows = len(arr)
+    values = arr.flatten().to_numpy(zero_copy_only=False)
+    return values.reshape(rows, -1) if rows else values.reshape(0, 0)
 
 
 class DatasetWriter:
@@ -611,9 +615,12 @@ class DatasetWriter:
             if _io.is_tmp_name(p.name) and p.is_file():
                 p.unlink()
         # 2. the episodes table is the truth
+        # rows without their stats (the stats are folded file by file, as numpy, in step 5)
         rows: list[dict] = []
-        for path in sorted((self.root / "meta" / "episodes").glob("*/*.parquet")):
-            rows.extend(pq.read_table(path).to_pylist())
+        meta_files = sorted((self.root / "meta" / "episodes").glob("*/*.parquet"))
+        for path in meta_files:
+            table = pq.read_table(path)
+            rows.extend(table.select([c for c in table.column_names if not c.startswith("stats/")]).to_pylist())
         for i, row in enumerate(rows):
             if row["episode_index"] != i:
                 raise InputError(f"{where}: episodes table is not contiguous at row {i} "
@@ -664,10 +671,20 @@ class DatasetWriter:
         self._n = n
         self._lengths = [int(r["length"]) for r in rows]
         self._frames = int(sum(self._lengths))
-        for row in rows:
-            self._agg.add(_stats_from_row(row, self._all_specs))
+        for path in meta_files:
+            table = pq.read_table(path)
+            cols = {f"stats/{name}/{k}": _list_column_to_numpy(table.column(f"stats/{name}/{k}"))
+                    for name in self._all_specs for k in STAT_KEYS}
+            for j in range(table.num_rows):
+                self._agg.add({name: {k: cols[f"stats/{name}/{k}"][j] for k in STAT_KEYS}
+                               for name in self._all_specs})
         r = self.meta_rows_per_file
-        self._tail_rows = rows[(n // r) * r:] if n % r else []
+        self._tail_rows = []
+        if n % r:  # the last episodes file is not full: later commits rewrite it with its rows
+            self._tail_rows = pq.read_table(meta_files[-1]).to_pylist()
+            if [row["episode_index"] for row in self._tail_rows] != list(range((n // r) * r, n)):
+                raise InputError(f"{where}: {meta_files[-1].relative_to(self.root)} does not hold episodes "
+                                 f"{(n // r) * r}..{n - 1}; cannot resume")
         self._write_stats()
         self._write_info()
         self._write_unidex(complete=False)
