@@ -278,6 +278,8 @@ class SourceSpec(_Frozen):
     license: str = ""
     reader: str
     """``"module:attr"`` of the reader factory, imported only when the source is used."""
+    crop_box: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    """Point-cloud crop ``(lo, hi)`` in the source camera's OpenCV frame, metres (``None``: no crop)."""
     synthetic: str | None = None
     """Optional ``"module:attr"`` of ``write(recording, root) -> Path`` that stores a
     :class:`unidex_core.synthetic.SyntheticRecording` in this source's own layout (used by ``unidex demo``)."""
