@@ -132,10 +132,7 @@ class RunningStats:
             has = self._n > 0
             mean = np.where(has, self._mean, np.nan)
             std = np.where(has, np.sqrt(np.maximum(self._m2 / np.maximum(self._n, 1), 0.0)), np.nan)
-            if self._res_rows.shape[0]:
-                qs = np.nanquantile(self._res_rows, QUANTILES, axis=0)
-            else:
-                qs = np.full((len(QUANTILES), self.channels), np.nan)
+            qs = nan_quantiles(self._res_rows, QUANTILES, self.channels)
         out = {
             "min": _kind_cast(self._min, self.spec) if has.all() else self._min.copy(),
             "max": _kind_cast(self._max, self.spec) if has.all() else self._max.copy(),
@@ -146,6 +143,24 @@ class RunningStats:
         for key, q in zip(QUANTILE_KEYS, qs):
             out[key] = np.asarray(q, dtype=np.float64)
         return out
+
+
+def nan_quantiles(rows: np.ndarray, quantiles, channels: int) -> np.ndarray:
+    """Per-column quantiles ignoring NaN (numpy's "linear" method), vectorised: (len(q), C)."""
+    out = np.full((len(quantiles), channels), np.nan)
+    if rows.shape[0] == 0:
+        return out
+    srt = np.sort(rows, axis=0)  # NaN sort last
+    cnt = np.isfinite(srt).sum(axis=0)
+    has = cnt > 0
+    cols = np.arange(channels)
+    for j, q in enumerate(quantiles):
+        pos = q * np.maximum(cnt - 1, 0)
+        lo = np.floor(pos).astype(np.int64)
+        hi = np.minimum(lo + 1, np.maximum(cnt - 1, 0))
+        a, b = srt[lo, cols], srt[hi, cols]
+        out[j] = np.where(has, a + (pos - lo) * (b - a), np.nan)
+    return out
 
 
 def episode_stats_for_indices(spec: FeatureSpec, values: np.ndarray, seed_text: str) -> dict[str, np.ndarray]:

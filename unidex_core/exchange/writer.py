@@ -540,7 +540,7 @@ class DatasetWriter:
         self._keys: dict[str, int] = {}
         self._lengths: list[int] = []
         self._tasks: dict[str, int] = {}
-        self._tail_rows: list[dict] = []
+        self._tail = None  # pyarrow Table: the rows of the last, not yet full, episodes file
         self._n = 0
         self._frames = 0
         self._agg = StatsAggregate(self._all_specs)
@@ -679,10 +679,10 @@ class DatasetWriter:
                 self._agg.add({name: {k: cols[f"stats/{name}/{k}"][j] for k in STAT_KEYS}
                                for name in self._all_specs})
         r = self.meta_rows_per_file
-        self._tail_rows = []
+        self._tail = None
         if n % r:  # the last episodes file is not full: later commits rewrite it with its rows
-            self._tail_rows = pq.read_table(meta_files[-1]).to_pylist()
-            if [row["episode_index"] for row in self._tail_rows] != list(range((n // r) * r, n)):
+            self._tail = pq.read_table(meta_files[-1]).cast(self._ep_schema)
+            if self._tail.column("episode_index").to_pylist() != list(range((n // r) * r, n)):
                 raise InputError(f"{where}: {meta_files[-1].relative_to(self.root)} does not hold episodes "
                                  f"{(n // r) * r}..{n - 1}; cannot resume")
         self._write_stats()
@@ -810,14 +810,15 @@ class DatasetWriter:
             **_stats_row(stats, self._all_specs),
             "meta/episodes/chunk_index": mchunk, "meta/episodes/file_index": mfile,
         }
-        rows = self._tail_rows + [row]
+        new = pa.Table.from_pylist([row], schema=self._ep_schema)
+        rows = new if self._tail is None else pa.concat_tables([self._tail, new]).combine_chunks()
         mpath = self.root / EPISODES_PATH.format(chunk_index=mchunk, file_index=mfile)
         mpath.parent.mkdir(parents=True, exist_ok=True)
         mtmp = _io.tmp_path(mpath)
-        pq.write_table(pa.Table.from_pylist(rows, schema=self._ep_schema), mtmp, compression="snappy")
+        pq.write_table(rows, mtmp, compression="snappy")
         _io.replace_durably(mtmp, mpath, self.durable)
         # committed
-        self._tail_rows = rows if len(rows) < self.meta_rows_per_file else []
+        self._tail = rows if rows.num_rows < self.meta_rows_per_file else None
         self._n += 1
         self._frames += length
         self._lengths.append(length)
@@ -862,11 +863,13 @@ class DatasetWriter:
             "features": lerobot_features(self.specs),
         }
 
-    def _write_info(self) -> None:
-        _io.atomic_write_json(self.root / INFO_PATH, self.info(), self.durable)
+    def _write_info(self, indent: int | None = None) -> None:
+        _io.atomic_write_json(self.root / INFO_PATH, self.info(), self.durable, indent=indent)
 
-    def _write_stats(self) -> None:
-        _io.atomic_write_json(self.root / STATS_PATH, stats_to_json(self._agg.result()), self.durable)
+    def _write_stats(self, indent: int | None = None) -> None:
+        # compact while writing (json's C encoder), indented as LeRobot's by finalize()
+        _io.atomic_write_json(self.root / STATS_PATH, stats_to_json(self._agg.result()), self.durable,
+                              indent=indent)
 
     def _write_tasks(self) -> None:
         """``meta/tasks.parquet`` as pandas writes it (index = task string), with pyarrow alone."""
@@ -923,8 +926,8 @@ class DatasetWriter:
                              f"commit or abort them before finalize()")
         if self._n == 0:
             raise InputError(f"no episode was committed to {self.root}; an empty dataset cannot be finalized")
-        self._write_stats()
-        self._write_info()
+        self._write_stats(indent=4)
+        self._write_info(indent=4)
         self._write_unidex(complete=True)
         self.close()
 
