@@ -36,7 +36,7 @@ fi
 start=$(date +%s)
 rm -rf "$venv"
 "$py" -m venv "$venv"
-pip=("$venv/bin/python" -m pip install --quiet --disable-pip-version-check)
+pip=("$venv/bin/python" -m pip install --quiet --disable-pip-version-check --retries 2)
 # torch first and pinned, or pip resolves a multi-GB CUDA build
 "${pip[@]}" "torch==2.13.0"
 "${pip[@]}" --no-deps "lerobot==0.4.4"
