@@ -170,8 +170,7 @@ EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_process
 def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) -> ConvertSummary:
     """Run a conversion; returns the summary. The dataset is finalised only when every task ran."""
     from unidex_core import __version__
-    from unidex_core.exchange import DatasetWriter
-    from unidex_core.pipeline.features import dataset_features
+    from unidex_core.exchange import DatasetWriter, faas_features
     from unidex_core.registry import get_registry
 
     t0 = time.perf_counter()
@@ -195,7 +194,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
                          + (f" ({len(summary.problems)} problem(s): {summary.problems[0]})" if summary.problems else ""))
     fps = cfg.fps or float(next(iter(clips.values())).fps)
     with_pc = cfg.episode.points > 0 and any(_clip_has_depth(c) for c in clips.values())
-    features = dataset_features(points=cfg.episode.points if with_pc else 0)
+    features = faas_features(pointcloud_points=cfg.episode.points if with_pc else None)
     episode_cfg = cfg if with_pc or cfg.episode.points == 0 else _without_points(cfg)
     info_extra = {
         "unidex_version": __version__,
@@ -230,7 +229,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
             summary.frames += ep.num_frames
             hs["episodes"] += 1
             hs["frames"] += ep.num_frames
-            r = ep.frames["retarget.residual_mm"]
+            r = ep.frames["retarget.residual_mm"]  # (T, 10): right then left fingers
             if np.isfinite(r).any():
                 hs["residual_mm"].append(r[np.isfinite(r)])
         if progress is not None:

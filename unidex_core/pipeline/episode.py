@@ -137,10 +137,8 @@ def build_episode(
         "observation.state": st.astype(np.float32),
         "action": action.astype(np.float32),
         "observation.faas_mask": mask[keep],
-        "retarget.residual_mm": residual[keep],
+        "retarget.residual_mm": residual[keep].reshape(len(keep), -1),
         "retarget.converged": converged[keep],
-        "timestamp": np.array([frames[i].timestamp_s - frames[keep[0]].timestamp_s for i in keep], dtype=np.float32)
-        if len(keep) else np.zeros(0, np.float32),
     }
     if pointcloud_fn is not None and options.points > 0:
         clouds = []
@@ -151,7 +149,9 @@ def build_episode(
         out["observation.pointcloud"] = (np.stack(clouds).astype(np.float32) if clouds
                                          else np.zeros((0, options.points, 6), np.float32))
     r = residual[keep]
+    source_times = [frames[i].timestamp_s for i in keep]
     stats = {
+        "source_timestamps": source_times,
         "frames": int(len(keep)),
         "residual_mm_mean": float(np.nanmean(r)) if np.isfinite(r).any() else None,
         "residual_mm_p95": float(np.nanpercentile(r, 95)) if np.isfinite(r).any() else None,

@@ -33,14 +33,18 @@ def write_report(dataset_root: str | Path, out: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from unidex_core.exchange import load_episodes
+    from unidex_core.exchange import load_dataset
 
     root = Path(dataset_root)
     meta = json.loads((root / "meta" / "unidex.json").read_text())
+    ds = load_dataset(root)
+    keys = {i: k for k, i in ds.keys.items()}
     by_hand: dict[str, list] = {}
-    for ep in load_episodes(root):
-        hand = ep["key"].rsplit("/", 1)[-1]
-        by_hand.setdefault(hand, []).append(ep)
+    for i in range(ds.num_episodes):
+        hand = keys.get(i, "?").rsplit("/", 1)[-1]
+        cols = [c for c in ("observation.state", "retarget.residual_mm", "observation.pointcloud") if c in ds.features]
+        by_hand.setdefault(hand, []).append({"key": keys.get(i, str(i)), "task": ds.episode_task(i),
+                                             "frames": ds.episode(i, cols)})
     parts = [f"<h1>UniDex conversion report</h1><p>{html.escape(str(root))}: source <b>{html.escape(str(meta.get('source')))}</b>, "
              f"hands {html.escape(', '.join(meta.get('hands', [])))}, library {html.escape(str(meta.get('unidex_version')))}</p>"]
     for hand, eps in sorted(by_hand.items()):

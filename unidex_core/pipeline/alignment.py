@@ -1,0 +1,70 @@
+"""Visual alignment for conversion: per frame, the human hand out of the RGB-D, the posed robot
+hand in, then the point cloud (SPEC §6), in the source camera's OpenCV frame.
+
+The human-hand mask is the source's own (precomputed files) when it has one, else the geometric
+mask from the posed keypoints (:func:`unidex_core.pointcloud.human_hand_mask`); a learned
+segmenter can be passed as ``segmenter``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from unidex_core.geometry import invert_transform, transform_points
+from unidex_core.specs import HandSpec
+
+__all__ = ["make_pointcloud_fn", "robot_meshes_in_camera"]
+
+
+def robot_meshes_in_camera(spec: HandSpec, robot: dict) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``robot``: side -> {"q": (n,), "T_camera_base": (4, 4)} -> ``[(vertices_cam (V, 3), faces (F, 3))]``."""
+    from unidex_core.kinematics.meshes import posed_vertices
+    from unidex_core.kinematics.reference import link_poses_numpy
+
+    out = []
+    for side, r in robot.items():
+        info = spec.urdf_info(side)
+        q = np.asarray(r["q"], dtype=float)
+        poses = link_poses_numpy(info, {n: q[k:k + 1] for k, n in enumerate(info.actuated_joints)}, 1)
+        T = np.asarray(r["T_camera_base"], dtype=float)
+        verts, faces = posed_vertices(spec, side, {k: T @ v for k, v in poses.items()})
+        out.append((verts[0], faces))
+    return out
+
+
+def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None,
+                       box=None, stride: int = 1) -> Callable:
+    """``(frame, robot) -> (N, 6) float32`` (xyz camera metres + rgb in [0, 1]) for conversion."""
+    from unidex_core.pointcloud import human_hand_mask, scene_point_cloud
+    from unidex_core.registry import get_registry
+
+    if box is None:
+        box = options.pointcloud_box
+    if box is None:
+        try:
+            box = get_registry().sources.get(source).crop_box
+        except Exception:
+            box = None
+
+    def fn(frame, robot: dict) -> np.ndarray:
+        depth = frame.depth() if frame.depth is not None else None
+        w, h = frame.image_size
+        if depth is None:
+            return np.zeros((options.points, 6), np.float32)
+        rgb = frame.rgb() if frame.rgb is not None else None
+        if rgb is None:
+            rgb = np.full((h, w, 3), 128, np.uint8)
+        T_cw = invert_transform(frame.T_world_camera)
+        kps = [transform_points(T_cw, frame.hand(s).keypoints[None])[0] for s in ("left", "right")
+               if frame.hand(s).valid]
+        pre = frame.mask() if frame.mask is not None else None
+        mask = human_hand_mask((w, h), frame.K, np.stack(kps) if kps else np.full((1, 21, 3), np.nan),
+                               precomputed=pre, scene_depth=depth, segmenter=segmenter, rgb=rgb)
+        return scene_point_cloud(depth, rgb, frame.K, human_mask=mask,
+                                 robot_meshes=robot_meshes_in_camera(spec, robot), box=box,
+                                 n_points=options.points, max_depth=options.max_depth, stride=stride,
+                                 start=0)
+
+    return fn
