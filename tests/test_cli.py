@@ -47,7 +47,7 @@ def test_version(run):
 def test_help_lists_the_builtin_commands(run):
     res = run("--help")
     assert res.exit_code == 0
-    for cmd in ("list-hands", "list-sources", "list-policies", "show-hand", "plugins", "doctor", "demo"):
+    for cmd in ("list-hands", "list-sources", "list-policies", "show-hand", "plugins", "doctor", "demo", "faas-demo"):
         assert cmd in res.output
     assert run("-h").output == res.output
 
@@ -215,8 +215,8 @@ def test_doctor_json(run, hands):
     assert "no problems found" in text and "hands: example, toy4, toy5" in text
 
 
-def test_demo_round_trips_every_hand(run, hands):
-    res = run("demo", "--samples", "8")
+def test_faas_demo_round_trips_every_hand(run, hands):
+    res = run("faas-demo", "--samples", "8")
     assert res.exit_code == 0, res.output
     assert "3 hand(s) installed" in res.output
     assert "round trip ok" in res.output
@@ -227,5 +227,6 @@ def test_demo_round_trips_every_hand(run, hands):
 
 def test_demo_without_hands_fails_clearly(run, unidex_registry):
     unidex_registry()
-    res = run("demo")
-    assert res.exit_code == 1 and "no hands are installed" in res.output
+    for cmd in ("demo", "faas-demo"):
+        res = run(cmd)
+        assert res.exit_code == 1 and "no hands are installed" in res.output

@@ -1,7 +1,13 @@
-"""``unidex demo``: the installed hands, and a FAAS round trip for each of them.
+"""``unidex demo``: the README's main job, and ``unidex faas-demo``.
 
-A stand-in for the conversion demo of a later release: it shows that every installed hand plugin
-loads, and that random in-limit joints and wrist poses survive FAAS encode -> decode exactly.
+``demo`` renders a synthetic egocentric RGB-D reach-and-grasp recording
+(:mod:`unidex_core.synthetic`), stores it in the real on-disk layout of an installed source that
+offers a synthetic writer (``SourceSpec.synthetic``; H2O by default), converts it with the real
+reader for every installed hand into one LeRobot dataset, prints the summary and writes the report.
+No network, no licensed files.
+
+``faas-demo`` lists the installed hands and round-trips random in-limit joints and wrist poses
+through FAAS encode -> decode for each.
 """
 
 from __future__ import annotations
@@ -15,10 +21,72 @@ from unidex_core.cli._app import cli
 
 
 @cli.command("demo")
+@click.option("--output", "out_dir", default="unidex-demo", show_default=True, type=click.Path(file_okay=False),
+              help="Folder for the synthetic input, the dataset and the report (replaced if it holds an earlier demo).")
+@click.option("--source", default=None, help="Source layout to write (default: h2o if installed, else the first "
+                                             "source offering a synthetic writer).")
+@click.option("--hand", "hands", multiple=True, help="Only this hand (repeatable). Default: every installed hand.")
+@click.option("--frames", default=30, show_default=True, help="Frames of the synthetic recording.")
+@click.option("--points", default=4000, show_default=True, help="Points per frame in the point clouds.")
+@click.option("--two-hands", is_flag=True, help="Record both hands.")
+@click.option("--workers", default=1, show_default=True, help="Local worker processes.")
+def demo(out_dir, source, hands, frames, points, two_hands, workers) -> None:
+    """Convert a synthetic egocentric recording for every installed hand into a LeRobot dataset."""
+    import shutil
+    from pathlib import Path
+
+    from unidex_core.cli.convert import print_summary
+    from unidex_core.errors import InputError
+    from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
+    from unidex_core.pipeline.report import write_report
+    from unidex_core.registry import get_registry
+    from unidex_core.specs import import_object
+    from unidex_core.synthetic import make_recording
+
+    reg = get_registry()
+    names = list(hands) or reg.hands.names()
+    if not names:
+        raise InputError("no hands are installed; 'make demo' installs the first-party hands, "
+                         "or: pip install unidex-hands-inspire")
+    for n in names:
+        reg.hands.get(n)
+    offering = [n for n in reg.sources.names() if reg.sources.get(n).synthetic]
+    if source is None:
+        if not offering:
+            raise InputError("no installed source can store a synthetic recording; install one, "
+                             "e.g.: pip install unidex-sources-h2o")
+        source = "h2o" if "h2o" in offering else offering[0]
+    spec = reg.sources.get(source)
+    if not spec.synthetic:
+        raise InputError(f"source '{source}' offers no synthetic writer; sources that do: {', '.join(offering) or '(none)'}")
+    out = Path(out_dir)
+    marker = out / ".unidex-demo"
+    if out.exists() and any(out.iterdir()) and not marker.exists():
+        raise InputError(f"--output {out}: folder exists and does not hold an earlier demo; choose another folder")
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    marker.write_text("written by unidex demo\n")
+    click.echo(f"1/3 rendering a synthetic {frames}-frame RGB-D recording ({'both hands' if two_hands else 'right hand'}) "
+               f"in the {spec.display_name} layout -> {out / 'input'}")
+    rec = make_recording(frames=frames, two_hands=two_hands)
+    import_object(spec.synthetic, f"synthetic writer of source '{source}'")(rec, out / "input")
+    click.echo(f"2/3 converting for {len(names)} hand(s): {', '.join(names)}")
+    summary = convert(ConvertConfig(source=source, hands=tuple(names), input=str(out / "input"),
+                                    output=str(out / "dataset"), episode=EpisodeOptions(points=points),
+                                    workers=workers))
+    print_summary(summary)
+    report = write_report(out / "dataset", out / "report.html")
+    click.echo(f"3/3 report: {report}")
+    click.echo(f"\nRead it with: python -c \"from unidex_core.exchange import load_dataset; "
+               f"print(load_dataset('{out / 'dataset'}'))\"")
+
+
+@cli.command("faas-demo")
 @click.option("--hand", "hands", multiple=True, help="Only this hand (repeatable). Default: every installed hand.")
 @click.option("--seed", default=0, show_default=True, help="Seed of the random joints and wrist poses.")
 @click.option("--samples", default=64, show_default=True, help="Random configurations per hand and side.")
-def demo(hands: tuple[str, ...], seed: int, samples: int) -> None:
+def faas_demo(hands: tuple[str, ...], seed: int, samples: int) -> None:
     """List the installed hands and round-trip random FAAS vectors for each."""
     from unidex_core import faas
     from unidex_core.cli.listing import hand_summary
