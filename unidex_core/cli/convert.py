@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import click
 
@@ -11,17 +12,21 @@ from unidex_core.cli._app import cli, emit_json
 
 
 def _progress_printer(enabled: bool):
-    state = {"t0": time.perf_counter()}
+    """A one-line progress bar on stderr: episodes, frames, frames/s, ETA (by frames)."""
 
     def show(p: dict) -> None:
         if not enabled:
             return
         el = p["elapsed"]
         fps = p["frames"] / el if el > 0 else 0.0
-        eta = el / p["done"] * (p["total"] - p["done"]) if p["done"] else 0.0
+        seen, total = p.get("frames_seen", 0), p.get("frames_total", 0)
+        if seen and total:
+            eta = el / seen * (total - seen)
+        else:
+            eta = el / p["done"] * (p["total"] - p["done"]) if p["done"] else 0.0
         width = 24
         fill = int(width * p["done"] / max(1, p["total"]))
-        click.echo(f"\r[{'#' * fill}{'.' * (width - fill)}] {p['done']}/{p['total']} episodes, {p['frames']} frames, "
+        click.echo(f"\r[{'#' * fill}{'.' * (width - fill)}] {p['done']}/{p['total']} tasks, {p['frames']} frames, "
                    f"{fps:.1f} frames/s, ETA {eta:.0f}s  ", nl=False, err=True)
         if p["done"] == p["total"]:
             click.echo("", err=True)
@@ -34,16 +39,24 @@ def print_summary(s) -> None:
                + (f" ({s.skipped_existing} already present, resumed)" if s.skipped_existing else ""))
     for reason, k in sorted(s.dropped.items()):
         click.echo(f"  dropped {k} frame(s): {reason}")
+    for reason, k in sorted(s.masked.items()):
+        click.echo(f"  {k} frame(s) written with the mask off: {reason}")
     for c in s.skipped_clips:
         click.echo(f"  skipped {c}")
+    for c in s.failed:
+        click.echo(f"  FAILED {c}")
     for hand, h in sorted(s.per_hand.items()):
-        if h["residual_mm_mean"] is None:
+        if h.get("residual_mm_mean") is None:
             click.echo(f"  {hand}: {h['episodes']} episode(s), {h['frames']} frames")
         else:
             click.echo(f"  {hand}: {h['episodes']} episode(s), {h['frames']} frames; fingertip residual mean "
                        f"{h['residual_mm_mean']:.1f} mm, p95 {h['residual_mm_p95']:.1f} mm, max {h['residual_mm_max']:.1f} mm")
     for p in s.problems[:20]:
         click.echo(f"  problem: {p}")
+
+
+# RetargetConfig fields a calibration's "ik" may set (the rest name the hand, side, source, offset)
+_IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing"})
 
 
 @cli.command("convert")
@@ -67,7 +80,8 @@ def print_summary(s) -> None:
 def convert_cmd(source, hands, input_dir, output, calibration_files, points, workers, executor, resume, overwrite,
                 mano_dir, report, as_json, quiet):
     """Convert a human source into a LeRobot dataset for one or more hands."""
-    from unidex_core.calibration import find_user_calibrations, load_calibration
+    from unidex_core.calibration import default_calibration_path, find_user_calibrations, load_calibration
+    from unidex_core.errors import SpecError
     from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
     from unidex_core.registry import get_registry
 
@@ -81,23 +95,34 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, wor
     for n in names:
         reg.hands.get(n)
     names = list(dict.fromkeys(names))
+    # calibrations: the user's saved ones, then --calibration files (which win); offset + ik weights
     calibs: dict = {}
+    ik: dict = {}
     files: dict = {}
+
+    def use(cal, path) -> None:
+        bad = sorted(set(cal.ik) - _IK_FIELDS)
+        if bad:
+            raise SpecError(str(path), f"field 'ik' has unknown weight(s) {bad}; valid: {', '.join(sorted(_IK_FIELDS))}")
+        calibs.setdefault(cal.hand, {})[cal.side] = cal.offset
+        ik.setdefault(cal.hand, {}).pop(cal.side, None)
+        if cal.ik:
+            ik[cal.hand][cal.side] = dict(cal.ik)
+        files[f"{cal.hand}/{cal.side}"] = str(Path(path).resolve())
+
     for n in names:
         for side, cal in find_user_calibrations(source, n).items():
-            calibs.setdefault(n, {})[side] = cal.offset
+            use(cal, default_calibration_path(source, n, side))
     for f in calibration_files:
         cal = load_calibration(f, source=source)
         if cal.hand not in names:
-            from unidex_core.errors import SpecError
-
             raise SpecError(f, f"field 'hand' is '{cal.hand}', which is not among --hand {', '.join(names)}")
-        calibs.setdefault(cal.hand, {})[cal.side] = cal.offset
-        files[f"{cal.hand}/{cal.side}"] = str(f)
+        use(cal, f)
     cfg = ConvertConfig(
         source=source, hands=tuple(names), input=input_dir, output=output,
         reader_options={"mano_dir": mano_dir} if mano_dir else {},
-        calibrations=calibs, calibration_files=files, episode=EpisodeOptions(points=points),
+        calibrations=calibs, calibration_ik={h: d for h, d in ik.items() if d}, calibration_files=files,
+        episode=EpisodeOptions(points=points),
         workers=workers, executor=executor, resume=resume, overwrite=overwrite,
     )
     summary = convert(cfg, progress=_progress_printer(not quiet and not as_json and sys.stderr.isatty() or False))
@@ -111,3 +136,7 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, wor
         print_summary(summary)
         if report:
             click.echo(f"report: {report}")
+    if summary.failed:
+        click.echo(f"Error: {len(summary.failed)} task(s) failed (listed above); the dataset holds the others. "
+                   f"Fix the input and rerun with --resume to convert them.", err=True)
+        sys.exit(1)

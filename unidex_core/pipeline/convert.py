@@ -1,10 +1,21 @@
 """``unidex convert``: plan per-(clip, hand) tasks, run them on an executor, commit episodes atomically.
 
-Executors: ``"local"`` (in-process), ``"processes"`` (``--workers N`` local processes) and
-``"ray"`` (the same task function as a Ray remote; the optional ``ray`` extra). The writer lives in
-the driving process only; results are committed in plan order, with at most ``2 * workers`` tasks
-in flight, so memory stays bounded and the dataset is the same whatever the executor.
-Re-running with ``resume=True`` skips the episodes the dataset's journal says are committed.
+A task (:class:`Task`) names one clip of one sequence and one hand. :func:`run_task` is the whole
+per-task job and runs wherever the executor puts it: it re-opens the source reader (cached per
+process, one sequence's clips at a time), retargets the clip (:func:`~.episode.retarget_clip`) and
+streams its frames, point clouds computed batch by batch, into an
+:class:`~unidex_core.exchange.EpisodeSpool` file under the dataset's spool folder. It returns a small
+picklable :class:`TaskResult` (the :class:`~unidex_core.exchange.SpooledEpisode`, drop counts,
+residuals); the driving process alone owns the :class:`~unidex_core.exchange.DatasetWriter` and
+commits each spooled episode with ``commit_spooled``.
+
+Executors: ``"local"`` (in-process), ``"processes"`` (``workers > 1``: a spawn
+``ProcessPoolExecutor``) and ``"ray"`` (the same function as a Ray remote task; optional extra
+``ray``; the spool folder must be visible to every Ray node, i.e. the output on a shared file
+system for a multi-node cluster). Results are committed in plan order with at most
+``2 * workers`` tasks in flight, so memory stays bounded and the dataset (episode order, indices,
+arrays) is the same whatever the executor. Re-running with ``resume=True`` skips the episodes the
+dataset's journal says are committed; a killed run leaves only complete episodes behind.
 """
 
 from __future__ import annotations
@@ -12,18 +23,19 @@ from __future__ import annotations
 import json
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from unidex_core.errors import InputError
-from unidex_core.pipeline.episode import EpisodeData, EpisodeOptions, build_episode
+from unidex_core.errors import InputError, UnidexError
+from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip, stream_episode
 from unidex_core.specs import Offset
 
-__all__ = ["ConvertConfig", "ConvertSummary", "Task", "convert", "plan_tasks", "run_task"]
+__all__ = ["ConvertConfig", "ConvertSummary", "Task", "TaskResult", "convert", "plan_tasks", "run_task",
+           "EXECUTORS"]
 
 
 @dataclass(frozen=True)
@@ -35,6 +47,8 @@ class ConvertConfig:
     reader_options: dict[str, Any] = field(default_factory=dict)
     calibrations: dict[str, dict[str, Offset]] = field(default_factory=dict)
     """hand -> side -> offset (from calibration files); missing: the hand's per-source default."""
+    calibration_ik: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+    """hand -> side -> retargeting weights tuned with the calibration (its ``ik`` field)."""
     calibration_files: dict[str, str] = field(default_factory=dict)
     episode: EpisodeOptions = EpisodeOptions()
     workers: int = 1
@@ -42,6 +56,7 @@ class ConvertConfig:
     resume: bool = False
     overwrite: bool = False
     fps: float | None = None
+    """Dataset frame rate; default: the first clip's, rounded to an integer (LeRobot stores an int)."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +66,8 @@ class Task:
     sequence: str
     clip_id: str
     hand: str
+    frames: int = 0
+    """Frames of the clip (for progress; the episode may keep fewer)."""
 
     @property
     def key(self) -> str:
@@ -58,19 +75,74 @@ class Task:
 
 
 @dataclass
+class TaskResult:
+    """What a task sends back to the driving process (small and picklable)."""
+
+    key: str
+    hand: str
+    spooled: Any = None
+    """The :class:`~unidex_core.exchange.SpooledEpisode`, or ``None`` (no valid frame, or an error)."""
+    frames: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+    masked: dict[str, int] = field(default_factory=dict)
+    residual_mm: np.ndarray | None = None
+    """``(T, 10)`` float32 per-fingertip residuals of the written frames (NaN where absent)."""
+    error: str | None = None
+
+
+@dataclass
 class ConvertSummary:
     episodes: int = 0
     skipped_existing: int = 0
+    tasks: int = 0
     frames: int = 0
     dropped: dict[str, int] = field(default_factory=dict)
+    """Reason -> frames not written."""
+    masked: dict[str, int] = field(default_factory=dict)
+    """Reason -> frames written with the mask off."""
     skipped_clips: list[str] = field(default_factory=list)
+    failed: list[str] = field(default_factory=list)
+    """Tasks that raised a data error (not committed; ``--resume`` retries them)."""
     per_hand: dict[str, dict[str, Any]] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    fps: float = 0.0
     seconds: float = 0.0
     output: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+class _Residuals:
+    """Bounded-memory residual statistics (count, mean, max, histogram quantiles at 0.05 mm)."""
+
+    STEP, TOP = 0.05, 2000.0
+
+    def __init__(self) -> None:
+        self.hist = np.zeros(int(self.TOP / self.STEP) + 1, dtype=np.int64)
+        self.n, self.total, self.max = 0, 0.0, 0.0
+
+    def add(self, r: np.ndarray | None) -> None:
+        if r is None:
+            return
+        r = np.asarray(r, dtype=np.float64)
+        r = r[np.isfinite(r)]
+        if not len(r):
+            return
+        self.n += len(r)
+        self.total += float(r.sum())
+        self.max = max(self.max, float(r.max()))
+        np.add.at(self.hist, np.minimum((r / self.STEP).astype(np.int64), len(self.hist) - 1), 1)
+
+    def quantile(self, q: float) -> float | None:
+        if not self.n:
+            return None
+        k = int(np.searchsorted(np.cumsum(self.hist), q * self.n, side="left"))
+        return min((k + 0.5) * self.STEP, self.max)
+
+    def result(self) -> dict[str, float | None]:
+        return {"residual_mm_mean": self.total / self.n if self.n else None,
+                "residual_mm_p95": self.quantile(0.95), "residual_mm_max": self.max if self.n else None}
 
 
 def _open_reader(source: str, options: dict):
@@ -81,95 +153,179 @@ def _open_reader(source: str, options: dict):
     return factory(**{k: v for k, v in options.items() if v is not None})
 
 
-def plan_tasks(reader, root: str, hands: Iterable[str]) -> tuple[list[Task], dict[tuple[str, str], Any]]:
-    """All (clip, hand) tasks under ``root`` in a deterministic order, and the clips by (sequence, clip_id)."""
-    clips = {}
-    tasks = []
-    for clip in reader.clips(root):
-        clips[(clip.sequence.id, clip.clip_id)] = clip
-        for hand in hands:
-            tasks.append(Task(clip.sequence.id, clip.clip_id, hand))
-    return tasks, clips
+@dataclass
+class _Plan:
+    tasks: list[Task]
+    fps: float | None = None
+    fps_values: dict[float, int] = field(default_factory=dict)
+    has_depth: bool = False
+
+
+def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
+    """All (clip, hand) tasks under ``root`` in a deterministic order (sequence id, clip order, hand order).
+
+    No clip is kept: a task is re-resolved by :func:`run_task` from (sequence id, clip id).
+    """
+    hands = list(hands)
+    plan = _Plan([])
+    for seq in reader.sequences(root):
+        for clip in reader.clips(seq):
+            fps = float(clip.fps)
+            plan.fps = fps if plan.fps is None else plan.fps
+            plan.fps_values[round(fps, 3)] = plan.fps_values.get(round(fps, 3), 0) + 1
+            if not plan.has_depth:
+                first = next(iter(clip.frames()), None)
+                plan.has_depth = first is not None and first.depth is not None
+            for hand in hands:
+                plan.tasks.append(Task(seq.id, clip.clip_id, hand, clip.num_frames))
+    return plan
 
 
 # -- the task function (runs in workers) --------------------------------------------------------
-_worker_cache: dict = {}
+_cache: dict = {}
 
 
-def run_task(cfg: ConvertConfig, task: Task) -> EpisodeData:
-    """Build the episode of one task; re-opens the reader (cached per process)."""
+def _clip_for(cfg: ConvertConfig, task: Task):
+    """``(clip, frames)`` of a task; the reader, its sequences and one sequence's clips are cached per process."""
+    rkey = (cfg.source, cfg.input, json.dumps(cfg.reader_options, sort_keys=True, default=str))
+    if _cache.get("rkey") != rkey:
+        _cache.clear()
+        reader = _open_reader(cfg.source, cfg.reader_options)
+        _cache.update(rkey=rkey, reader=reader, sequences={s.id: s for s in reader.sequences(cfg.input)})
+    if _cache.get("seq") != task.sequence:
+        seq = _cache["sequences"].get(task.sequence)
+        if seq is None:
+            raise InputError(f"sequence '{task.sequence}' is no longer found under {cfg.input}")
+        _cache.update(seq=task.sequence, clips={c.clip_id: c for c in _cache["reader"].clips(seq)}, frames=None)
+    clip = _cache["clips"].get(task.clip_id)
+    if clip is None:
+        raise InputError(f"clip '{task.clip_id}' of sequence '{task.sequence}' is no longer found under {cfg.input}")
+    cached = _cache.get("frames")
+    if cached is None or cached[0] != task.clip_id:  # frames hold lazy loaders: cheap to keep for the next hand
+        cached = (task.clip_id, list(clip.frames()))
+        _cache["frames"] = cached
+    return clip, cached[1]
+
+
+def run_task(cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
+    """Build one episode into a spool file (``EpisodeSpool(**spool_args, key=task.key)``).
+
+    Data errors (:class:`~unidex_core.errors.UnidexError`, ``OSError``) are returned in
+    ``TaskResult.error``, so one broken clip does not stop the conversion; anything else raises.
+    """
+    from unidex_core.exchange import POINTCLOUD, EpisodeSpool
     from unidex_core.registry import get_registry
 
-    key = (cfg.source, cfg.input, json.dumps(cfg.reader_options, sort_keys=True, default=str))
-    if key not in _worker_cache:
-        reader = _open_reader(cfg.source, cfg.reader_options)
-        _, clips = plan_tasks(reader, cfg.input, [])
-        _worker_cache.clear()
-        _worker_cache[key] = (reader, clips)
-    reader, clips = _worker_cache[key]
-    clip = clips[(task.sequence, task.clip_id)]
-    spec = get_registry().hands.get(task.hand)
-    pc_fn = None
-    if cfg.episode.points > 0:
-        from unidex_core.pipeline.alignment import make_pointcloud_fn
+    try:
+        clip, frames = _clip_for(cfg, task)
+        spec = get_registry().hands.get(task.hand)
+        rc = retarget_clip(clip, spec, offsets=cfg.calibrations.get(task.hand), source=cfg.source,
+                           options=cfg.episode, key=task.key, frames=frames,
+                           retarget_overrides=cfg.calibration_ik.get(task.hand))
+        result = TaskResult(task.key, task.hand, frames=rc.num_frames, dropped=dict(rc.dropped),
+                            masked=dict(rc.masked), residual_mm=rc.frames["retarget.residual_mm"])
+        if rc.num_frames == 0:
+            return result
+        pc_fn = None
+        if POINTCLOUD in spool_args["features"]:
+            from unidex_core.pipeline.alignment import make_pointcloud_fn
 
-        pc_fn = make_pointcloud_fn(spec, cfg.source, cfg.episode)
-    return build_episode(clip, spec, offsets=cfg.calibrations.get(task.hand), source=cfg.source,
-                         options=cfg.episode, pointcloud_fn=pc_fn, key=task.key)
-
-
-def _run_ray(cfg, tasks, window):
-    from unidex_core._optional import require
-
-    ray = require("ray", "the Ray executor")
-    if not ray.is_initialized():
-        ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(run_task)
-    pending: deque = deque()
-    it = iter(tasks)
-    for t in it:
-        pending.append((t, remote.remote(cfg, t)))
-        if len(pending) >= window:
-            break
-    while pending:
-        t, ref = pending.popleft()
-        yield t, ray.get(ref)
-        nxt = next(it, None)
-        if nxt is not None:
-            pending.append((nxt, remote.remote(cfg, nxt)))
+            pc_fn = make_pointcloud_fn(spec, cfg.source, cfg.episode)
+        spool = EpisodeSpool(**spool_args, key=task.key)
+        try:
+            stream_episode(rc, frames, spool, pc_fn, cfg.episode)
+            result.spooled = spool.finish(rc.task)
+        except BaseException:
+            spool.abort()
+            raise
+        return result
+    except (UnidexError, OSError) as err:
+        return TaskResult(task.key, task.hand, error=f"{type(err).__name__}: {err}")
 
 
-def _run_processes(cfg, tasks, window):
+def _worker_init() -> None:
+    """Worker processes: one intra-op thread each (the processes are the parallelism)."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a hard need of retargeting anyway
+        pass
+
+
+# -- executors: (cfg, tasks, window, spool_args) -> iterator of (task, result) in task order -----------
+def _run_local(cfg, tasks, window, spool_args) -> Iterator[tuple[Task, TaskResult]]:
+    for t in tasks:
+        yield t, run_task(cfg, t, spool_args)
+
+
+def _run_processes(cfg, tasks, window, spool_args):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+    try:
         pending: deque = deque()
         it = iter(tasks)
         for t in it:
-            pending.append((t, pool.submit(run_task, cfg, t)))
+            pending.append((t, pool.submit(run_task, cfg, t, spool_args)))
             if len(pending) >= window:
                 break
         while pending:
             t, fut = pending.popleft()
-            yield t, fut.result()
+            res = fut.result()
             nxt = next(it, None)
             if nxt is not None:
-                pending.append((nxt, pool.submit(run_task, cfg, nxt)))
+                pending.append((nxt, pool.submit(run_task, cfg, nxt, spool_args)))
+            yield t, res
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_local(cfg, tasks, window):
-    for t in tasks:
-        yield t, run_task(cfg, t)
+def _run_ray(cfg, tasks, window, spool_args):
+    from unidex_core._optional import require
+
+    ray = require("ray", "the Ray executor (--executor ray)")
+    started = False
+    if not ray.is_initialized():
+        ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(run_task)
+        cfg_ref = ray.put(cfg)
+        pending: deque = deque()
+        it = iter(tasks)
+        for t in it:
+            pending.append((t, remote.remote(cfg_ref, t, spool_args)))
+            if len(pending) >= window:
+                break
+        while pending:
+            t, ref = pending.popleft()
+            res = ray.get(ref)
+            nxt = next(it, None)
+            if nxt is not None:
+                pending.append((nxt, remote.remote(cfg_ref, nxt, spool_args)))
+            yield t, res
+    finally:
+        if started:
+            ray.shutdown()
 
 
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}
 
 
 def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) -> ConvertSummary:
-    """Run a conversion; returns the summary. The dataset is finalised only when every task ran."""
+    """Run a conversion; returns the summary. The dataset is finalised when every task ran.
+
+    Raises :class:`~unidex_core.errors.InputError` for an unreadable input folder, a source that
+    finds no clip, or an output folder the writer refuses (another dataset without
+    ``resume``/``overwrite``).
+    """
     from unidex_core import __version__
+    from unidex_core.errors import UnknownNameError
     from unidex_core.exchange import DatasetWriter, faas_features
     from unidex_core.registry import get_registry
 
@@ -180,78 +336,94 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
     root = Path(cfg.input)
     if not root.is_dir():
         raise InputError(f"--input {cfg.input}: not a readable folder")
+    try:
+        next(root.iterdir(), None)
+    except OSError as err:
+        raise InputError(f"--input {cfg.input}: not a readable folder ({err.strerror})") from None
     executor = cfg.executor if cfg.executor != "local" or cfg.workers <= 1 else "processes"
     if executor not in EXECUTORS:
-        from unidex_core.errors import UnknownNameError
-
         raise UnknownNameError("executor", executor, EXECUTORS)
     reader = _open_reader(cfg.source, cfg.reader_options)
     summary = ConvertSummary(output=cfg.output)
     summary.problems = [str(p) for p in reader.problems(root)]
-    tasks, clips = plan_tasks(reader, cfg.input, cfg.hands)
+    plan = plan_tasks(reader, cfg.input, cfg.hands)
+    tasks = plan.tasks
     if not tasks:
         raise InputError(f"--input {cfg.input}: the {cfg.source} reader found no clips"
                          + (f" ({len(summary.problems)} problem(s): {summary.problems[0]})" if summary.problems else ""))
-    fps = cfg.fps or float(next(iter(clips.values())).fps)
-    with_pc = cfg.episode.points > 0 and any(_clip_has_depth(c) for c in clips.values())
+    source_fps = float(cfg.fps or plan.fps)
+    fps = max(1, int(round(source_fps)))
+    if abs(fps - source_fps) > 1e-3:
+        summary.problems.append(f"warning: the source's {source_fps:.3f} fps is stored as {fps} fps (LeRobot "
+                                f"stores an integer rate; timestamps are frame_index / {fps})")
+    other = {f: k for f, k in plan.fps_values.items() if abs(f - source_fps) > 1e-3}
+    if other:
+        summary.problems.append(f"warning: {sum(other.values())} clip(s) have another frame rate "
+                                f"({', '.join(f'{f:g}' for f in sorted(other))} fps) than the dataset's {fps}")
+    summary.fps = fps
+    with_pc = cfg.episode.points > 0 and plan.has_depth
     features = faas_features(pointcloud_points=cfg.episode.points if with_pc else None)
-    episode_cfg = cfg if with_pc or cfg.episode.points == 0 else _without_points(cfg)
+    task_cfg = cfg if with_pc or cfg.episode.points == 0 else replace(cfg, episode=replace(cfg.episode, points=0))
     info_extra = {
         "unidex_version": __version__,
         "source": cfg.source,
         "hands": list(cfg.hands),
         "sides": sorted({s for sp in specs for s in sp.sides}),
         "calibration": {h: {s: o.as_vector() for s, o in d.items()} for h, d in cfg.calibrations.items()},
+        "calibration_ik": cfg.calibration_ik,
         "calibration_files": cfg.calibration_files,
         "default_offsets": {sp.name: {s: sp.side(s).offset_for(cfg.source).as_vector() for s in sp.sides}
                             for sp in specs},
-        "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth},
+        "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth,
+                       "frame": "source camera (OpenCV)"},
+        "faas_reference_frame": "source camera (OpenCV)",
+        "source_fps": source_fps,
+        "retarget": cfg.episode.retarget,
     }
     writer = DatasetWriter(cfg.output, fps=fps, features=features, robot_type="+".join(cfg.hands),
                            info_extra=info_extra, resume=cfg.resume, overwrite=cfg.overwrite)
-    done = set(writer.committed_keys)
-    todo = [t for t in tasks if t.key not in done]
-    summary.skipped_existing = len(tasks) - len(todo)
-    window = max(1, 2 * max(1, cfg.workers))
-    n_done = 0
-    for task, ep in EXECUTORS[executor](episode_cfg, todo, window):
-        n_done += 1
-        hs = summary.per_hand.setdefault(task.hand, {"episodes": 0, "frames": 0, "residual_mm": []})
-        for reason, k in ep.dropped.items():
-            summary.dropped[reason] = summary.dropped.get(reason, 0) + k
-        if ep.num_frames == 0:
-            summary.skipped_clips.append(f"{task.key}: no valid hand frames")
+    try:
+        done = set(writer.committed_keys)
+        todo = [t for t in tasks if t.key not in done]
+        summary.tasks = len(tasks)
+        summary.skipped_existing = len(tasks) - len(todo)
+        frames_total = sum(t.frames for t in todo)
+        window = max(1, 2 * max(1, cfg.workers))
+        residuals = {h: _Residuals() for h in cfg.hands}
+        n_done = frames_seen = 0
+        for task, res in EXECUTORS[executor](task_cfg, todo, window, writer.spool_args()):
+            n_done += 1
+            frames_seen += task.frames
+            hs = summary.per_hand.setdefault(task.hand, {"episodes": 0, "frames": 0})
+            for reason, k in res.dropped.items():
+                summary.dropped[reason] = summary.dropped.get(reason, 0) + k
+            if res.error is not None:
+                summary.failed.append(f"{task.key}: {res.error}")
+            elif res.spooled is None:
+                summary.skipped_clips.append(f"{task.key}: no valid hand frames")
+            else:
+                writer.commit_spooled(res.spooled)
+                for reason, k in res.masked.items():
+                    summary.masked[reason] = summary.masked.get(reason, 0) + k
+                summary.episodes += 1
+                summary.frames += res.frames
+                hs["episodes"] += 1
+                hs["frames"] += res.frames
+                residuals[task.hand].add(res.residual_mm)
+            if progress is not None:
+                progress({"done": n_done, "total": len(todo), "task": task.key, "frames": summary.frames,
+                          "frames_seen": frames_seen, "frames_total": frames_total,
+                          "elapsed": time.perf_counter() - t0})
+        if writer.num_episodes:
+            writer.finalize()
         else:
-            ew = writer.begin_episode(task.key)
-            ew.add_frames(ep.frames)
-            ew.commit(ep.task)
-            summary.episodes += 1
-            summary.frames += ep.num_frames
-            hs["episodes"] += 1
-            hs["frames"] += ep.num_frames
-            r = ep.frames["retarget.residual_mm"]  # (T, 10): right then left fingers
-            if np.isfinite(r).any():
-                hs["residual_mm"].append(r[np.isfinite(r)])
-        if progress is not None:
-            progress({"done": n_done, "total": len(todo), "task": task.key, "frames": summary.frames,
-                      "elapsed": time.perf_counter() - t0})
-    writer.finalize()
-    for hs in summary.per_hand.values():
-        r = np.concatenate(hs.pop("residual_mm")) if hs["residual_mm"] else np.zeros(0)
-        hs["residual_mm_mean"] = float(r.mean()) if len(r) else None
-        hs["residual_mm_p95"] = float(np.percentile(r, 95)) if len(r) else None
-        hs["residual_mm_max"] = float(r.max()) if len(r) else None
+            writer.close()
+            first = (summary.failed or summary.skipped_clips or ["?"])[0]
+            raise InputError(f"--input {cfg.input}: no episode could be written ({len(summary.skipped_clips)} "
+                             f"task(s) without a valid hand frame, {len(summary.failed)} failed; first: {first})")
+    finally:
+        writer.close()
+    for hand in cfg.hands:
+        summary.per_hand.setdefault(hand, {"episodes": 0, "frames": 0}).update(residuals[hand].result())
     summary.seconds = time.perf_counter() - t0
     return summary
-
-
-def _clip_has_depth(clip) -> bool:
-    for f in clip.frames():
-        return f.depth is not None
-    return False
-
-
-def _without_points(cfg: ConvertConfig) -> ConvertConfig:
-    from dataclasses import replace
-
-    return replace(cfg, episode=replace(cfg.episode, points=0))

@@ -1,15 +1,34 @@
 """One episode = one human clip retargeted to one robot hand (both sides where present).
 
+Two steps:
+
+1. :func:`retarget_clip` (pure, no images): the clip's hand annotations -> per-frame FAAS state,
+   action, slot mask, residuals, convergence and the posed robot (``q``, ``T_camera_base``) per side.
+2. :func:`stream_episode` writes those features into an episode sink (an
+   :class:`~unidex_core.exchange.EpisodeSpool` or ``EpisodeWriter``) in batches of frames, computing
+   the point clouds batch by batch, so memory does not grow with the clip's length.
+   :func:`build_episode` is the in-memory variant (all arrays returned; small clips, tests).
+
 Frames: the FAAS reference frame is the source camera (OpenCV), as in the official code: the state
-holds each canonical wrist pose ``T_camera_wrist`` and the joints; ``action[t]`` is the state of
-frame ``t + 1`` (absolute; the relative wrist chunks of SPEC §2 are built at training time with
-:func:`unidex_core.faas.relative_chunk`). The last frame's action repeats its state.
+holds each canonical wrist pose ``T_camera_wrist`` and the joints.
+
+Which frames are kept (docs/conversion.md): the episode runs from the first to the last frame in
+which at least one of the hand's sides is valid (annotated and retargeted); frames outside are
+dropped (reason ``"no valid hand (clip start/end)"``). Frames inside without any valid hand are
+*kept* with the mask off (identity wrist, zero joints, mask False), so an episode's
+``timestamp = frame_index / fps`` stays the source's clock. A clip with no valid frame at all yields
+no episode.
+
+``action[t]`` is, per side, the state of frame ``t + 1`` when that side is valid there, else the
+state of frame ``t`` (hold); the last frame's action repeats its state. Absolute values; the
+relative wrist chunks of SPEC §2 are built at training time with :func:`unidex_core.faas.relative_chunk`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -18,9 +37,12 @@ from unidex_core.geometry import invert_transform
 from unidex_core.kinematics.reference import link_poses_numpy
 from unidex_core.specs import HandSpec, Offset
 
-__all__ = ["EpisodeOptions", "EpisodeData", "build_episode", "wrist_link_in_base"]
+__all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episode",
+           "episode_task", "wrist_link_in_base", "DROP_EDGES", "MASKED_NO_HAND"]
 
-SIDES = ("right", "left")  # FAAS order
+SIDES = faas.SIDE_ORDER  # ("right", "left"), the FAAS order
+DROP_EDGES = "no valid hand (clip start/end)"
+MASKED_NO_HAND = "no valid hand (kept, mask off)"
 
 
 @dataclass(frozen=True)
@@ -33,6 +55,39 @@ class EpisodeOptions:
     retarget: dict[str, Any] = field(default_factory=dict)
     """Extra :class:`~unidex_core.retarget.RetargetConfig` fields (weights, smoothing, iterations)."""
     seed: int = 0
+    batch_frames: int = 16
+    """Frames per batch handed to the episode sink (point clouds of one batch are in memory at once)."""
+
+
+@dataclass
+class RetargetedClip:
+    """The image-free part of an episode: ``T`` kept frames (see the module docstring)."""
+
+    key: str
+    task: str
+    fps: float
+    frames: dict[str, np.ndarray]
+    """``observation.state`` / ``action`` ``(T, 82)`` float32, ``observation.faas_mask`` ``(T, 82)`` bool,
+    ``retarget.residual_mm`` ``(T, 10)`` float32 (NaN where a side/finger is absent),
+    ``retarget.converged`` ``(T, 2)`` bool."""
+    robot: dict[str, dict[str, np.ndarray]]
+    """side -> ``{"q": (T, n), "T_camera_base": (T, 4, 4), "valid": (T,) bool}`` (retargeted sides only)."""
+    kept: np.ndarray
+    """``(T,)`` positions of the kept frames in the clip's frame list."""
+    dropped: dict[str, int]
+    """Reason -> frames dropped (not written)."""
+    masked: dict[str, int]
+    """Reason -> frames kept with the mask off."""
+    stats: dict[str, Any]
+
+    @property
+    def num_frames(self) -> int:
+        return len(self.kept)
+
+    def robot_at(self, t: int) -> dict[str, dict[str, np.ndarray]]:
+        """The posed robot sides of kept frame ``t``: side -> ``{"q": (n,), "T_camera_base": (4, 4)}``."""
+        return {s: {"q": r["q"][t], "T_camera_base": r["T_camera_base"][t]}
+                for s, r in self.robot.items() if r["valid"][t]}
 
 
 @dataclass
@@ -63,11 +118,136 @@ def wrist_link_in_base(spec: HandSpec, side: str) -> np.ndarray:
     return out
 
 
+def episode_task(clip, spec: HandSpec) -> str:
+    """The language task of an episode: ``"Use <hand> hands to <clip language>."``."""
+    if clip.language:
+        return f"Use {spec.display_name} hands to {clip.language}."
+    return "manipulate the object"
+
+
 def _hand_arrays(frames, side):
     tips = np.stack([f.hand(side).fingertips for f in frames])  # (T, 5, 3)
     T = np.stack([f.hand(side).T_world_hand for f in frames])
-    valid = np.array([f.hand(side).valid for f in frames]) & np.isfinite(tips).all(axis=(1, 2)) & np.isfinite(T).all(axis=(1, 2))
+    valid = (np.array([f.hand(side).valid for f in frames]) & np.isfinite(tips).all(axis=(1, 2))
+             & np.isfinite(T).all(axis=(1, 2)))
     return tips, T, valid
+
+
+def retarget_clip(
+    clip,
+    spec: HandSpec,
+    offsets: dict[str, Offset] | None = None,
+    source: str | None = None,
+    options: EpisodeOptions = EpisodeOptions(),
+    key: str | None = None,
+    frames: list | None = None,
+    retarget_overrides: dict[str, dict[str, Any]] | None = None,
+) -> RetargetedClip:
+    """Retarget ``clip`` (a :class:`~unidex_core.sources.Clip`) to ``spec``; no images are read.
+
+    Args:
+        offsets: per side dummy-base offset (calibration); default: the hand's offset for ``source``.
+        frames: the clip's frames when already listed (``list(clip.frames())``).
+        retarget_overrides: per side extra RetargetConfig fields (a calibration's ``ik`` weights),
+            applied over ``options.retarget``.
+    """
+    from unidex_core.retarget import RetargetConfig, SequenceRetargeter
+
+    frames = list(clip.frames()) if frames is None else frames
+    n = len(frames)
+    T_wc = np.stack([f.T_world_camera for f in frames]) if n else np.zeros((0, 4, 4))
+    T_cw = invert_transform(T_wc)
+    residual = np.full((n, 2, 5), np.nan, dtype=np.float32)
+    converged = np.zeros((n, 2), dtype=bool)
+    state = np.tile(np.concatenate([faas.UNSEEN_POSE9, faas.UNSEEN_POSE9, np.zeros(64)]), (n, 1))
+    mask = np.zeros((n, faas.DIM), dtype=bool)
+    robot: dict[str, dict[str, np.ndarray]] = {}
+    for si, side in enumerate(SIDES):
+        if side not in spec.sides or n == 0:
+            continue
+        tips, T_wh, valid = _hand_arrays(frames, side)
+        if not valid.any():
+            continue
+        off = (offsets or {}).get(side) or spec.side(side).offset_for(source)
+        extra = {**options.retarget, **((retarget_overrides or {}).get(side) or {})}
+        cfg = RetargetConfig(hand=spec, side=side, source=source, offset=off, **extra)
+        res = SequenceRetargeter(cfg.build()).process(np.where(valid[:, None, None], tips, np.nan), T_wh)
+        ok = valid & np.asarray(res.valid, dtype=bool)
+        if not ok.any():
+            continue
+        T_cb = T_cw @ (T_wh @ off.matrix())
+        T_cam_wrist = T_cb @ wrist_link_in_base(spec, side)
+        q = np.where(ok[:, None], res.q, 0.0)
+        vec, m = faas.encode(spec, {side: q}, {side: np.where(ok[:, None, None], T_cam_wrist, np.eye(4))})
+        for sl in (faas.WRIST[side], faas.JOINTS[side]):
+            state[ok, sl] = vec[ok, sl]
+        mask[ok] |= m[ok]
+        fidx = [faas.FINGERS.index(f) for f in spec.fingers]
+        residual[:, si, fidx] = np.where(ok[:, None], res.residual_mm, np.nan)
+        converged[:, si] = np.asarray(res.converged, dtype=bool) & ok
+        robot[side] = {"q": q, "T_camera_base": T_cb, "valid": ok}
+    any_valid = np.zeros(n, dtype=bool)
+    for r in robot.values():
+        any_valid |= r["valid"]
+    idx = np.flatnonzero(any_valid)
+    kept = np.arange(idx[0], idx[-1] + 1) if len(idx) else np.zeros(0, dtype=int)
+    dropped = {DROP_EDGES: int(n - len(kept))} if n - len(kept) else {}
+    n_masked = int(len(kept) - len(idx))
+    masked = {MASKED_NO_HAND: n_masked} if n_masked else {}
+    st = state[kept]
+    action = st.copy()
+    t = len(kept)
+    if t:
+        nxt = np.minimum(np.arange(t) + 1, t - 1)
+        for side, r in robot.items():
+            src = np.where(r["valid"][kept][nxt], nxt, np.arange(t))
+            for sl in (faas.WRIST[side], faas.JOINTS[side]):
+                action[:, sl] = st[src, sl]
+    out = {
+        "observation.state": st.astype(np.float32),
+        "action": action.astype(np.float32),
+        "observation.faas_mask": mask[kept],
+        "retarget.residual_mm": residual[kept].reshape(t, -1),
+        "retarget.converged": converged[kept],
+    }
+    robot_kept = {s: {k: v[kept] for k, v in r.items()} for s, r in robot.items()}
+    r = residual[kept]
+    m_wrist = mask[kept][:, [faas.WRIST["right"].start, faas.WRIST["left"].start]]
+    stats = {
+        "source_timestamps": [float(frames[i].timestamp_s) for i in kept],
+        "frames": int(t),
+        "residual_mm_mean": float(np.nanmean(r)) if np.isfinite(r).any() else None,
+        "residual_mm_p95": float(np.nanpercentile(r, 95)) if np.isfinite(r).any() else None,
+        "converged_fraction": float(converged[kept][m_wrist].mean()) if m_wrist.any() else None,
+        "sides": sorted(robot),
+    }
+    return RetargetedClip(key or f"{clip.sequence.id}/{clip.clip_id}/{spec.name}", episode_task(clip, spec),
+                          clip.fps, out, robot_kept, kept, dropped, masked, stats)
+
+
+def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, hi: int, points: int) -> np.ndarray:
+    if hi <= lo:
+        return np.zeros((0, points, 6), np.float32)
+    return np.stack([np.asarray(pointcloud_fn(frames[int(rc.kept[t])], rc.robot_at(t)), dtype=np.float32)
+                     for t in range(lo, hi)])
+
+
+def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callable | None = None,
+                   options: EpisodeOptions = EpisodeOptions()) -> int:
+    """Write the kept frames of ``rc`` into ``sink`` (``add_frames``), point clouds computed per batch.
+
+    ``frames`` is the clip's frame list (lazy images: each batch loads only its own depth/RGB).
+    Returns the number of frames written. The caller finishes/commits the sink.
+    """
+    with_pc = pointcloud_fn is not None and options.points > 0
+    b = max(1, int(options.batch_frames))
+    for lo in range(0, rc.num_frames, b):
+        hi = min(rc.num_frames, lo + b)
+        batch = {k: v[lo:hi] for k, v in rc.frames.items()}
+        if with_pc:
+            batch["observation.pointcloud"] = _clouds(rc, frames, pointcloud_fn, lo, hi, options.points)
+        sink.add_frames(batch)
+    return rc.num_frames
 
 
 def build_episode(
@@ -79,85 +259,15 @@ def build_episode(
     pointcloud_fn: Callable | None = None,
     key: str | None = None,
 ) -> EpisodeData:
-    """Retarget ``clip`` (a :class:`~unidex_core.sources.Clip`) to ``spec`` and assemble its features.
+    """In-memory episode: :func:`retarget_clip` plus every point cloud (use :func:`stream_episode` for long clips).
 
     Args:
-        offsets: per side dummy-base offset (calibration); default: the hand's offset for ``source``.
         pointcloud_fn: ``(frame, robot) -> (N, 6) float32`` or ``None``; ``robot`` holds per side the
             posed mesh inputs (``T_camera_base``, ``q``). Omitted: no point clouds.
     """
-    from unidex_core.retarget import RetargetConfig, SequenceRetargeter
-
     frames = list(clip.frames())
-    n = len(frames)
-    T_wc = np.stack([f.T_world_camera for f in frames]) if n else np.zeros((0, 4, 4))
-    T_cw = invert_transform(T_wc)
-    q_by_side: dict[str, np.ndarray] = {}
-    T_cam_wrist: dict[str, np.ndarray] = {}
-    T_cam_base: dict[str, np.ndarray] = {}
-    valid_by_side: dict[str, np.ndarray] = {}
-    residual = np.full((n, 2, 5), np.nan, dtype=np.float32)
-    converged = np.zeros((n, 2), dtype=bool)
-    for si, side in enumerate(SIDES):
-        if side not in spec.sides or n == 0:
-            continue
-        tips, T_wh, valid = _hand_arrays(frames, side)
-        if not valid.any():
-            continue
-        off = (offsets or {}).get(side) or spec.side(side).offset_for(source)
-        cfg = RetargetConfig(hand=spec, side=side, source=source, offset=off, **options.retarget)
-        res = SequenceRetargeter(cfg.build()).process(np.where(valid[:, None, None], tips, np.nan), T_wh)
-        ok = valid & res.valid
-        T_wb = T_wh @ off.matrix()
-        T_cb = T_cw @ T_wb
-        q_by_side[side] = res.q
-        T_cam_base[side] = T_cb
-        T_cam_wrist[side] = T_cb @ wrist_link_in_base(spec, side)
-        valid_by_side[side] = ok
-        fidx = [faas.FINGERS.index(f) for f in spec.fingers]
-        residual[:, si, fidx] = np.where(ok[:, None], res.residual_mm, np.nan)
-        converged[:, si] = res.converged & ok
-    any_valid = np.zeros(n, dtype=bool)
-    for v in valid_by_side.values():
-        any_valid |= v
-    state = np.tile(np.concatenate([faas.UNSEEN_POSE9, faas.UNSEEN_POSE9, np.zeros(64)]), (n, 1))
-    mask = np.zeros((n, faas.DIM), dtype=bool)
-    for side, q in q_by_side.items():
-        ok = valid_by_side[side]
-        vec, m = faas.encode(spec, {side: np.where(ok[:, None], q, 0.0)},
-                             {side: np.where(ok[:, None, None], T_cam_wrist[side], np.eye(4))})
-        state[ok, faas.WRIST[side]] = vec[ok, faas.WRIST[side]]
-        state[ok, faas.JOINTS[side]] = vec[ok, faas.JOINTS[side]]
-        mask[ok] |= m[ok]
-    keep = np.flatnonzero(any_valid)
-    dropped = {"no valid hand": int(n - len(keep))} if n - len(keep) else {}
-    st = state[keep]
-    action = np.concatenate([st[1:], st[-1:]]) if len(keep) else st
-    out = {
-        "observation.state": st.astype(np.float32),
-        "action": action.astype(np.float32),
-        "observation.faas_mask": mask[keep],
-        "retarget.residual_mm": residual[keep].reshape(len(keep), -1),
-        "retarget.converged": converged[keep],
-    }
+    rc = retarget_clip(clip, spec, offsets=offsets, source=source, options=options, key=key, frames=frames)
+    out = dict(rc.frames)
     if pointcloud_fn is not None and options.points > 0:
-        clouds = []
-        for i in keep:
-            robot = {side: {"q": q_by_side[side][i], "T_camera_base": T_cam_base[side][i]}
-                     for side in q_by_side if valid_by_side[side][i]}
-            clouds.append(pointcloud_fn(frames[i], robot))
-        out["observation.pointcloud"] = (np.stack(clouds).astype(np.float32) if clouds
-                                         else np.zeros((0, options.points, 6), np.float32))
-    r = residual[keep]
-    source_times = [frames[i].timestamp_s for i in keep]
-    stats = {
-        "source_timestamps": source_times,
-        "frames": int(len(keep)),
-        "residual_mm_mean": float(np.nanmean(r)) if np.isfinite(r).any() else None,
-        "residual_mm_p95": float(np.nanpercentile(r, 95)) if np.isfinite(r).any() else None,
-        "converged_fraction": float(converged[keep][mask[keep][:, [0, 9]]].mean()) if len(keep) and mask[keep][:, [0, 9]].any() else None,
-        "sides": sorted(q_by_side),
-    }
-    language = clip.language or "manipulate the object"
-    task = f"Use {spec.display_name} hands to {language}." if clip.language else language
-    return EpisodeData(key or f"{clip.sequence.id}/{clip.clip_id}/{spec.name}", task, clip.fps, out, dropped, stats)
+        out["observation.pointcloud"] = _clouds(rc, frames, pointcloud_fn, 0, rc.num_frames, options.points)
+    return EpisodeData(rc.key, rc.task, rc.fps, out, {**rc.dropped}, {**rc.stats, "masked": rc.masked})
