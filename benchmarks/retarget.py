@@ -10,8 +10,8 @@ Methods:
 
 * ``ours``: :class:`~unidex_core.retarget.SequenceRetargeter` with the default
   :class:`~unidex_core.retarget.RetargetConfig` (``ours-frame``: the stateless per-frame
-  :meth:`Retargeter.solve` on the same batch; ``ours-smooth``: the sequence pass with
-  ``smoothing=2`` frames, the setting that trades fit to the noisy targets for low jitter);
+  :meth:`Retargeter.solve` on the same batch; ``ours-raw``: the sequence pass with
+  ``smoothing=0``, which fits the noisy targets, noise included);
 * ``pybullet``: ``calculateInverseKinematics2`` with the official UniDex settings (1000 iterations,
   residual 1e-3, damping 0.1, warm start from the previous frame, clip afterwards; hands with mimic
   joints use the official loop: 50 outer x 5 inner iterations, slaves overwritten, best kept);
@@ -46,7 +46,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_URDF = REPO.parent / "shared" / "reference" / "unidex-official" / "urdf" / "base"
-METHODS = ("ours", "ours-frame", "ours-smooth", "pybullet", "dex")
+METHODS = ("ours", "ours-frame", "ours-raw", "pybullet", "dex")
 FPS = 30.0
 
 
@@ -365,12 +365,12 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
     for p in peers:
         checks.append((f"speed >= {need[p.method]:.0f} x {p.method} ({ours.fps / p.fps:.1f} x)",
                        ours.fps >= need[p.method] * p.fps))
-    smooth = next((r for r in rows if r.method == "ours-smooth" and not r.skipped), None)
-    if smooth is not None:
-        checks.append((f"ours-smooth jitter <= 1.2 x GT ({smooth.jitter / gt_jit:.2f} x)", smooth.jitter <= 1.2 * gt_jit))
     if peers:
-        best = min(p.err_mm[0] for p in peers)
-        checks.append((f"mean err <= best peer ({ours.err_mm[0]:.2f} vs {best:.2f} mm)", ours.err_mm[0] <= best))
+        # accuracy is judged against the noise-free fingertips (the motion to recover); the error to the
+        # noisy targets is printed above: a method can only beat it by fitting the noise, i.e. by jitter
+        best = min(p.gt_err_mm[0] for p in peers)
+        checks.append((f"mean err to clean tips <= best peer ({ours.gt_err_mm[0]:.2f} vs {best:.2f} mm)",
+                       ours.gt_err_mm[0] <= best))
     print("   targets: " + "; ".join(f"{name} {'PASS' if ok else 'FAIL'}" for name, ok in checks), file=out)
 
 
@@ -450,7 +450,7 @@ def main(argv=None) -> int:
     runners = {
         "ours": lambda s, p, r: run_ours(s, p, r),
         "ours-frame": lambda s, p, r: run_ours(s, p, r, per_frame=True),
-        "ours-smooth": lambda s, p, r: run_ours(s, p, r, smoothing=2.0),
+        "ours-raw": lambda s, p, r: run_ours(s, p, r, smoothing=0.0),
         "pybullet": run_pybullet,
         "dex": run_dex,
     }

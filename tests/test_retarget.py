@@ -218,7 +218,7 @@ def test_sequence_in_pieces_keeps_the_last_solution(example_spec):
 def test_smoothing_option_reduces_jitter_and_respects_limits(example_spec):
     from unidex_core.retarget import SequenceRetargeter
 
-    rt, rt_s = build(example_spec), build(example_spec, smoothing=2.0)
+    rt, rt_s = build(example_spec, smoothing=0.0), build(example_spec, smoothing=2.0)
     _, _, noisy, T = smooth_problem(rt, n=100, noise_mm=3.0)
     plain, smooth = SequenceRetargeter(rt).process(noisy, T), SequenceRetargeter(rt_s).process(noisy, T)
     jitter = lambda q: np.abs(np.diff(q, axis=0)).mean()  # noqa: E731

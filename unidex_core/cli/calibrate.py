@@ -13,7 +13,7 @@ from unidex_core.cli._app import cli, emit_json
 
 def _session(source, hand, input_dir, side, clip, frames, mano_dir):
     from unidex_core.gui.session import CalibrationSession, load_session_frames
-    from unidex_core.pipeline.convert import _open_reader
+    from unidex_core.sources import open_reader
     from unidex_core.registry import get_registry
 
     reg = get_registry()
@@ -24,7 +24,7 @@ def _session(source, hand, input_dir, side, clip, frames, mano_dir):
         from unidex_core.errors import InputError
 
         raise InputError(f"--input {input_dir}: not a readable folder")
-    reader = _open_reader(source, {"mano_dir": mano_dir} if mano_dir else {})
+    reader = open_reader(source, mano_dir=mano_dir)
     data = load_session_frames(reader, input_dir, side, clip, frames)
     return CalibrationSession(spec, side, source, data)
 

@@ -3,19 +3,18 @@
 Six offset sliders (x, y, z in metres within +-0.3; roll, pitch, yaw in radians within +-pi), the IK
 weights (log10), a frame scrubber with play, and Auto / Reset / Save buttons. Every change re-solves
 the session's frames through the library's retargeting and redraws the robot hand, the human
-skeleton, the scene cloud and the per-fingertip residuals.
+skeleton, the scene cloud and the per-fingertip residuals. Built on the generic
+:class:`~unidex_core.gui.sliders.PoseSliderApp`.
 """
 
 from __future__ import annotations
 
 import math
-import threading
-import time
 
 import numpy as np
 
-from unidex_core._optional import require
 from unidex_core.gui.session import CalibrationSession
+from unidex_core.gui.sliders import PoseSliderApp
 from unidex_core.specs import Offset
 
 __all__ = ["CalibrationApp"]
@@ -30,108 +29,47 @@ def _bones():
     return np.array(BONES)
 
 
-class CalibrationApp:
+class CalibrationApp(PoseSliderApp):
     """Serve the GUI for ``session`` on ``host:port`` (``port=0``: a free port)."""
 
     def __init__(self, session: CalibrationSession, host: str = "127.0.0.1", port: int = 8080,
                  save_to: str | None = None, title: str | None = None):
-        viser = require("viser", "the calibration GUI")
         self.session = session
         self.save_to = save_to
-        self.saved_path = None
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.frame = 0
-        self._lock = threading.RLock()
-        self._updating = False
-        self._playing = False
-        gui = self.server.gui
-        gui.add_markdown(f"### {title or 'UniDex calibration'}\n{session.spec.display_name} ({session.side}) "
-                         f"on **{session.source}**, clip `{session.data.clip_id}`, {len(session.data.indices)} frames")
-        with gui.add_folder("Dummy-base offset"):
-            vec = session.offset.as_vector()
-            self.sliders = [gui.add_slider(name, -lim, lim, step, float(np.clip(v, -lim, lim)))
-                            for (name, lim, step), v in zip(_AXES, vec)]
-        with gui.add_folder("IK weights (log10)"):
-            self.w_rest = gui.add_slider("log10 w_rest", -10.0, -2.0, 0.1, math.log10(max(session.weights["w_rest"], 1e-10)))
-            self.w_prev = gui.add_slider("log10 w_prev", -10.0, -2.0, 0.1, math.log10(max(session.weights["w_prev"], 1e-10)))
-        n = len(session.data.indices)
-        self.scrubber = gui.add_slider("frame", 0, max(0, n - 1), 1, 0)
-        self.play = gui.add_checkbox("play", False)
-        self.auto_btn = gui.add_button("Auto calibrate")
-        self.reset_btn = gui.add_button("Reset to default")
-        self.save_btn = gui.add_button("Save")
-        self.status = gui.add_markdown("")
-        for s in self.sliders:
-            s.on_update(lambda _e: self._on_offset())
-        self.w_rest.on_update(lambda _e: self._on_weights())
-        self.w_prev.on_update(lambda _e: self._on_weights())
-        self.scrubber.on_update(lambda _e: self._on_frame())
-        self.play.on_update(lambda _e: self._on_play())
-        self.auto_btn.on_click(lambda _e: self._on_auto())
-        self.reset_btn.on_click(lambda _e: self._on_reset())
-        self.save_btn.on_click(lambda _e: self._on_save())
+        text = (f"### {title or 'UniDex calibration'}\n{session.spec.display_name} ({session.side}) "
+                f"on **{session.source}**, clip `{session.data.clip_id}`, {len(session.data.indices)} frames")
+        axes = [(name, -lim, lim, step) for name, lim, step in _AXES]
+        super().__init__(text, axes, session.offset.as_vector(), len(session.data.indices), host=host, port=port,
+                         folder="Dummy-base offset")
         self.redraw()
 
-    @property
-    def port(self) -> int:
-        return self.server.get_port()
+    def add_controls(self, gui) -> None:
+        s = self.session
+        with gui.add_folder("IK weights (log10)"):
+            self.w_rest = gui.add_slider("log10 w_rest", -10.0, -2.0, 0.1, math.log10(max(s.weights["w_rest"], 1e-10)))
+            self.w_prev = gui.add_slider("log10 w_prev", -10.0, -2.0, 0.1, math.log10(max(s.weights["w_prev"], 1e-10)))
+        self.w_rest.on_update(lambda _e: self._on_weights())
+        self.w_prev.on_update(lambda _e: self._on_weights())
 
-    # -- callbacks --------------------------------------------------------------------------------
-    def _on_offset(self):
-        if self._updating:
-            return
-        with self._lock:
-            self.session.set_offset(Offset.from_vector([s.value for s in self.sliders]))
-            self.redraw()
+    # -- the pose slider hooks ----------------------------------------------------------------------
+    def apply_pose(self, pose) -> None:
+        self.session.set_offset(Offset.from_vector(pose))
+
+    def auto_pose(self):
+        return self.session.auto().as_vector()
+
+    def reset_pose(self):
+        self.session.reset()
+        return self.session.offset.as_vector()
+
+    def save(self):
+        return self.session.save(self.save_to)
 
     def _on_weights(self):
         with self._lock:
             self.session.set_weight("w_rest", 10 ** self.w_rest.value)
             self.session.set_weight("w_prev", 10 ** self.w_prev.value)
             self.redraw()
-
-    def _on_frame(self):
-        with self._lock:
-            self.frame = int(self.scrubber.value)
-            self.redraw()
-
-    def _on_play(self):
-        if self.play.value and not self._playing:
-            self._playing = True
-            threading.Thread(target=self._player, daemon=True).start()
-
-    def _player(self):
-        n = len(self.session.data.indices)
-        while self.play.value:
-            time.sleep(1 / 10)
-            self.scrubber.value = (int(self.scrubber.value) + 1) % max(1, n)
-        self._playing = False
-
-    def _set_sliders(self, off: Offset):
-        self._updating = True
-        try:
-            for s, (name, lim, _), v in zip(self.sliders, _AXES, off.as_vector()):
-                s.value = float(np.clip(v, -lim, lim))
-        finally:
-            self._updating = False
-
-    def _on_auto(self):
-        with self._lock:
-            self.status.content = "running automatic calibration ..."
-            off = self.session.auto()
-            self._set_sliders(off)
-            self.redraw()
-
-    def _on_reset(self):
-        with self._lock:
-            self.session.reset()
-            self._set_sliders(self.session.offset)
-            self.redraw()
-
-    def _on_save(self):
-        with self._lock:
-            self.saved_path = self.session.save(self.save_to)
-            self.redraw(extra=f"\n\nsaved to `{self.saved_path}`")
 
     # -- drawing ----------------------------------------------------------------------------------
     def redraw(self, extra: str = "") -> None:
@@ -165,6 +103,3 @@ class CalibrationApp:
             f"offset xyz {np.round(off.xyz, 4).tolist()} rpy {np.round(off.rpy, 4).tolist()}" + extra
         )
 
-    def stop(self) -> None:
-        self.play.value = False
-        self.server.stop()

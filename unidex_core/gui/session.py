@@ -164,7 +164,13 @@ class CalibrationSession:
         return transform_points(self.data.T_world_hand[i] @ self.offset.matrix(), p[None])[0]
 
     def scene_points(self, i: int, max_points: int = 30000) -> tuple[np.ndarray, np.ndarray] | None:
-        """World points ``(P, 3)`` and colours ``(P, 3)`` in [0, 1] of frame ``i`` (None without depth)."""
+        """World points ``(P, 3)`` and colours ``(P, 3)`` in [0, 1] of frame ``i`` (None without depth; cached)."""
+        cache = self.__dict__.setdefault("_scene_cache", {})
+        if (i, max_points) not in cache:
+            cache[(i, max_points)] = self._scene_points(i, max_points)
+        return cache[(i, max_points)]
+
+    def _scene_points(self, i: int, max_points: int):
         f = self.data.frames[i]
         if f.depth is None:
             return None

@@ -130,6 +130,15 @@ class HandModel:
     def n_tips(self) -> int:
         return len(self.tip_links)
 
+    @property
+    def finger_chains(self):
+        """The per-finger chain layout (:class:`~unidex_core.kinematics.chains.FingerChains`), built once."""
+        if getattr(self, "_finger_chains", None) is None:
+            from unidex_core.kinematics.chains import FingerChains
+
+            self._finger_chains = FingerChains(self)
+        return self._finger_chains
+
     # -- mimic on torch --------------------------------------------------------------------------
     def _consts(self, dtype, device):
         key = (dtype, device)

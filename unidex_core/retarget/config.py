@@ -32,9 +32,12 @@ class RetargetConfig(BaseModel):
     """Weight pulling toward the previous frame's solution (sequences only)."""
     max_iters: int = Field(20, ge=1, le=500)
     tol: float = Field(1e-9, gt=0)
-    """Converged when the cost decrease of an accepted step is below ``tol`` (m^2) or the step is tiny."""
-    smoothing: float = Field(0.0, ge=0)
-    """Sequences: std (frames) of a Gaussian filter on the joint trajectory; 0 = off."""
+    """Converged when an accepted step lowers the cost by less than ``tol + rtol * cost`` (m^2), or the step
+    is tiny (1e-10 rad)."""
+    rtol: float = Field(1e-3, ge=0)
+    smoothing: float = Field(2.0, ge=0)
+    """Sequences: std (frames) of a Gaussian filter on the joint trajectory; 0 = off. The default removes
+    keypoint-tracking noise (joint jitter at the ground truth's level on 3 mm noise, benchmarks/retarget.py)."""
     dtype: Literal["float64", "float32"] = "float64"
     device: str = "cpu"
 

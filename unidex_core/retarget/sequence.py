@@ -23,31 +23,56 @@ def gaussian_smooth(x: np.ndarray, sigma: float, valid: np.ndarray | None = None
     kern = np.exp(-0.5 * (t / sigma) ** 2)
     xv = np.where(valid[:, None], x, 0.0)
     w = valid.astype(float)
-    num = np.stack([np.convolve(xv[:, j], kern, mode="same") for j in range(x.shape[1])], axis=1)
-    den = np.convolve(w, kern, mode="same")[:, None]
+    T = len(x)
+    # "full" convolution then the centred slice: correct also when the kernel is longer than the input
+    num = np.stack([np.convolve(xv[:, j], kern)[radius:radius + T] for j in range(x.shape[1])], axis=1)
+    den = np.convolve(w, kern)[radius:radius + T][:, None]
     out = num / np.maximum(den, 1e-12)
     out[~valid] = np.nan
     return out
 
 
 class SequenceRetargeter:
-    """Retarget whole sequences frame-coherently.
+    """Retarget whole sequences frame-coherently, batched.
 
-    Pass 1 solves every frame independently from the rest pose (batched, order-free). Pass 2
-    re-solves each frame from its pass-1 solution with the temporal term toward the pass-1
-    solution of the frame before (``w_prev``), which removes solution flips and noise-driven
-    jitter without a sequential loop. Optional Gaussian smoothing (``config.smoothing``) follows.
-    The last solution is kept as :attr:`q_last` so a long sequence can be fed in pieces.
+    1. Keyframes (every ``keyframe_stride``-th valid frame, and the last) are solved independently from
+       the rest pose with the full iteration budget.
+    2. Every frame starts from the linear interpolation of its neighbouring keyframes' solutions.
+    3. All frames are refined together for ``refine_iters`` iterations with the temporal term
+       (``w_prev``) toward the starting solution of the frame before.
+    4. Optional Gaussian smoothing (``config.smoothing`` frames) of the joint trajectory.
+
+    No step loops over frames, so the cost is about ``max_iters / keyframe_stride + refine_iters``
+    solver iterations per frame. The last solution is kept as :attr:`q_last`.
     """
 
-    def __init__(self, retargeter: Retargeter, chunk: int = 4096, refine_iters: int | None = None):
+    def __init__(self, retargeter: Retargeter, chunk: int = 4096, refine_iters: int | None = None,
+                 keyframe_stride: int = 12):
         self.retargeter = retargeter
         self.chunk = chunk
-        self.refine_iters = refine_iters or max(4, retargeter.config.max_iters // 2)
+        self.refine_iters = refine_iters or 3
+        self.keyframe_stride = max(1, int(keyframe_stride))
         self.q_last: np.ndarray | None = None
 
     def reset(self) -> None:
         self.q_last = None
+
+    def _keyframe_init(self, y: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """``(T, n)`` starting joints: keyframes solved from rest, the rest interpolated (z space)."""
+        rt = self.retargeter
+        mm = rt.model.mimic
+        vidx = np.flatnonzero(valid)
+        init = np.full((len(y), rt.model.n_joints), np.nan)
+        if len(vidx) == 0:
+            return init
+        keys = vidx[:: self.keyframe_stride]
+        if keys[-1] != vidx[-1]:
+            keys = np.append(keys, vidx[-1])
+        zk = np.concatenate([mm.reduce(rt.solve_base(y[keys[s:s + self.chunk]]).q)
+                             for s in range(0, len(keys), self.chunk)])
+        z = np.stack([np.interp(vidx, keys, zk[:, j]) for j in range(zk.shape[1])], axis=1)
+        init[vidx] = mm.expand(z)
+        return init
 
     def process(self, tips_world, T_world_hand, T_offset=None) -> RetargetResult:
         """Retarget ``T`` consecutive frames: tips ``(T, m, 3)``, wrist poses ``(T, 4, 4)``."""
@@ -55,11 +80,10 @@ class SequenceRetargeter:
         tips, T = rt.check_inputs(tips_world, T_world_hand)
         y = rt.targets_in_base(tips, T, T_offset)
         n = len(y)
-        q1 = np.empty((n, rt.model.n_joints))
-        for s in range(0, n, self.chunk):
-            q1[s:s + self.chunk] = rt.solve_base(y[s:s + self.chunk]).q
-        prev = np.concatenate([self.q_last[None] if self.q_last is not None else np.full((1, q1.shape[1]), np.nan),
-                               q1[:-1]])
+        valid = np.isfinite(y).all(axis=(1, 2))
+        q1 = self._keyframe_init(y, valid)
+        first = self.q_last[None] if self.q_last is not None else np.full((1, q1.shape[1]), np.nan)
+        prev = np.concatenate([first, q1[:-1]]) if n else q1
         qs, conv = [], []
         for s in range(0, n, self.chunk):
             sl = slice(s, s + self.chunk)
@@ -69,7 +93,6 @@ class SequenceRetargeter:
             conv.append(r.converged)
         q = np.concatenate(qs) if qs else q1
         converged = np.concatenate(conv) if conv else np.zeros(0, bool)
-        valid = np.isfinite(y).all(axis=(1, 2))
         if rt.config.smoothing > 0:
             mm = rt.model.mimic
             z = gaussian_smooth(mm.reduce(q), rt.config.smoothing, valid)
@@ -84,6 +107,8 @@ class SequenceRetargeter:
         torch = self.retargeter._torch
         res = np.full(y.shape[:2], np.nan)
         if valid.any():
-            p = self.retargeter.model.fingertips(torch.as_tensor(q[valid], dtype=torch.float64)).numpy()
+            model = self.retargeter.model
+            qv = torch.as_tensor(q[valid], dtype=torch.float64)
+            p = model.tips_and_jacobian(qv, jacobian=False)[0].numpy()
             res[valid] = np.linalg.norm(p - y[valid], axis=-1)
         return res

@@ -141,6 +141,10 @@ class Retargeter:
             w_prev = torch.as_tensor(np.where(has_prev, cfg.w_prev, 0.0), **td)[:, None]
         else:
             z_prev, w_prev = z_rest, torch.zeros((B, 1), **td)
+        n_iter = iters or cfg.max_iters
+        if self.model.finger_chains.decoupled:
+            z, res_t, converged = self._solve_fingers(y, z, z_rest, z_prev, w_prev, n_iter)
+            return self._result(z, res_t, converged, valid, n_iter)
         A = torch.as_tensor(self.model.mimic.A, **td)
         k = A.shape[1]
         eye = torch.eye(k, **td)
@@ -155,7 +159,6 @@ class Retargeter:
         r, Jz, cost = evaluate(z)
         lam = torch.full((B, 1), 1e-4, **td)
         converged = torch.zeros(B, dtype=torch.bool, device=self.device)
-        n_iter = iters or cfg.max_iters
         for _ in range(n_iter):
             JtJ = Jz.transpose(1, 2) @ Jz
             g = (Jz.transpose(1, 2) @ r.unsqueeze(-1)).squeeze(-1) + w_rest * (z - z_rest) + w_prev * (z - z_prev)
@@ -173,16 +176,82 @@ class Retargeter:
             accept = cost_c < cost
             decrease = torch.where(accept, cost - cost_c, torch.zeros_like(cost))
             tiny_step = (z_c - z).abs().amax(-1) < 1e-10
-            converged = converged | (accept & (decrease < cfg.tol)) | tiny_step
+            converged = converged | (accept & (decrease < cfg.tol + cfg.rtol * cost_c)) | tiny_step
             a = accept[:, None]
             z = torch.where(a, z_c, z)
             r = torch.where(a, r_c, r)
             Jz = torch.where(a[..., None], Jz_c, Jz)
             cost = torch.where(accept, cost_c, cost)
             lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
+        return self._result(z, torch.linalg.vector_norm(r.reshape(B, -1, 3), dim=-1), converged, valid, n_iter)
+
+    def _result(self, z, res_t, converged, valid, n_iter) -> RetargetResult:
         q = self.model.expand(z).cpu().numpy().astype(np.float64)
-        res = np.linalg.norm(r.reshape(B, -1, 3).cpu().numpy(), axis=-1)
+        res = res_t.cpu().numpy().astype(np.float64)
         q[~valid] = np.nan
         res[~valid] = np.nan
         conv = converged.cpu().numpy() & valid
         return RetargetResult(q, res, conv, valid, self.joint_names, n_iter)
+
+    def _solve_fingers(self, y, z0, z_rest, z_prev, w_prev, n_iter):
+        """The same projected LM, decoupled per finger (each independent joint moves one tip).
+
+        Exactly the minimiser of the full problem, since the cost is a sum of per-finger terms; every
+        (frame, finger) keeps its own damping and accept/reject. Returns ``z (B, k)``, residuals
+        ``(B, m)`` and the per-frame convergence ``(B,)``.
+        """
+        torch = self._torch
+        ch = self.model.finger_chains
+        td = dict(dtype=self.dtype, device=self.device)
+        B, k = z0.shape
+        zidx = torch.as_tensor(ch.zidx, device=self.device)
+        zval = torch.as_tensor(ch.zvalid, **td)[:, None, :]  # (m, 1, S)
+
+        def to_f(zz):  # (B, k) -> (m, B, S); padding entries 0
+            return torch.cat([zz, zz.new_zeros(zz.shape[0], 1)], 1)[:, zidx].permute(1, 0, 2) * zval
+
+        lo, hi = to_f(self._lo[None]), to_f(self._hi[None])  # (m, 1, S)
+        z, zr, zp = to_f(z0), to_f(z_rest), to_f(z_prev)
+        wp = w_prev.reshape(1, B, 1)
+        w_rest = self.config.w_rest
+        y_f = y.permute(1, 0, 2)  # (m, B, 3)
+        S = z.shape[-1]
+        eye = torch.eye(S, **td)
+
+        def evaluate(zz):
+            tips, J = ch.tips_and_jacobian(zz)
+            r = tips - y_f
+            cost = (r * r).sum(-1) + w_rest * ((zz - zr) ** 2).sum(-1) + (wp * (zz - zp) ** 2).sum(-1)
+            return r, J, cost
+
+        r, J, cost = evaluate(z)
+        lam = torch.full(cost.shape + (1,), 1e-4, **td)
+        converged = torch.zeros(cost.shape, dtype=torch.bool, device=self.device)
+        pad = zval <= 0
+        for _ in range(n_iter):
+            JtJ = torch.einsum("mbxs,mbxt->mbst", J, J)
+            g = torch.einsum("mbxs,mbx->mbs", J, r) + w_rest * (z - zr) + wp * (z - zp)
+            held = ((z <= lo) & (g > 0)) | ((z >= hi) & (g < 0)) | pad
+            free = (~held).to(self.dtype)
+            diag = torch.diagonal(JtJ, dim1=-2, dim2=-1)
+            H = JtJ + (w_rest + wp)[..., None] * eye + torch.diag_embed(lam * (diag + 1e-9))
+            H = H * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
+            step = torch.linalg.solve(H, (-g * free).unsqueeze(-1)).squeeze(-1)
+            z_c = torch.minimum(torch.maximum(z + step, lo), hi)
+            r_c, J_c, cost_c = evaluate(z_c)
+            accept = cost_c < cost
+            decrease = torch.where(accept, cost - cost_c, torch.zeros_like(cost))
+            tiny = (z_c - z).abs().amax(-1) < 1e-10
+            converged = converged | (accept & (decrease < self.config.tol + self.config.rtol * cost_c)) | tiny
+            a = accept[..., None]
+            z = torch.where(a, z_c, z)
+            r = torch.where(a, r_c, r)
+            J = torch.where(a[..., None], J_c, J)
+            cost = torch.where(accept, cost_c, cost)
+            lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
+        # back to (B, k): each independent joint belongs to exactly one finger entry
+        fi, si = np.nonzero(ch.zvalid)
+        out = z0.new_zeros((B, k))
+        out[:, torch.as_tensor(ch.zidx[fi, si], device=self.device)] = z[fi, :, si].T
+        res = torch.linalg.vector_norm(r, dim=-1).T  # (B, m)
+        return out, res, converged.all(dim=0)
