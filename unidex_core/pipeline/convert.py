@@ -380,6 +380,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "source_fps": source_fps,
         "retarget": cfg.episode.retarget,
     }
+    info_extra = json.loads(json.dumps(info_extra))  # tuples -> lists, as stored: resume compares them
     writer = DatasetWriter(cfg.output, fps=fps, features=features, robot_type="+".join(cfg.hands),
                            info_extra=info_extra, resume=cfg.resume, overwrite=cfg.overwrite)
     try:

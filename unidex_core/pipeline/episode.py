@@ -38,10 +38,11 @@ from unidex_core.kinematics.reference import link_poses_numpy
 from unidex_core.specs import HandSpec, Offset
 
 __all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episode",
-           "episode_task", "wrist_link_in_base", "DROP_EDGES", "MASKED_NO_HAND"]
+           "episode_task", "wrist_link_in_base", "DROP_EDGES", "DROP_CLIP", "MASKED_NO_HAND"]
 
 SIDES = faas.SIDE_ORDER  # ("right", "left"), the FAAS order
 DROP_EDGES = "no valid hand (clip start/end)"
+DROP_CLIP = "no valid hand (whole clip, skipped)"
 MASKED_NO_HAND = "no valid hand (kept, mask off)"
 
 
@@ -191,7 +192,7 @@ def retarget_clip(
         any_valid |= r["valid"]
     idx = np.flatnonzero(any_valid)
     kept = np.arange(idx[0], idx[-1] + 1) if len(idx) else np.zeros(0, dtype=int)
-    dropped = {DROP_EDGES: int(n - len(kept))} if n - len(kept) else {}
+    dropped = {(DROP_EDGES if len(kept) else DROP_CLIP): int(n - len(kept))} if n - len(kept) else {}
     n_masked = int(len(kept) - len(idx))
     masked = {MASKED_NO_HAND: n_masked} if n_masked else {}
     st = state[kept]
@@ -207,7 +208,7 @@ def retarget_clip(
         "observation.state": st.astype(np.float32),
         "action": action.astype(np.float32),
         "observation.faas_mask": mask[kept],
-        "retarget.residual_mm": residual[kept].reshape(t, -1),
+        "retarget.residual_mm": residual[kept].reshape(t, 2 * len(faas.FINGERS)),
         "retarget.converged": converged[kept],
     }
     robot_kept = {s: {k: v[kept] for k, v in r.items()} for s, r in robot.items()}
