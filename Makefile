@@ -21,17 +21,27 @@ TEMPLATE := plugins/unidex-hands-example
 PLUGINS := $(filter-out $(TEMPLATE),$(patsubst %/pyproject.toml,%,$(wildcard plugins/unidex-*/pyproject.toml)))
 MANIFESTS := pyproject.toml $(foreach p,$(PLUGINS),$(p)/pyproject.toml)
 
-.PHONY: demo test install docs docs-check clean-venv
+.PHONY: demo test install browser docs docs-check clean-venv
 
 demo: $(STAMP)
 	$(VENV)/bin/unidex demo
 
-test: $(STAMP)
+test: $(STAMP) browser
 	@$(PY) -m pytest -q $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5); that is a failure" >&2; fi; \
 	exit $$rc
 
 install: $(STAMP)
+
+# Debian's chromium for the calibration GUI's browser test (installed when missing and apt-get can run;
+# without it that one test skips and says why)
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing Debian's chromium for the browser test"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+	      || echo "warning: could not install chromium; the browser test will skip" >&2; \
+	  else echo "note: chromium not found; the browser test will skip (apt-get install chromium)" >&2; fi; }
 
 # regenerate / check docs/cli.md from the CLI's --help
 docs: $(STAMP)

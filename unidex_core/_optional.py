@@ -42,7 +42,8 @@ OPTIONAL: dict[str, Optional] = {
         Optional("trimesh", "trimesh", "kinematics", "hand meshes and point samples"),
         Optional("matplotlib", "matplotlib", "viz", "hand pictures and reports"),
         Optional("pyarrow", "pyarrow", "dataset", "LeRobot dataset writing"),
-        Optional("open3d", "open3d-cpu", "pointcloud", "fast point-cloud operations"),
+        Optional("fpsample", "fpsample", "pointcloud", "fast farthest-point sampling of point clouds"),
+        Optional("open3d", "open3d-cpu", "open3d", "an alternative FPS backend (not needed: fpsample is faster)"),
         Optional("viser", "viser", "gui", "the calibration web GUI"),
         Optional("ray", "ray", "ray", "the Ray executor"),
         # lerobot 0.4.4 pins a torch that conflicts with torch 2.13, so it has no extra here
