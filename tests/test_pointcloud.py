@@ -103,14 +103,6 @@ def test_load_mask_file_rules(tmp_path):
     m = load_mask_file(tmp_path / "m.png", "zero_is_hand")
     assert m.shape == (4, 5) and m[1, 2] and m.sum() == 1
     assert load_mask_file(tmp_path / "m.png", "nonzero_is_hand").sum() == 19
-    rgb = np.full((2, 3, 3), 200, np.uint8)
-    rgb[0, 0] = (0, 0, 0)
-    rgb[0, 1] = (0, 255, 0)
-    rgb[0, 2] = (128, 128, 0)
-    write_png(tmp_path / "hoi.png", rgb)
-    np.testing.assert_array_equal(load_mask_file(tmp_path / "hoi.png", "hoi4d"), [[True, True, True], [False] * 3])
-    with pytest.raises(InputError, match="colour"):
-        load_mask_file(tmp_path / "m.png", "hoi4d")
     with pytest.raises(UnknownNameError, match="zero_is_hand"):
         load_mask_file(tmp_path / "m.png", "zero_is_hnd")
     assert load_mask_file(tmp_path / "m.png", lambda a: a > 100).sum() == 19

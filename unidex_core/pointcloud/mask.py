@@ -241,18 +241,10 @@ def _rule_nonzero_is_hand(a: np.ndarray) -> np.ndarray:
     return g != 0
 
 
-def _rule_hoi4d(a: np.ndarray) -> np.ndarray:
-    if a.ndim != 3 or a.shape[2] < 3:
-        raise InputError("the 'hoi4d' mask rule needs a colour (RGB) mask image")
-    r, g, b = (a[..., i].astype(np.int32) for i in range(3))
-    return ((r == 0) & (b == 0)) | ((r == 128) & (g == 128) & (b == 0))
-
-
 MASK_RULES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "zero_is_hand": _rule_zero_is_hand,
     "dark_is_hand": _rule_dark_is_hand,
     "nonzero_is_hand": _rule_nonzero_is_hand,
-    "hoi4d": _rule_hoi4d,
 }
 """How a dataset's mask image encodes the hand -> ``(H, W) bool`` True = remove:
 
@@ -260,8 +252,9 @@ MASK_RULES: dict[str, Callable[[np.ndarray], np.ndarray]] = {
   (the official H2O and TACO masks: 0 = hand, 255 = background).
 * ``dark_is_hand``: the same with a mid-grey threshold, for lossy (JPEG) masks such as HOT3D's.
 * ``nonzero_is_hand``: any non-zero value = hand (binary hand segmentations).
-* ``hoi4d``: the official HOI4D rule on the RGB segmentation: remove pixels with R = B = 0 (black
-  background and pure green) and pixels (128, 128, 0); keep everything else.
+
+Dataset-specific encodings (e.g. HOI4D's colour palette) belong to that source's reader, which
+returns ``Frame.mask`` already as a bool hand mask.
 """
 
 
