@@ -13,9 +13,9 @@ import re
 import sys
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from unidex_core.errors import SpecError
 from unidex_core.faas import EXTRA_SLOTS, FINGERS, RESERVED_SLOTS, SLOTS_PER_HAND, finger_of_slot
@@ -43,6 +43,16 @@ __all__ = [
 Side = Literal["left", "right"]
 SIDES: tuple[Side, Side] = ("right", "left")  # FAAS order: right first
 _ID = re.compile(r"^[a-z][a-z0-9_-]*$")
+
+
+def _check_id(v: str) -> str:
+    if not _ID.match(v):
+        raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
+    return v
+
+
+Id = Annotated[str, AfterValidator(_check_id)]
+"""A registry name: lower-case letters, digits, '-' and '_', starting with a letter."""
 
 
 class _Frozen(BaseModel):
@@ -149,7 +159,7 @@ class HandSide(_Frozen):
 class HandSpec(_Frozen):
     """Everything the library knows about one robot hand, both sides."""
 
-    name: str
+    name: Id
     display_name: str
     vendor: str
     description: str = ""
@@ -166,13 +176,6 @@ class HandSpec(_Frozen):
     source_file: str = "<memory>"
     plugin: str | None = None
     distribution: str | None = None
-
-    @field_validator("name")
-    @classmethod
-    def _id(cls, v: str) -> str:
-        if not _ID.match(v):
-            raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
-        return v
 
     @field_validator("fingers")
     @classmethod
@@ -269,7 +272,7 @@ class HandSpec(_Frozen):
 class SourceSpec(_Frozen):
     """A human-data source (a dataset reader or a capture device)."""
 
-    name: str
+    name: Id
     display_name: str
     description: str = ""
     modalities: tuple[str, ...] = ()
@@ -286,13 +289,6 @@ class SourceSpec(_Frozen):
     plugin: str | None = None
     distribution: str | None = None
 
-    @field_validator("name")
-    @classmethod
-    def _id(cls, v: str) -> str:
-        if not _ID.match(v):
-            raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
-        return v
-
     def load(self) -> Any:
         return import_object(self.reader, f"source '{self.name}'")
 
@@ -300,7 +296,7 @@ class SourceSpec(_Frozen):
 class PolicySpec(_Frozen):
     """A policy family (UniDex-VLA, DP, DP3, pi0 ...)."""
 
-    name: str
+    name: Id
     display_name: str
     description: str = ""
     inputs: tuple[str, ...] = ()
@@ -309,13 +305,6 @@ class PolicySpec(_Frozen):
     requires: tuple[str, ...] = ()
     plugin: str | None = None
     distribution: str | None = None
-
-    @field_validator("name")
-    @classmethod
-    def _id(cls, v: str) -> str:
-        if not _ID.match(v):
-            raise ValueError(f"'{v}' is not a lower-case id (letters, digits, '-', '_')")
-        return v
 
     def load(self) -> Any:
         return import_object(self.factory, f"policy '{self.name}'")

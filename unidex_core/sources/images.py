@@ -129,3 +129,25 @@ def write_jpeg(path: str | Path, array, quality: int = 95) -> Path:
     Image.fromarray(np.asarray(array, dtype=np.uint8)).save(p, quality=quality)
     return p
 
+
+
+def check_depth_unit(sequence: str, path, units_per_metre: float, unit: str, source: str):
+    """Problems (empty list: fine) of one depth image read with ``units_per_metre``.
+
+    A median depth outside 0.05-10 m means the unit is wrong (or the file is not depth): reported
+    as an error naming the file, the median and the unit expected (e.g. ``"uint16 millimetres"``).
+    """
+    from pathlib import Path
+
+    from unidex_core.sources.base import Problem
+
+    path = Path(path)
+    try:
+        d = read_depth(path, units_per_metre)
+    except InputError as err:
+        return [Problem(sequence, "error", f"{err} ({source} depth is {unit})")]
+    nz = d[d > 0]
+    if nz.size and not 0.05 <= float(np.median(nz)) <= 10.0:
+        return [Problem(sequence, "error", f"{path.name}: median depth {float(np.median(nz)):.4g} m with {source}'s "
+                                           f"unit ({unit}) is implausible (wrong unit?)")]
+    return []

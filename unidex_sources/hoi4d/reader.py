@@ -370,17 +370,9 @@ class Hoi4dReader(BaseSourceReader):
 
     @staticmethod
     def _check_depth_unit(sid: str, path: Path) -> list[Problem]:
-        from unidex_core.sources.images import read_depth
+        from unidex_core.sources.images import check_depth_unit
 
-        try:
-            d = read_depth(path, DEPTH_UNITS_PER_METRE)
-        except InputError as err:
-            return [Problem(sid, "error", f"{err} (HOI4D depth is uint16 millimetres)")]
-        nz = d[d > 0]
-        if nz.size and not 0.05 <= float(np.median(nz)) <= 10.0:
-            return [Problem(sid, "error", f"{path.name}: median depth {float(np.median(nz)):.4g} m with HOI4D's "
-                                          "millimetre unit is implausible (wrong unit?)")]
-        return []
+        return check_depth_unit(sid, path, DEPTH_UNITS_PER_METRE, "uint16 millimetres", "HOI4D")
 
     # -- cameras ------------------------------------------------------------------------------------
     def _K(self, files: _SeqFiles) -> np.ndarray:

@@ -301,17 +301,9 @@ class TacoReader(BaseSourceReader):
 
     @staticmethod
     def _check_depth_unit(sid: str, path: Path) -> list[Problem]:
-        from unidex_core.sources.images import read_depth
+        from unidex_core.sources.images import check_depth_unit
 
-        try:
-            d = read_depth(path, DEPTH_UNITS_PER_METRE)
-        except InputError as e:
-            return [Problem(sid, "error", f"{e} (TACO depth is uint16 in 0.25 mm)")]
-        nz = d[d > 0]
-        if nz.size and not 0.05 <= float(np.median(nz)) <= 10.0:
-            return [Problem(sid, "error", f"{path.name}: median depth {float(np.median(nz)):.4g} m with TACO's 0.25 mm "
-                                          "unit is implausible (wrong unit?)")]
-        return []
+        return check_depth_unit(sid, path, DEPTH_UNITS_PER_METRE, "uint16 in 0.25 mm", "TACO")
 
     # -- hands --------------------------------------------------------------------------------------
     def _hand_params(self, files: _SeqFiles, side: str, n: int):
