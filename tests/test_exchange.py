@@ -340,7 +340,8 @@ CHILD = textwrap.dedent("""
     import os, signal, sys
     sys.path.insert(0, {tests!r})
     from test_exchange import make_episode, POINTS
-    from unidex_core.exchange import DatasetWriter, faas_features, writer as W, _io
+    from unidex_core import atomic as _io
+    from unidex_core.exchange import DatasetWriter, faas_features, writer as W
 
     root, n, crash = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     if crash != "none":  # kill -9 ourselves at the k-th call of a commit step

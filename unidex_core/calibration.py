@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -80,13 +79,12 @@ def load_calibration(path: str | Path, hand: str | None = None, side: str | None
 
 def save_calibration(cal: Calibration, path: str | Path) -> Path:
     """Write atomically (temp file + rename)."""
+    from unidex_core.atomic import atomic_write_bytes
+
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=p.parent)
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        json.dump(json.loads(cal.model_dump_json()), fh, indent=2, sort_keys=True)
-        fh.write("\n")
-    os.replace(tmp, p)
+    text = json.dumps(json.loads(cal.model_dump_json()), indent=2, sort_keys=True) + "\n"
+    atomic_write_bytes(p, text.encode("utf-8"))
     return p
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import click
@@ -33,17 +31,15 @@ def load_keypoints_npz(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 def save_npz_atomic(path: str | Path, **arrays) -> None:
     """Write an npz next to ``path`` and rename it into place (never a half-written file)."""
+    import io
+
+    from unidex_core.atomic import atomic_write_bytes
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 @cli.command("retarget")

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from unidex_core.errors import InputError, UnknownNameError
-from unidex_core.exchange import _io
+from unidex_core import atomic as _io
 from unidex_core.exchange.features import DEFAULT_KEYS, FeatureSpec
 from unidex_core.exchange.writer import (
     CODEBASE_VERSION,

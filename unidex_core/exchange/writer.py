@@ -57,7 +57,7 @@ import numpy as np
 
 from unidex_core._version import __version__
 from unidex_core.errors import InputError
-from unidex_core.exchange import _io
+from unidex_core import atomic as _io
 from unidex_core.exchange._stats import (
     STAT_KEYS,
     RunningStats,

@@ -1,4 +1,4 @@
-"""Small crash-safe file helpers of the exchange package (temp name + fsync + os.replace)."""
+"""Small crash-safe file helpers (temp name + fsync + os.replace), shared by the dataset writer, calibration files and npz outputs."""
 
 from __future__ import annotations
 
