@@ -109,8 +109,10 @@ def test_kill_9_then_resume_equals_uninterrupted(tmp_path, installed, workers):
     # what the killed run left: only complete episodes, and a dataset that says it is unfinished
     ds = load_dataset(out)
     assert not ds.complete and 2 <= ds.num_episodes < 12  # (the 3rd journal line may precede its commit point)
-    # (leftovers of the cut-short step, an orphan data file or a temp file, are removed by --resume)
-    allowed = ("orphan data file", "temp files left", "meta/unidex.json: the dataset is not finalized")
+    # leftovers of the step that was cut short are allowed (an orphan data file, a temp file, info.json
+    # totals one commit behind the episodes table): --resume removes or rebuilds them
+    allowed = ("orphan data file", "temp files left", "meta/unidex.json: the dataset is not finalized",
+               "info.total_episodes=", "info.total_frames=")
     assert [p for p in ds.validate() if not p.startswith(allowed)] == []
     for i in range(ds.num_episodes):
         assert len(ds.episode(i)["observation.pointcloud"]) == 8
