@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from unidex_core.cli._app import cli, emit_json
+from unidex_core.cli.sources import _parse_options
 
 
 def _progress_printer(enabled: bool):
@@ -74,11 +75,13 @@ _IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing"})
 @click.option("--overwrite", is_flag=True, help="Replace a dataset already in OUTPUT.")
 @click.option("--mano-dir", type=click.Path(file_okay=False), default=None,
               help="Folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (HOI4D, TACO).")
+@click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
+              help="A reader option (repeatable), e.g. --option speed=0.5 for unidex-cap.")
 @click.option("--report", type=click.Path(dir_okay=False), default=None, help="Write an HTML report here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def convert_cmd(source, hands, input_dir, output, calibration_files, points, workers, executor, resume, overwrite,
-                mano_dir, report, as_json, quiet):
+                mano_dir, options, report, as_json, quiet):
     """Convert a human source into a LeRobot dataset for one or more hands."""
     from unidex_core.calibration import default_calibration_path, find_user_calibrations, load_calibration
     from unidex_core.errors import SpecError
@@ -120,7 +123,7 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, wor
         use(cal, f)
     cfg = ConvertConfig(
         source=source, hands=tuple(names), input=input_dir, output=output,
-        reader_options={"mano_dir": mano_dir} if mano_dir else {},
+        reader_options={**_parse_options(options), **({"mano_dir": mano_dir} if mano_dir else {})},
         calibrations=calibs, calibration_ik={h: d for h, d in ik.items() if d}, calibration_files=files,
         episode=EpisodeOptions(points=points),
         workers=workers, executor=executor, resume=resume, overwrite=overwrite,
