@@ -300,9 +300,9 @@ class UnidexCapReader(BaseSourceReader):
             msg = (f"{len(bad)} of {len(keep)} RealSense frame(s) dropped: no Vision Pro sample within max_skew "
                    f"{self.max_skew * 1e3:g} ms (worst {skew[~ok].max() * 1e3:.1f} ms; frames {_few(bad)})")
             if not ok.any():
-                gap = float(np.median(t_rs) - np.median(ts))
-                msg += (f"; the two clocks differ by about {gap:.3f} s: pass clock_offset={gap:.3f}"
-                        + (" or vp_clock=system/relative" if vp.format == "jsonl" else ""))
+                gap = float(t_rs[0] - ts[0])
+                msg += (f"; the streams start {gap:.3f} s apart: if that is a clock offset, pass clock_offset={gap:.3f}"
+                        + (" (or try vp_clock=system / relative)" if vp.format == "jsonl" else ""))
                 problem("error", msg)
             else:
                 problem("warning", msg)
