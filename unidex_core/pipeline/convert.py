@@ -34,8 +34,8 @@ from unidex_core.errors import InputError, UnidexError
 from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip, stream_episode
 from unidex_core.specs import Offset
 
-__all__ = ["ConvertConfig", "ConvertSummary", "Task", "TaskResult", "convert", "plan_tasks", "run_task",
-           "EXECUTORS"]
+__all__ = ["ConvertConfig", "ConvertSummary", "Task", "TaskResult", "ResidualStats", "convert", "plan_tasks",
+           "run_task", "EXECUTORS"]
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ class ConvertSummary:
         return asdict(self)
 
 
-class _Residuals:
+class ResidualStats:
     """Bounded-memory residual statistics (count, mean, max, histogram quantiles at 0.05 mm)."""
 
     STEP, TOP = 0.05, 2000.0
@@ -390,7 +390,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         summary.skipped_existing = len(tasks) - len(todo)
         frames_total = sum(t.frames for t in todo)
         window = max(1, 2 * max(1, cfg.workers))
-        residuals = {h: _Residuals() for h in cfg.hands}
+        residuals = {h: ResidualStats() for h in cfg.hands}
         n_done = frames_seen = 0
         for task, res in EXECUTORS[executor](task_cfg, todo, window, writer.spool_args()):
             n_done += 1
