@@ -70,6 +70,7 @@ class RigCalibrationSession:
         self.T = self.T_default.copy()
         self.method = "manual"
         self.last_fit = None
+        self._sample = None
         self.residual_initial_mm = self.residual()[0]
 
     # -- the six numbers ---------------------------------------------------------------------------
@@ -94,7 +95,10 @@ class RigCalibrationSession:
         """(median surface distance mm of the points within 20 mm, fraction of those within 5 mm)."""
         from unidex_sources.unidex_cap.fit import residual_mm
 
-        return residual_mm(self.T, self.clouds, self.skeletons)
+        if self._sample is None:  # a fixed subset keeps the GUI responsive on full-size frames
+            rng = np.random.default_rng(0)
+            self._sample = [c if len(c) <= 20000 else c[rng.choice(len(c), 20000, replace=False)] for c in self.clouds]
+        return residual_mm(self.T, self._sample, self.skeletons)
 
     def auto(self, **kwargs) -> np.ndarray:
         """Fit from the current ``T_RS_VP`` (see :func:`.fit.fit_rig_transform`); applies and returns it."""

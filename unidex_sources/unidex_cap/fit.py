@@ -252,7 +252,7 @@ def _gn_stage(T, clouds, models, gate, iters, max_points, rng, history):
 
 
 def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.006), iters: int = 15,
-                      max_points_per_frame: int = 4000, starts: float | None = None, depths=None, K=None,
+                      max_points_per_frame: int = 1500, starts: float | None = None, depths=None, K=None,
                       keep: int = 3, seed: int = 0) -> FitResult:
     """Fit ``T_RS_VP`` so the skeletons' capsules sit on the depth points.
 
@@ -295,6 +295,9 @@ def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.00
     if not any(len(m[0]) for m in models):
         raise InputError("fit_rig_transform: no frame has a tracked hand")
     T0 = np.asarray(T_init, dtype=np.float64).copy()
+    # only points within 15 cm of the starting skeleton can ever be used: crop once (full frames are 300k points)
+    clouds = [q[_near_box(q, _transform(T0, A), _transform(T0, B), 0.15)] if len(A) else q[:0]
+              for q, (A, B, _) in zip(clouds, models)]
     before, _ = residual_mm(T0, clouds, skeletons)
     rng = np.random.default_rng(seed)
     history: list[tuple[float, float]] = []
