@@ -324,3 +324,17 @@ def test_synthetic_writer_round_trip(tmp_path):
         np.testing.assert_allclose(f.hand("right").keypoints, rec.keypoints["right"][t], atol=1e-9)
         np.testing.assert_allclose(f.T_world_camera, rec.T_world_camera[t], atol=1e-9)
         np.testing.assert_allclose(f.depth(), rec.depth[t], atol=2.6e-4)
+
+
+def test_source_spec_conforms_and_detects(sessions, tmp_path):
+    import unidex_sources.unidex_cap as plugin
+    from unidex_core.testing.conformance import check_source
+
+    assert check_source(plugin.SPEC) == {"source": "unidex-cap"}
+    assert plugin.detect_source(sessions["npz"].root.parent) == "unidex-cap"  # sessions found below a root
+    assert plugin.detect_source(tmp_path) is None
+    reader = UnidexCapReader()
+    ids = [s.id for s in reader.sequences(sessions["npz"].root.parent)]
+    assert ids == sorted(FORMATS)
+    meta = reader.dataset_metadata(sessions["npz"].root.parent)
+    assert set(meta) == set(FORMATS) and meta["jsonl"]["vision_pro_format"] == "jsonl"
