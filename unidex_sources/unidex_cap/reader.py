@@ -242,7 +242,7 @@ class UnidexCapReader(BaseSourceReader):
             raise InputError(f"speed {self.speed:g} with fps {fps_out:g} needs a capture frame every {step * 1e3:.1f} ms "
                              f"but the RealSense gives one every {1e3 / fps_src:.1f} ms (frames would repeat); "
                              f"use fps <= {fps_src * self.speed:g}")
-        if abs(step * fps_src - 1.0) < 1e-3:
+        if abs(step * fps_src - 1.0) < 1e-3 or len(t) < 2:
             return np.arange(len(t)), fps_out
         targets = np.arange(t[0], t[-1] + 0.5 / fps_src, step)
         j = np.clip(np.searchsorted(t, targets), 1, len(t) - 1)
