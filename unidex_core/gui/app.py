@@ -41,6 +41,14 @@ class CalibrationApp(PoseSliderApp):
         axes = [(name, -lim, lim, step) for name, lim, step in _AXES]
         super().__init__(text, axes, session.offset.as_vector(), len(session.data.indices), host=host, port=port,
                          folder="Dummy-base offset")
+        d = session.data
+        ok = np.flatnonzero(d.valid)
+        if len(ok):  # start from the source camera's side, closer in, looking at the hand
+            target = d.keypoints[ok[0]].mean(axis=0)
+            eye = d.frames[ok[0]].T_world_camera[:3, 3]
+            if not np.isfinite(eye).all() or np.linalg.norm(eye - target) < 1e-3:
+                eye = target + np.array([0.25, -0.25, 0.25])
+            self.look_at(target + 0.6 * (eye - target), target)
         self.redraw()
 
     def add_controls(self, gui) -> None:

@@ -153,6 +153,18 @@ class PoseSliderApp:
             self.saved_path = self.save()
             self.redraw(extra=f"\n\nsaved to `{self.saved_path}`")
 
+    def look_at(self, eye, target) -> None:
+        """Point the viewer (initial camera and every connecting client) from ``eye`` at ``target`` (world)."""
+        eye_t = tuple(float(v) for v in eye)
+        target_t = tuple(float(v) for v in target)
+        self.server.initial_camera.position = eye_t
+        self.server.initial_camera.look_at = target_t
+
+        @self.server.on_client_connect
+        def _(client) -> None:
+            client.camera.position = eye_t
+            client.camera.look_at = target_t
+
     def stop(self) -> None:
         self.play.value = False
         self.server.stop()
