@@ -6,7 +6,7 @@
 Input: a synthetic RGB-D reach-and-grasp recording (:mod:`unidex_core.synthetic`) rendered once at
 640x480 and stored in the H2O layout; the sequence folder is copied to make more clips (one clip
 per sequence). Every measurement runs in a fresh subprocess (``--child``), so peak RSS
-(``ru_maxrss``) is that run's own, and CPU time covers the conversion only (imports and the reader
+(``VmHWM`` of /proc, Linux) is that run's own, and CPU time covers the conversion only (imports and the reader
 warm-up happen before the clock starts).
 
 Printed: frames/s (wall), frames/s per core (frames / CPU seconds of the process and its workers),
@@ -50,6 +50,49 @@ def make_input(root: Path, clips: int, frames: int, size: tuple[int, int], cache
     return root
 
 
+def _vm_hwm_mb(pid: str = "self") -> float:
+    """Peak RSS of a process's own address space (``VmHWM``; unlike ``ru_maxrss`` it is not inherited
+    across fork + exec from a bigger parent)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+class _ChildWatcher:
+    """Polls the peak RSS of this process's children (the worker processes) while they live."""
+
+    def __init__(self, period: float = 0.1):
+        import threading
+
+        self.peak = 0.0
+        self._stop = threading.Event()
+        self._period = period
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            for task in Path("/proc/self/task").glob("*/children"):
+                try:
+                    pids = task.read_text().split()
+                except OSError:
+                    continue
+                for pid in pids:
+                    v = _vm_hwm_mb(pid)
+                    if v == v:
+                        self.peak = max(self.peak, v)
+            self._stop.wait(self._period)
+
+    def stop(self) -> float:
+        self._stop.set()
+        self._thread.join()
+        return self.peak
+
+
 def child(args) -> None:
     """One conversion in this process; prints a JSON line of its measurements."""
     from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
@@ -74,14 +117,15 @@ def child(args) -> None:
                         episode=EpisodeOptions(points=args.points), workers=args.workers)
     c0 = time.process_time()
     ch0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    watcher = _ChildWatcher() if args.workers > 1 else None
     w0 = time.perf_counter()
     s = convert(cfg)
     wall = time.perf_counter() - w0
+    worker_peak = watcher.stop() if watcher else None
     ch = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = time.process_time() - c0 + (ch.ru_utime - ch0.ru_utime) + (ch.ru_stime - ch0.ru_stime)
     print(json.dumps({"frames": s.frames, "episodes": s.episodes, "wall_s": wall, "cpu_s": cpu,
-                      "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                      "worker_rss_mb": ch.ru_maxrss / 1024 if args.workers > 1 else None}))
+                      "rss_mb": _vm_hwm_mb(), "worker_rss_mb": worker_peak}))
 
 
 def run_child(inp: Path, out: Path, hands, points: int, workers: int) -> dict:

@@ -68,9 +68,11 @@ _IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing"})
 @click.option("--output", required=True, type=click.Path(), help="Output LeRobot dataset folder.")
 @click.option("--calibration", "calibration_files", multiple=True, type=click.Path(dir_okay=False),
               help="Calibration file (unidex calibrate); repeatable, one per (hand, side).")
-@click.option("--points", type=int, default=10000, show_default=True, help="Points per frame (0 = no point clouds).")
-@click.option("--workers", type=int, default=1, show_default=True, help="Local worker processes.")
-@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@click.option("--points", type=click.IntRange(min=0), default=10000, show_default=True, help="Points per frame (0 = no point clouds).")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Worker processes (with --executor ray: the CPUs of the local Ray it starts, if none is running).")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
+              help="local: this machine's processes; ray: Ray tasks (pip install 'unidex-core[ray]').")
 @click.option("--resume", is_flag=True, help="Continue an interrupted conversion into OUTPUT.")
 @click.option("--overwrite", is_flag=True, help="Replace a dataset already in OUTPUT.")
 @click.option("--mano-dir", type=click.Path(file_okay=False), default=None,
@@ -106,7 +108,8 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, wor
     def use(cal, path) -> None:
         bad = sorted(set(cal.ik) - _IK_FIELDS)
         if bad:
-            raise SpecError(str(path), f"field 'ik' has unknown weight(s) {bad}; valid: {', '.join(sorted(_IK_FIELDS))}")
+            raise SpecError(str(path), f"field 'ik' has unknown weight(s) {bad}; "
+                                       f"valid: {', '.join(sorted(_IK_FIELDS))}")
         calibs.setdefault(cal.hand, {})[cal.side] = cal.offset
         ik.setdefault(cal.hand, {}).pop(cal.side, None)
         if cal.ik:

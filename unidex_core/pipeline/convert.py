@@ -20,6 +20,7 @@ dataset's journal says are committed; a killed run leaves only complete episodes
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections import deque
@@ -291,7 +292,13 @@ def _run_ray(cfg, tasks, window, spool_args):
     ray = require("ray", "the Ray executor (--executor ray)")
     started = False
     if not ray.is_initialized():
-        ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False)
+        import os
+
+        address = os.environ.get("RAY_ADDRESS")
+        if address:  # an existing cluster (e.g. RAY_ADDRESS=auto or ray://head:10001)
+            ray.init(address=address, log_to_driver=False)
+        else:  # a local Ray with --workers CPUs
+            ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False)
         started = True
     try:
         remote = ray.remote(num_cpus=1)(run_task)
@@ -315,6 +322,27 @@ def _run_ray(cfg, tasks, window, spool_args):
 
 
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}
+
+
+def _fold(summary: ConvertSummary, residuals: ResidualStats, writer, task: Task, res: TaskResult) -> None:
+    """Commit one task's episode (if any) and add its counts to the summary."""
+    hs = summary.per_hand.setdefault(task.hand, {"episodes": 0, "frames": 0})
+    for reason, k in res.dropped.items():
+        summary.dropped[reason] = summary.dropped.get(reason, 0) + k
+    if res.error is not None:
+        summary.failed.append(f"{task.key}: {res.error}")
+        return
+    if res.spooled is None:
+        summary.skipped_clips.append(f"{task.key}: no valid hand frames")
+        return
+    writer.commit_spooled(res.spooled)
+    for reason, k in res.masked.items():
+        summary.masked[reason] = summary.masked.get(reason, 0) + k
+    summary.episodes += 1
+    summary.frames += res.frames
+    hs["episodes"] += 1
+    hs["frames"] += res.frames
+    residuals.add(res.residual_mm)
 
 
 def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) -> ConvertSummary:
@@ -378,9 +406,10 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
                        "frame": "source camera (OpenCV)"},
         "faas_reference_frame": "source camera (OpenCV)",
         "source_fps": source_fps,
+        "reader_options": cfg.reader_options,
         "retarget": cfg.episode.retarget,
     }
-    info_extra = json.loads(json.dumps(info_extra))  # tuples -> lists, as stored: resume compares them
+    info_extra = json.loads(json.dumps(info_extra, default=str))  # tuples -> lists, as stored: resume compares them
     writer = DatasetWriter(cfg.output, fps=fps, features=features, robot_type="+".join(cfg.hands),
                            info_extra=info_extra, resume=cfg.resume, overwrite=cfg.overwrite)
     try:
@@ -392,29 +421,16 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         window = max(1, 2 * max(1, cfg.workers))
         residuals = {h: ResidualStats() for h in cfg.hands}
         n_done = frames_seen = 0
-        for task, res in EXECUTORS[executor](task_cfg, todo, window, writer.spool_args()):
-            n_done += 1
-            frames_seen += task.frames
-            hs = summary.per_hand.setdefault(task.hand, {"episodes": 0, "frames": 0})
-            for reason, k in res.dropped.items():
-                summary.dropped[reason] = summary.dropped.get(reason, 0) + k
-            if res.error is not None:
-                summary.failed.append(f"{task.key}: {res.error}")
-            elif res.spooled is None:
-                summary.skipped_clips.append(f"{task.key}: no valid hand frames")
-            else:
-                writer.commit_spooled(res.spooled)
-                for reason, k in res.masked.items():
-                    summary.masked[reason] = summary.masked.get(reason, 0) + k
-                summary.episodes += 1
-                summary.frames += res.frames
-                hs["episodes"] += 1
-                hs["frames"] += res.frames
-                residuals[task.hand].add(res.residual_mm)
-            if progress is not None:
-                progress({"done": n_done, "total": len(todo), "task": task.key, "frames": summary.frames,
-                          "frames_seen": frames_seen, "frames_total": frames_total,
-                          "elapsed": time.perf_counter() - t0})
+        stream = EXECUTORS[executor](task_cfg, todo, window, writer.spool_args())
+        with contextlib.closing(stream):  # closing it stops the workers before the writer lets go of the folder
+            for task, res in stream:
+                n_done += 1
+                frames_seen += task.frames
+                _fold(summary, residuals[task.hand], writer, task, res)
+                if progress is not None:
+                    progress({"done": n_done, "total": len(todo), "task": task.key, "frames": summary.frames,
+                              "frames_seen": frames_seen, "frames_total": frames_total,
+                              "elapsed": time.perf_counter() - t0})
         if writer.num_episodes:
             writer.finalize()
         else:
