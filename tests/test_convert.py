@@ -44,6 +44,7 @@ def test_h2o_fixture(tmp_path, installed):
     reader = installed.sources.get("h2o").load()()
     got = check_episodes(tmp_path / "out", reader, fx.root, ["shadow", "inspire"], 64, installed)
     assert s.episodes == 2 and s.frames == 4 and not s.skipped_clips and not s.failed
+    assert not any("uneven" in p for p in s.problems)
     clip, ep = got["subject1/h1/0/000/shadow"]
     assert clip.language == "pour milk"
     # the clip covers frames 1-2; the left hand is missing in frame 1: off in the first frame only
@@ -93,6 +94,10 @@ def test_hot3d_sample_trajectory_only(tmp_path, installed):
     for _, ep in got.values():
         assert ep["observation.faas_mask"][:, [0, 9]].all()  # both hands tracked throughout
         assert np.isfinite(ep["retarget.residual_mm"]).all()
+    # every timestamp interleaves two camera streams 0.1 ms apart: flagged; one stream is even, at 30 fps
+    assert any("uneven frame spacing" in p for p in s.problems)
+    one = _convert("hot3d", ["shadow"], HOT3D_SAMPLE, tmp_path / "rgb", reader_options={"stream": "214-1"})
+    assert one.fps == 30 and one.frames == 34 and not any("uneven" in p or "stored as" in p for p in one.problems)
 
 
 # -- point clouds: the robot hand in, the human hand out ----------------------------------------------

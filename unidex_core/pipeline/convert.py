@@ -36,7 +36,7 @@ from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip, stream_e
 from unidex_core.specs import Offset
 
 __all__ = ["ConvertConfig", "ConvertSummary", "Task", "TaskResult", "ResidualStats", "convert", "plan_tasks",
-           "run_task", "EXECUTORS"]
+           "run_task", "spacing_warning", "EXECUTORS"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,25 @@ class TaskResult:
     residual_mm: np.ndarray | None = None
     """``(T, 10)`` float32 per-fingertip residuals of the written frames (NaN where absent)."""
     error: str | None = None
+    spacing: str | None = None
+    """A warning when the clip's frames are not evenly spaced in time (see :func:`spacing_warning`)."""
+
+
+def spacing_warning(timestamps_s, fps: float) -> str | None:
+    """A warning when frame intervals stray from even spacing (some < 0.5x or > 1.5x the median).
+
+    LeRobot's timestamps are ``frame_index / fps``; uneven source frames (interleaved camera streams,
+    dropped frames) would be stored at the wrong times.
+    """
+    d = np.diff(np.asarray(timestamps_s, dtype=np.float64))
+    if len(d) < 2:
+        return None
+    med = float(np.median(d))
+    if med <= 0 or (d.min() >= 0.5 * med and d.max() <= 1.5 * med):
+        return None
+    return (f"uneven frame spacing: intervals {1e3 * d.min():.2f}..{1e3 * d.max():.2f} ms, median {1e3 * med:.2f} ms "
+            f"(stored at {1e3 / fps:.2f} ms: timestamps are frame_index / fps); a reader option may select one "
+            f"evenly sampled stream")
 
 
 @dataclass
@@ -224,7 +243,8 @@ def run_task(cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
                            options=cfg.episode, key=task.key, frames=frames,
                            retarget_overrides=cfg.calibration_ik.get(task.hand))
         result = TaskResult(task.key, task.hand, frames=rc.num_frames, dropped=dict(rc.dropped),
-                            masked=dict(rc.masked), residual_mm=rc.frames["retarget.residual_mm"])
+                            masked=dict(rc.masked), residual_mm=rc.frames["retarget.residual_mm"],
+                            spacing=spacing_warning(rc.stats["source_timestamps"], round(clip.fps) or 1))
         if rc.num_frames == 0:
             return result
         pc_fn = None
@@ -327,6 +347,10 @@ EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_process
 def _fold(summary: ConvertSummary, residuals: ResidualStats, writer, task: Task, res: TaskResult) -> None:
     """Commit one task's episode (if any) and add its counts to the summary."""
     hs = summary.per_hand.setdefault(task.hand, {"episodes": 0, "frames": 0})
+    if res.spacing:
+        line = f"warning: {task.sequence}/{task.clip_id}: {res.spacing}"
+        if line not in summary.problems:  # once per clip, not per hand
+            summary.problems.append(line)
     for reason, k in res.dropped.items():
         summary.dropped[reason] = summary.dropped.get(reason, 0) + k
     if res.error is not None:
