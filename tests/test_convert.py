@@ -135,9 +135,11 @@ def test_point_cloud_shows_robot_not_human(tmp_path, installed, with_mask):
         P = ep["observation.pointcloud"][t]
         robot = (P[:, 3:] == 0).all(axis=1)  # the robot is rendered in ROBOT_COLOR (black)
         assert robot.sum() > 50, f"frame {t}: only {robot.sum()} robot points"
-        # every robot fingertip (as the state poses it, camera frame) has robot points within 2 cm
+        # the robot fingertips (as the state poses them, camera frame) have robot points nearby: within
+        # 2 cm for all but at most one (a tip can hide behind the hand's own fingers), within 3 cm for all
         d_tip = np.linalg.norm(P[robot][:, None, :3] - tips[t][None], axis=-1).min(axis=0)
-        assert (d_tip < 0.02).all(), f"frame {t}: fingertip distances {np.round(d_tip, 3)}"
+        assert (d_tip < 0.02).sum() >= len(d_tip) - 1 and (d_tip < 0.03).all(), \
+            f"frame {t}: fingertip distances {np.round(d_tip, 3)}"
         # no scene point within 14 mm of the human hand's bones (capsules of radius 9 mm) ...
         kp = transform_points(invert_transform(f.T_world_camera), f.hand("right").keypoints[None])[0]
         bones = np.concatenate([kp[a] + (kp[b] - kp[a]) * np.linspace(0, 1, 8)[:, None] for a, b in BONES])

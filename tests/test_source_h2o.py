@@ -168,7 +168,7 @@ def test_synthetic_writer_round_trips(tmp_path):
     assert reader.problems(root) == []
     (clip,) = list(reader.clips(root))
     fr = list(clip.frames())
-    assert len(fr) == 3 and clip.language == "grab book"
+    assert len(fr) == 3 and clip.language == "grab cocoa"
     for f in fr:
         for side in ("left", "right"):
             assert np.abs(f.hands[side].keypoints - rec.keypoints[side][f.index]).max() < TOL

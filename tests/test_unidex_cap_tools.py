@@ -152,6 +152,11 @@ def test_convert_end_to_end_for_one_hand(unidex_registry, session, tmp_path):
     info = json.loads((out / "meta" / "info.json").read_text())
     assert info["fps"] == 15  # speed 0.5: the 30 fps capture plays at 15 fps
     assert "red box" in ds.episode_task(0)
+    # the capture settings (sync, rig calibration, speed) travel into the dataset metadata
+    meta = json.loads((out / "meta" / "unidex.json").read_text())
+    (seq_meta,) = meta["sequences"].values()
+    assert seq_meta["speed"] == 0.5 and seq_meta["mount"] == "head"
+    assert seq_meta["frames_dropped_unsynchronised"] == 1
     r = CliRunner().invoke(cli, ["convert", "--source", "unidex-cap", "--hand", "inspire", "--input", str(session.root),
                                  "--output", str(tmp_path / "ds2"), "--option", "speed=fast"])
     assert r.exit_code == 1 and "option 'speed'" in r.output

@@ -1,7 +1,7 @@
 """A synthetic egocentric hand-object recording (no data files, no network): the demo's input.
 
-A head-mounted RGB-D camera looks down at a table with a box; a right hand (and optionally a left
-one) reaches for the box and closes its fingers. Everything is rendered analytically (ray casting
+A head-mounted RGB-D camera looks down at a table with a red (cocoa) box; a right hand (and
+optionally a left one) reaches for the box and closes its fingers. Everything is rendered analytically (ray casting
 for the table and box, a z-buffered splat of capsule surfaces for the hand), so the 21 keypoints,
 the human-hand mask, RGB and depth are exactly consistent. Source plugins turn this into their own
 on-disk layout (``SourceSpec.synthetic``), so the demo runs the real reader.
@@ -153,6 +153,7 @@ def make_recording(frames: int = 30, size: tuple[int, int] = (320, 240), fps: fl
     w, h = size
     f = 0.9 * w
     K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+    # a red cocoa box on the table (H2O's action classes have "grab cocoa", so the demo's label is exact)
     box_c = np.array([0.02, 0.25, 0.04]) + rng.normal(scale=0.005, size=3) * [1, 1, 0]
     box_s = np.array([0.07, 0.07, 0.08])
     sides = ("right", "left") if two_hands else ("right",)
@@ -190,4 +191,4 @@ def make_recording(frames: int = 30, size: tuple[int, int] = (320, 240), fps: fl
         rgb[t] = np.clip((c + noise) * 255, 0, 255).astype(np.uint8)
         depth[t] = np.where(np.isfinite(d), d, 0.0).astype(np.float32)
         mask[t] = hm
-    return SyntheticRecording(rgb, depth, mask, K, T_wc, kps, Twh, fps, "pick up the red box", box_c, box_s)
+    return SyntheticRecording(rgb, depth, mask, K, T_wc, kps, Twh, fps, "grab cocoa", box_c, box_s)

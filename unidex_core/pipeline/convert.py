@@ -179,6 +179,7 @@ class _Plan:
     fps: float | None = None
     fps_values: dict[float, int] = field(default_factory=dict)
     has_depth: bool = False
+    sequence_meta: dict[str, dict] = field(default_factory=dict)
 
 
 def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
@@ -190,6 +191,9 @@ def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
     plan = _Plan([])
     for seq in reader.sequences(root):
         for clip in reader.clips(seq):
+            meta = clip.sequence.meta or seq.meta  # a clip's sequence carries what reading it found out
+            if meta:
+                plan.sequence_meta[seq.id] = dict(meta)
             fps = float(clip.fps)
             plan.fps = fps if plan.fps is None else plan.fps
             plan.fps_values[round(fps, 3)] = plan.fps_values.get(round(fps, 3), 0) + 1
@@ -432,6 +436,8 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "source_fps": source_fps,
         "reader_options": cfg.reader_options,
         "retarget": cfg.episode.retarget,
+        # what each source reader knows of its sequences (subject, task ids, capture settings ...)
+        "sequences": plan.sequence_meta,
     }
     info_extra = json.loads(json.dumps(info_extra, default=str))  # tuples -> lists, as stored: resume compares them
     writer = DatasetWriter(cfg.output, fps=fps, features=features, robot_type="+".join(cfg.hands),

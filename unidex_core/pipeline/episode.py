@@ -120,9 +120,9 @@ def wrist_link_in_base(spec: HandSpec, side: str) -> np.ndarray:
 
 
 def episode_task(clip, spec: HandSpec) -> str:
-    """The language task of an episode: ``"Use <hand> hands to <clip language>."``."""
+    """The language task of an episode, the official prompt: ``"Use <Hand> hands to <clip language>."``."""
     if clip.language:
-        return f"Use {spec.display_name} hands to {clip.language}."
+        return f"Use {spec.name.capitalize()} hands to {clip.language}."
     return "manipulate the object"
 
 
