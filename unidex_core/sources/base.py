@@ -67,6 +67,7 @@ __all__ = [
     "wrist_frame_from_keypoints",
     "bone_lengths",
     "reorder_keypoints",
+    "numbered_files",
     "walk_dirs",
 ]
 
@@ -509,3 +510,26 @@ def reorder_keypoints(points, unified_from_source: Iterable[int]) -> np.ndarray:
         raise InputError(f"keypoint map index out of range for {pts.shape[-2]} source points")
     return pts[..., idx, :]
 
+
+
+def numbered_files(folder: str | Path | None, exts: str | tuple[str, ...]) -> dict[int, Path]:
+    """``{frame number: file}`` for the files ``<digits>.<ext>`` in ``folder`` (zero padded or not).
+
+    ``exts`` is one extension or several (lower case, without the dot); a missing or unreadable
+    folder gives ``{}``. The first file found wins when two share a number (``1.png``, ``001.png``).
+    """
+    import os
+
+    if folder is None:
+        return {}
+    wanted = (exts,) if isinstance(exts, str) else tuple(exts)
+    out: dict[int, Path] = {}
+    try:
+        with os.scandir(folder) as it:
+            for e in it:
+                stem, dot, suffix = e.name.rpartition(".")
+                if dot and suffix.lower() in wanted and stem.isdigit() and e.is_file():
+                    out.setdefault(int(stem), Path(e.path))
+    except OSError:
+        return {}
+    return out

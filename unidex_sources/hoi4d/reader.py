@@ -33,7 +33,16 @@ import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.geometry import transform_points
-from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence, scale_intrinsics
+from unidex_core.sources.base import (
+    BaseSourceReader,
+    Clip,
+    Frame,
+    HandObs,
+    Problem,
+    Sequence,
+    numbered_files,
+    scale_intrinsics,
+)
 from unidex_core.sources.mano import (
     as_float_array,
     load_mano_model,
@@ -59,7 +68,6 @@ DECODE_FPS = 15.0
 """Frame rate of the official decode (``utils/decode.py``: ``-vf fps=15``), used without ``action/color.json``."""
 DEFAULT_SIZE = (1920, 1080)
 _LEVELS = tuple(re.compile(p) for p in (r"^ZY\d+$", r"^H\d+$", r"^C\d+$", r"^N\d+$", r"^S\d+$", r"^s\d+$", r"^T\d+$"))
-_FRAME = re.compile(r"^(\d+)$")
 _HAND_TREE = re.compile(r"hand.?pose", re.IGNORECASE)
 CLIP_MODES = ("task", "events")
 
@@ -74,22 +82,6 @@ def _subdirs(p: Path, pattern: re.Pattern | None = None) -> list[Path]:
 
 def _has_camera_dirs(p: Path) -> bool:
     return bool(_subdirs(p, _LEVELS[0]))
-
-
-def _frame_files(folder: Path | None, ext: str) -> dict[int, Path]:
-    """``{frame index: file}`` for files named ``<digits>.<ext>`` (zero padded or not)."""
-    if folder is None:
-        return {}
-    out: dict[int, Path] = {}
-    try:
-        with os.scandir(folder) as it:
-            for e in it:
-                stem, dot, suffix = e.name.rpartition(".")
-                if dot and suffix.lower() == ext and _FRAME.match(stem) and e.is_file():
-                    out.setdefault(int(stem), Path(e.path))
-    except OSError:
-        return {}
-    return out
 
 
 def looks_like_hoi4d(root: str | Path) -> bool:
@@ -303,17 +295,17 @@ class Hoi4dReader(BaseSourceReader):
         def first(rel: str) -> Path | None:
             return next((f / rel for f in folders if (f / rel).exists()), None)
 
-        rgb = _frame_files(first("align_rgb"), "jpg") or _frame_files(first("align_rgb"), "png")
-        depth = _frame_files(first("align_depth"), "png")
+        rgb = numbered_files(first("align_rgb"), "jpg") or numbered_files(first("align_rgb"), "png")
+        depth = numbered_files(first("align_depth"), "png")
         mask_dir = first("2Dseg/mask") if key[0].endswith("1") else first("2Dseg/shift_mask")
         mask_dir = mask_dir or first("2Dseg/shift_mask") or first("2Dseg/mask")
-        mask = _frame_files(mask_dir, "png")
+        mask = numbered_files(mask_dir, "png")
         hands: dict[str, Path | None] = {}
         for side, trees in layout.hand_trees.items():
             hands[side] = next((t.joinpath(*key) for t in trees if t.joinpath(*key).is_dir()), None)
         intr = next((c / key[0] / "intrin.npy" for c in layout.camera_trees if (c / key[0] / "intrin.npy").is_file()),
                     None)
-        hand_max = max((max(_frame_files(h, "pickle"), default=-1) for h in hands.values() if h), default=-1)
+        hand_max = max((max(numbered_files(h, "pickle"), default=-1) for h in hands.values() if h), default=-1)
         n = (max(rgb) + 1) if rgb else (max(depth) + 1) if depth else hand_max + 1
         video = first("align_rgb/image.mp4")
         return _SeqFiles(key, folders, rgb, depth, mask, hands, intr, first("3Dseg/output.log"),
@@ -402,7 +394,7 @@ class Hoi4dReader(BaseSourceReader):
         if folder is None:
             files.cache[("params", side)] = (params, problems)
             return params, problems
-        found = _frame_files(folder, "pickle")
+        found = numbered_files(folder, "pickle")
         for i in range(n):
             p = found.get(i)
             if p is None:

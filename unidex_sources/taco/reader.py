@@ -35,7 +35,16 @@ import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.geometry import invert_transform
-from unidex_core.sources.base import BaseSourceReader, Clip, Frame, HandObs, Problem, Sequence, scale_intrinsics
+from unidex_core.sources.base import (
+    BaseSourceReader,
+    Clip,
+    Frame,
+    HandObs,
+    Problem,
+    Sequence,
+    numbered_files,
+    scale_intrinsics,
+)
 def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
     """``(..., 21, 3)`` keypoints -> ``(..., 4, 4)`` wrist poses, the official UniDex TACO convention.
 
@@ -79,7 +88,6 @@ TREES = {
     "camera": "Egocentric_Camera_Parameters",
     "hands": "Hand_Poses",
 }
-_FRAME = re.compile(r"^\d+$")
 
 
 def _subdirs(p: Path) -> list[Path]:
@@ -88,19 +96,6 @@ def _subdirs(p: Path) -> list[Path]:
             return sorted(Path(e.path) for e in it if e.is_dir())
     except OSError:
         return []
-
-
-def _frame_files(folder: Path, exts: tuple[str, ...]) -> dict[int, Path]:
-    out: dict[int, Path] = {}
-    try:
-        with os.scandir(folder) as it:
-            for e in it:
-                stem, dot, suffix = e.name.rpartition(".")
-                if dot and suffix.lower() in exts and _FRAME.match(stem):
-                    out.setdefault(int(stem), Path(e.path))
-    except OSError:
-        return {}
-    return out
 
 
 def looks_like_taco(root: str | Path) -> bool:
@@ -169,8 +164,8 @@ class TacoReader(BaseSourceReader):
             depth_dir = dirs.get("depth")
             files = _SeqFiles(
                 trip, name, dict(dirs),
-                _frame_files(rgb_dir / "colorframes", ("jpg", "png")) if rgb_dir else {},
-                _frame_files(depth_dir / "depthframes", ("png",)) if depth_dir else {},
+                numbered_files(rgb_dir / "colorframes", ("jpg", "png")) if rgb_dir else {},
+                numbered_files(depth_dir / "depthframes", ("png",)) if depth_dir else {},
             )
             main = next(dirs[t] for t in ("hands", "camera", "rgb", "depth") if t in dirs)
             sid = self.relative_id(root, main)
