@@ -8,7 +8,6 @@ Executors, kill -9 / resume: tests/test_convert_executors.py; the real lerobot: 
 from __future__ import annotations
 
 import base64
-import gc
 import json
 from pathlib import Path
 
@@ -222,10 +221,7 @@ def test_bad_input(tmp_path, installed):
     assert res.exit_code != 0 and "already holds a dataset" in res.output and "--resume" in res.output
     res = _cli(*base, "--source", "h2o", "--hand", "inspire", "--resume")
     assert res.exit_code != 0 and "cannot resume" in res.output
-    # the refused writer still holds the folder's lock through the traceback (DatasetWriter does not
-    # release it when __init__ raises after locking; harmless for the CLI, whose process exits)
-    del res
-    gc.collect()
+    # the refused writer released the folder's lock: the next run may take it at once
     res = _cli(*base, "--source", "h2o", "--hand", "inspire", "--overwrite")
     assert res.exit_code == 0, res.output
     from unidex_core.exchange import load_dataset

@@ -437,32 +437,36 @@ class DatasetWriter:
 
         if self.root.exists() and not self.root.is_dir():
             raise InputError(f"output {self.root} exists and is not a folder")
-        if self._unfinished_creation():  # a run killed while creating the folder: start it again
-            self._lock()
-            self._clear_dataset()
-        holds = self._holds_dataset()
-        if self.root.exists() and not self.root.is_dir():
-            raise InputError(f"output {self.root} exists and is not a folder")
-        if holds and not (resume or overwrite):
-            raise InputError(f"output folder {self.root} already holds a dataset; pass resume=True (--resume) "
-                             f"to continue it or overwrite=True (--overwrite) to replace it")
-        if not holds and self._non_empty():
-            raise InputError(f"output folder {self.root} is not empty and holds no dataset; "
-                             f"choose an empty or new folder (it is never deleted, even with overwrite=True)")
-        if holds and overwrite:
-            self._lock()
-            self._clear_dataset()
-            holds = False
-        if holds:  # resume
-            self._lock()
-            self._open_existing(fps, features, robot_type, extra)
-        else:
-            # (resume=True on an absent or empty folder starts a new dataset: the first run died early)
-            if fps is None or features is None:
-                raise InputError(f"new dataset {self.root}: fps and features are required")
-            self.root.mkdir(parents=True, exist_ok=True)
-            self._lock()
-            self._create(fps, features, robot_type, extra, chunks_size, meta_rows_per_file)
+        try:
+            if self._unfinished_creation():  # a run killed while creating the folder: start it again
+                self._lock()
+                self._clear_dataset()
+            holds = self._holds_dataset()
+            if self.root.exists() and not self.root.is_dir():
+                raise InputError(f"output {self.root} exists and is not a folder")
+            if holds and not (resume or overwrite):
+                raise InputError(f"output folder {self.root} already holds a dataset; pass resume=True (--resume) "
+                                 f"to continue it or overwrite=True (--overwrite) to replace it")
+            if not holds and self._non_empty():
+                raise InputError(f"output folder {self.root} is not empty and holds no dataset; "
+                                 f"choose an empty or new folder (it is never deleted, even with overwrite=True)")
+            if holds and overwrite:
+                self._lock()
+                self._clear_dataset()
+                holds = False
+            if holds:  # resume
+                self._lock()
+                self._open_existing(fps, features, robot_type, extra)
+            else:
+                # (resume=True on an absent or empty folder starts a new dataset: the first run died early)
+                if fps is None or features is None:
+                    raise InputError(f"new dataset {self.root}: fps and features are required")
+                self.root.mkdir(parents=True, exist_ok=True)
+                self._lock()
+                self._create(fps, features, robot_type, extra, chunks_size, meta_rows_per_file)
+        except BaseException:
+            self._unlock()  # a refused or failed open never keeps the folder locked
+            raise
 
     # -- folder checks ------------------------------------------------------------------------
     def _holds_dataset(self) -> bool:
