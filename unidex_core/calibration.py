@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from unidex_core.errors import SpecError
 from unidex_core.specs import Offset, format_validation_error
 
-__all__ = ["FORMAT", "VERSION", "Calibration", "load_calibration", "save_calibration", "user_calibration_dir"]
+__all__ = ["FORMAT", "VERSION", "Calibration", "load_calibration", "load_versioned_json", "save_calibration", "user_calibration_dir"]
 
 FORMAT = "unidex-calibration"
 VERSION = 1
@@ -52,28 +52,38 @@ def user_calibration_dir() -> Path:
     return Path(platformdirs.user_config_dir("unidex")) / "calibrations"
 
 
-def load_calibration(path: str | Path, hand: str | None = None, side: str | None = None,
-                     source: str | None = None) -> Calibration:
-    """Read and validate a calibration file; a mismatched hand/side/source or version is rejected."""
+def load_versioned_json(path: str | Path, model: type[BaseModel], fmt: str, version: int, what: str,
+                        hint: str = "") -> BaseModel:
+    """Read a small versioned JSON file (``"format"``, ``"version"`` fields) into ``model``.
+
+    Every failure is a :class:`SpecError` naming the file and the field: unreadable file, invalid
+    JSON, another ``format`` (``hint`` says what the file should be), another ``version``, bad fields.
+    """
     p = Path(path)
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
     except OSError as err:
-        raise SpecError(str(p), f"cannot read calibration ({err.strerror})") from None
+        raise SpecError(str(p), f"cannot read {what} ({err.strerror})") from None
     except json.JSONDecodeError as err:
         raise SpecError(str(p), f"not valid JSON ({err})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise SpecError(str(p), f"field 'format' is {data.get('format') if isinstance(data, dict) else None!r}, "
-                                f"expected '{FORMAT}'")
-    if data.get("version") != VERSION:
-        raise SpecError(str(p), f"field 'version' is {data.get('version')!r}; this library reads version {VERSION}")
+    if not isinstance(data, dict) or data.get("format") != fmt:
+        got = data.get("format") if isinstance(data, dict) else None
+        raise SpecError(str(p), f"field 'format' is {got!r}, expected '{fmt}'{hint}")
+    if data.get("version") != version:
+        raise SpecError(str(p), f"field 'version' is {data.get('version')!r}; this library reads version {version}")
     try:
-        cal = Calibration.model_validate(data)
+        return model.model_validate(data)
     except ValidationError as err:
         raise SpecError(str(p), format_validation_error(err)) from None
+
+
+def load_calibration(path: str | Path, hand: str | None = None, side: str | None = None,
+                     source: str | None = None) -> Calibration:
+    """Read and validate a calibration file; a mismatched hand/side/source or version is rejected."""
+    cal = load_versioned_json(path, Calibration, FORMAT, VERSION, "calibration")
     for field, want in (("hand", hand), ("side", side), ("source", source)):
         if want is not None and getattr(cal, field) != want:
-            raise SpecError(str(p), f"field '{field}' is '{getattr(cal, field)}' but this run needs '{want}'")
+            raise SpecError(str(path), f"field '{field}' is '{getattr(cal, field)}' but this run needs '{want}'")
     return cal
 
 

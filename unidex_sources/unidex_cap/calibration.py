@@ -14,12 +14,11 @@ with ``mount = "world"`` (a camera fixed in the room) ``VP`` is avp_stream's Z-u
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from unidex_core.errors import SpecError
 
@@ -92,24 +91,10 @@ def default_cap_calibration_path() -> Path:
 
 def load_cap_calibration(path: str | Path) -> CapCalibration:
     """Read and validate; a wrong ``format`` or ``version`` is rejected naming the field."""
-    from unidex_core.specs import format_validation_error
+    from unidex_core.calibration import load_versioned_json
 
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise SpecError(str(p), f"cannot read rig calibration ({err.strerror})") from None
-    except json.JSONDecodeError as err:
-        raise SpecError(str(p), f"not valid JSON ({err})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        got = data.get("format") if isinstance(data, dict) else None
-        raise SpecError(str(p), f"field 'format' is {got!r}, expected '{FORMAT}' (a unidex cap-calibrate file)")
-    if data.get("version") != VERSION:
-        raise SpecError(str(p), f"field 'version' is {data.get('version')!r}; this library reads version {VERSION}")
-    try:
-        return CapCalibration.model_validate(data)
-    except ValidationError as err:
-        raise SpecError(str(p), format_validation_error(err)) from None
+    return load_versioned_json(path, CapCalibration, FORMAT, VERSION, "rig calibration",
+                               hint=" (a unidex cap-calibrate file)")
 
 
 def save_cap_calibration(cal: CapCalibration, path: str | Path | None = None) -> Path:
