@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import time
 from pathlib import Path
 
 import click
@@ -58,17 +57,10 @@ def calibrate_cmd(source, hand, input_dir, side, clip, frames, host, port, save_
             click.echo(f"automatic calibration: mean residual {before:.2f} -> {out['residual_after_mm']:.2f} mm; "
                        f"saved {path}")
         return
-    if host not in ("127.0.0.1", "localhost", "::1"):
-        click.echo(f"warning: serving on {host}: anyone who can reach this machine can use the GUI", err=True)
     from unidex_core.gui.app import CalibrationApp
+    from unidex_core.gui.sliders import serve_gui
 
-    app = CalibrationApp(session, host=host, port=port, save_to=save_to)
-    click.echo(f"calibration GUI on http://{host}:{app.port}  (Ctrl+C to stop; press Save in the GUI to keep it)")
-    try:
-        while True:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        app.stop()
+    serve_gui(lambda: CalibrationApp(session, host=host, port=port, save_to=save_to), host, "calibration GUI")
 
 
 @cli.group("calibrations")

@@ -168,3 +168,23 @@ class PoseSliderApp:
     def stop(self) -> None:
         self.play.value = False
         self.server.stop()
+
+
+def serve_gui(make_app, host: str, label: str) -> None:
+    """Warn when ``host`` is not loopback, build the app with ``make_app()`` and serve it until Ctrl+C.
+
+    Shared by the ``unidex calibrate`` and capture-rig calibration commands.
+    """
+    import time
+
+    import click
+
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        click.echo(f"warning: serving on {host}: anyone who can reach this machine can use the GUI", err=True)
+    app = make_app()
+    click.echo(f"{label} on http://{host}:{app.port}  (Ctrl+C to stop; press Save in the GUI to keep it)")
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        app.stop()

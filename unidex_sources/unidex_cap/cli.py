@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import time
 
 import click
 
@@ -60,17 +59,10 @@ def cap_calibrate(input_dir, session, auto, init, save_to, frames, max_frames, o
             click.echo(f"rig calibration fitted on {len(s.stems)} frame(s): median distance {before:.2f} -> "
                        f"{after:.2f} mm ({inl * 100:.0f}% within 5 mm); saved {path}")
         return
-    if host not in ("127.0.0.1", "localhost", "::1"):
-        click.echo(f"warning: serving on {host}: anyone who can reach this machine can use the GUI", err=True)
+    from unidex_core.gui.sliders import serve_gui
     from unidex_sources.unidex_cap.app import RigCalibrationApp
 
-    app = RigCalibrationApp(s, host=host, port=port, save_to=save_to)
-    click.echo(f"rig calibration GUI on http://{host}:{app.port}  (Ctrl+C to stop; press Save in the GUI to keep it)")
-    try:
-        while True:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        app.stop()
+    serve_gui(lambda: RigCalibrationApp(s, host=host, port=port, save_to=save_to), host, "rig calibration GUI")
 
 
 @click.command("cap-extract-bag")
