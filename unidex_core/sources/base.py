@@ -314,6 +314,14 @@ class BaseSourceReader:
             valid = ", ".join(self.options) or "none"
             raise InputError(f"source '{self.name}' has no option(s) {unknown}; valid options: {valid}")
         self.config: dict[str, Any] = given
+        self._parsed: dict[Path, Any] = {}
+
+    def per_sequence(self, seq: Sequence, parse: Callable[[Sequence], Any]) -> Any:
+        """``parse(seq)``, computed once per sequence folder for the life of this reader."""
+        key = Path(seq.path)
+        if key not in self._parsed:
+            self._parsed[key] = parse(seq)
+        return self._parsed[key]
 
     # -- to implement ---------------------------------------------------------------------------
     def can_read(self, root: str | Path) -> bool:  # pragma: no cover - abstract

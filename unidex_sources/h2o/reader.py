@@ -135,10 +135,6 @@ class H2OReader(BaseSourceReader):
     name = NAME
     options = ()
 
-    def __init__(self, **options) -> None:
-        super().__init__(**options)
-        self._cache: dict[Path, _Loaded] = {}
-
     # -- discovery ------------------------------------------------------------------------------
     @staticmethod
     def _is_cam4(d: Path) -> bool:
@@ -165,10 +161,7 @@ class H2OReader(BaseSourceReader):
 
     # -- parsing --------------------------------------------------------------------------------
     def _load(self, seq: Sequence) -> _Loaded:
-        key = Path(seq.path)
-        if key not in self._cache:
-            self._cache[key] = self._parse(seq)
-        return self._cache[key]
+        return self.per_sequence(seq, self._parse)
 
     def _parse(self, seq: Sequence) -> _Loaded:
         cam = Path(seq.path) / CAMERA

@@ -124,10 +124,6 @@ class Hot3DReader(BaseSourceReader):
     name = NAME
     options = ("stream",)
 
-    def __init__(self, **options) -> None:
-        super().__init__(**options)
-        self._cache: dict[Path, _Loaded] = {}
-
     # -- discovery ------------------------------------------------------------------------------
     def can_read(self, root) -> bool:
         root = Path(root)
@@ -151,10 +147,7 @@ class Hot3DReader(BaseSourceReader):
 
     # -- parsing --------------------------------------------------------------------------------
     def _load(self, seq: Sequence) -> _Loaded:
-        key = Path(seq.path)
-        if key not in self._cache:
-            self._cache[key] = self._parse(seq)
-        return self._cache[key]
+        return self.per_sequence(seq, self._parse)
 
     def _parse(self, seq: Sequence) -> _Loaded:
         d = Path(seq.path)

@@ -174,7 +174,6 @@ class UnidexCapReader(BaseSourceReader):
             cal = c["calibration"]
             self._calibration = (cal, "(given)") if isinstance(cal, CapCalibration) else \
                 (load_cap_calibration(cal), str(Path(cal)))
-        self._cache: dict[Path, SyncedSession] = {}
 
     # -- discovery --------------------------------------------------------------------------------
     @staticmethod
@@ -216,10 +215,7 @@ class UnidexCapReader(BaseSourceReader):
 
     def synced(self, seq: Sequence) -> SyncedSession:
         """The synchronised, resampled session (cached per folder)."""
-        key = Path(seq.path)
-        if key not in self._cache:
-            self._cache[key] = self._sync(seq)
-        return self._cache[key]
+        return self.per_sequence(seq, self._sync)
 
     def _vp_times(self, vp, rs_times: np.ndarray) -> tuple[np.ndarray, str]:
         if vp.format == "jsonl" and vp.system_time_s is not None and (
