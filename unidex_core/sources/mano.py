@@ -8,7 +8,10 @@ or the environment variable ``UNIDEX_MANO_DIR``.
 The official pickles were written by Python 2 with chumpy arrays (``chumpy.ch.Ch``) and a scipy
 sparse ``J_regressor``. :func:`load_mano_model` unpickles them with a restricted unpickler that maps
 chumpy and scipy-sparse classes to tiny stand-ins and pulls the plain arrays out, so neither chumpy
-nor scipy is needed at run time.
+nor scipy is needed at run time. It, and :func:`read_param_pickle` for the datasets' MANO parameter
+pickles, resolve only an exact allow-list of globals (numpy array reconstruction, plain containers,
+torch tensor rebuilding for TACO); any other global (``torch.save``, ``os.system``, ``builtins.eval``
+...) is refused with :class:`RefusedGlobalError` before anything in the file runs.
 
 Output conventions (differ from manopth, which returns millimetres):
 
@@ -54,6 +57,8 @@ __all__ = [
     "axis_angle_to_matrix",
     "read_param_pickle",
     "as_float_array",
+    "RefusedGlobalError",
+    "TORCH_GLOBALS",
 ]
 
 ENV_MANO_DIR = "UNIDEX_MANO_DIR"
@@ -109,7 +114,29 @@ def resolve_mano_dir(mano_dir: str | os.PathLike | None = None) -> Path:
 
 
 # --------------------------------------------------------------------------------------------------
-# chumpy-free unpickling
+# restricted unpickling (MANO models, datasets' MANO parameter pickles)
+#
+# A pickle is a program: every global it names is looked up by ``find_class`` and may then be
+# called. The unpicklers below resolve a global only when its exact ``module.name`` is on an
+# allow-list of constructors that real MANO / HOI4D / TACO pickles use (numpy array and scalar
+# reconstruction, plain containers, torch tensor rebuilding); anything else is refused before it is
+# looked up, so nothing from the file runs. chumpy and scipy.sparse classes (MANO models only) are
+# not imported at all: they become inert stand-ins that only receive their pickled state.
+
+
+class RefusedGlobalError(pickle.UnpicklingError):
+    """A pickle named a global outside the allow-list; nothing was called.
+
+    Attributes:
+        global_name: the refused ``module.name``.
+    """
+
+    def __init__(self, global_name: str, what: str, allowed: str):
+        self.global_name = global_name
+        super().__init__(
+            f"refused to load global '{global_name}': a {what} may only build {allowed}; "
+            f"nothing from the file was run (a pickle that names other globals can execute code)"
+        )
 
 
 class _Stand_in:
@@ -136,30 +163,193 @@ class _SparseStandIn(_Stand_in):
     _kind = "sparse"
 
 
-class _ManoUnpickler(pickle.Unpickler):
-    """Resolves only what a MANO pickle needs; chumpy and scipy.sparse become stand-ins."""
+def _latin1_encode(text: Any, encoding: str = "utf-8", errors: str = "strict") -> bytes:
+    """``_codecs.encode`` as protocol-2 pickles use it for ``bytes`` (text codecs only)."""
+    if not isinstance(text, str) or encoding.lower().replace("-", "").replace("_", "") not in (
+            "latin1", "iso88591", "utf8", "ascii"):
+        raise pickle.UnpicklingError(f"refused _codecs.encode with encoding {encoding!r} (only latin1/utf-8/ascii)")
+    return text.encode(encoding, errors)
 
-    _ALLOWED = {
-        "builtins": {"set", "frozenset", "object", "list", "dict", "tuple", "slice", "complex", "bytes",
-                     "bytearray", "str", "int", "float", "bool"},
-        "copyreg": {"_reconstructor", "__newobj__", "__newobj_ex__"},
-        "collections": {"OrderedDict", "defaultdict"},
-        "_codecs": {"encode"},
+
+@lru_cache(maxsize=1)
+def _numpy_globals() -> dict[str, Any]:
+    """numpy's pickle constructors, found through numpy's own ``__reduce__`` (numpy 1 and 2 alike).
+
+    Keys are canonical names under ``numpy._core`` (numpy 1 pickles say ``numpy.core``).
+    """
+    a = np.zeros(2)
+    return {
+        "numpy.ndarray": np.ndarray,
+        "numpy.dtype": np.dtype,
+        "numpy._core.multiarray._reconstruct": a.__reduce__()[0],
+        "numpy._core.multiarray.scalar": np.float64(0.0).__reduce__()[0],
+        "numpy._core.numeric._frombuffer": a.__reduce_ex__(5)[0],  # protocol-5 pickles of arrays
     }
-    _ALIASES = {"__builtin__": "builtins", "copy_reg": "copyreg"}
 
-    def find_class(self, module: str, name: str) -> Any:
+
+def _canonical(module: str, name: str) -> str:
+    module = {"__builtin__": "builtins", "copy_reg": "copyreg"}.get(module, module)
+    if module == "numpy.core" or module.startswith("numpy.core."):
+        module = "numpy._core" + module[len("numpy.core"):]  # numpy 2 renamed the package
+    return f"{module}.{name}"
+
+
+_BASE_ALLOWED: dict[str, Any] = {
+    **{f"builtins.{n}": getattr(__import__("builtins"), n)
+       for n in ("set", "frozenset", "object", "list", "dict", "tuple", "slice", "complex", "bytes",
+                 "bytearray", "str", "int", "float", "bool")},
+    "copyreg._reconstructor": __import__("copyreg")._reconstructor,
+    "copyreg.__newobj__": __import__("copyreg").__newobj__,
+    "copyreg.__newobj_ex__": __import__("copyreg").__newobj_ex__,
+    "collections.OrderedDict": __import__("collections").OrderedDict,
+    "collections.defaultdict": __import__("collections").defaultdict,
+    "_codecs.encode": _latin1_encode,
+}
+_NUMPY_NAMES = ("numpy.ndarray", "numpy.dtype", "numpy._core.multiarray._reconstruct",
+                "numpy._core.multiarray.scalar", "numpy._core.numeric._frombuffer")
+_SPARSE_NAMES = ("csc_matrix", "csr_matrix", "coo_matrix", "csc_array", "csr_array", "coo_array")
+
+#: Torch globals a plainly pickled tensor (``pickle.dump`` of a ``torch.Tensor``, as TACO ships its
+#: hand poses) or ``nn.Parameter`` names. ``torch.storage._load_from_bytes`` is *not* torch's own
+#: (that one calls ``torch.load(weights_only=False)``, which would run any pickle hidden in the
+#: storage bytes): :func:`_load_storage_bytes` reads the bytes with ``weights_only=True`` on the CPU.
+TORCH_GLOBALS: tuple[str, ...] = (
+    "torch._utils._rebuild_tensor_v2",
+    "torch._utils._rebuild_parameter",
+    "torch.storage._load_from_bytes",
+    *(f"torch.{t}Storage" for t in ("Double", "Float", "Half", "BFloat16", "Long", "Int", "Short", "Char",
+                                    "Byte", "Bool")),
+)
+
+
+def _load_storage_bytes(b: Any) -> Any:
+    """A safe ``torch.storage._load_from_bytes``: the storage's legacy ``torch.save`` bytes, on the CPU."""
+    import torch
+
+    if not isinstance(b, (bytes, bytearray)):
+        raise pickle.UnpicklingError(f"torch storage payload is {type(b).__name__}, not bytes")
+    try:
+        return torch.load(io.BytesIO(bytes(b)), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        import re
+
+        m = re.search(r"GLOBAL\s+([\w.]+)", str(err))
+        name = m.group(1) if m else "?"
+        raise RefusedGlobalError(name if "." in name else f"builtins.{name}",
+                                 "tensor storage (read with torch.load(weights_only=True))",
+                                 "what torch's weights-only loader allows (storages, tensors, containers)") from err
+
+
+def _torch_global(key: str) -> Any:
+    import torch
+
+    if key == "torch.storage._load_from_bytes":
+        return _load_storage_bytes
+    mod, _, name = key.rpartition(".")
+    obj = torch
+    for part in mod.split(".")[1:]:
+        obj = getattr(obj, part)
+    return getattr(obj, name)
+
+
+def _describe(names) -> str:
+    """``['a.x', 'a.y', 'b.z']`` -> ``'a.{x,y}, b.z'`` (for error messages)."""
+    by_mod: dict[str, list[str]] = {}
+    for n in names:
+        mod, _, name = n.rpartition(".")
+        by_mod.setdefault(mod, []).append(name)
+    return ", ".join(f"{m}.{v[0]}" if len(v) == 1 else f"{m}.{{{','.join(v)}}}" for m, v in by_mod.items())
+
+
+class _ManoUnpickler(pickle.Unpickler):
+    """Resolves only what a MANO pickle needs; chumpy and scipy.sparse matrices become stand-ins."""
+
+    _what = "MANO model pickle"
+
+    def _allowed_text(self) -> str:
+        return (f"numpy arrays ({_describe(_NUMPY_NAMES)}), plain containers ({_describe(_BASE_ALLOWED)}), "
+                f"chumpy.* and scipy.sparse.{{{','.join(_SPARSE_NAMES)}}} (read as inert stand-ins)")
+
+    def _refuse(self, module: str, name: str):
+        raise RefusedGlobalError(f"{module}.{name}", self._what, self._allowed_text())
+
+    def _resolve(self, module: str, name: str) -> Any:
         if module == "chumpy" or module.startswith("chumpy."):
             return _ChStandIn
-        if module.startswith("scipy.sparse"):
+        if (module == "scipy.sparse" or module.startswith("scipy.sparse.")) and name in _SPARSE_NAMES:
             return _SparseStandIn
-        if module == "numpy" or module.startswith("numpy."):
-            if module.startswith("numpy.core") and int(np.__version__.split(".")[0]) >= 2:
-                module = "numpy._core" + module[len("numpy.core"):]  # numpy 2 renamed the package
-            return super().find_class(module, name)
-        if name in self._ALLOWED.get(self._ALIASES.get(module, module), ()):
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"unexpected class {module}.{name} in a MANO pickle")
+        return None
+
+    def find_class(self, module: str, name: str) -> Any:
+        special = self._resolve(module, name)
+        if special is not None:
+            return special
+        key = _canonical(module, name)
+        if key in _BASE_ALLOWED:
+            return _BASE_ALLOWED[key]
+        if key in _NUMPY_NAMES:
+            return _numpy_globals()[key]
+        self._refuse(module, name)
+
+
+class _ParamUnpickler(_ManoUnpickler):
+    """For datasets' MANO *parameter* pickles: numpy (and torch tensors when ``allow_torch``) only."""
+
+    _what = "MANO parameter pickle"
+
+    def __init__(self, file, *, allow_torch: bool, path: Path):
+        super().__init__(file, encoding="latin1")
+        self._allow_torch, self._path = allow_torch, path
+
+    def _allowed_text(self) -> str:
+        text = f"numpy arrays ({_describe(_NUMPY_NAMES)}), plain containers ({_describe(_BASE_ALLOWED)})"
+        if self._allow_torch:
+            text += f" and torch tensors ({_describe(TORCH_GLOBALS)})"
+        return text
+
+    def _resolve(self, module: str, name: str) -> Any:
+        key = _canonical(module, name)
+        if self._allow_torch and key in TORCH_GLOBALS:
+            from unidex_core._optional import require
+
+            require("torch", f"reading {self._path.name} (it stores torch tensors)")
+            return _torch_global(key)
+        return None  # chumpy / scipy are refused here: parameter files hold plain arrays
+
+
+def _pickle_error(path: Path, err: BaseException, what: str) -> InputError:
+    if isinstance(err, RefusedGlobalError):
+        return InputError(f"{path}: {err}")
+    return InputError(f"{path}: {what} ({type(err).__name__}: {err})")
+
+
+def read_param_pickle(path: str | os.PathLike, *, allow_torch: bool = False) -> Any:
+    """Read a dataset's pickle of MANO parameters with a restricted unpickler.
+
+    Only numpy arrays, plain containers and (with ``allow_torch``, e.g. TACO) plainly pickled torch
+    tensors are accepted (the exact globals are listed in the error); any other global, such as
+    ``torch.save``, ``os.system`` or ``builtins.eval``, is refused before it is looked up, so the
+    file runs nothing.
+
+    Raises:
+        InputError: missing, truncated or corrupt file, or a global outside the allowed set (the
+            message names the file and the global).
+        MissingDependencyError: the file stores torch tensors and torch is not installed.
+    """
+    p = Path(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as err:
+        raise InputError(f"{p}: cannot read ({err.strerror})") from err
+    try:
+        return _ParamUnpickler(io.BytesIO(raw), allow_torch=allow_torch, path=p).load()
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError, TypeError,
+            IndexError, KeyError, RuntimeError) as err:
+        from unidex_core.errors import MissingDependencyError
+
+        if isinstance(err, MissingDependencyError):
+            raise
+        raise _pickle_error(p, err, "truncated or corrupt pickle") from err
 
 
 def _to_array(value: Any, field: str, path: Path) -> np.ndarray:
@@ -196,52 +386,6 @@ def _densify(d: dict, field: str, path: Path) -> np.ndarray:
         return out
     except (KeyError, TypeError, ValueError) as err:
         raise InputError(f"{path}: field '{field}' is a sparse matrix this loader cannot read ({err})") from err
-
-
-class _ParamUnpickler(_ManoUnpickler):
-    """For datasets' MANO *parameter* pickles: numpy (and torch tensors when ``allow_torch``) only."""
-
-    def __init__(self, file, *, allow_torch: bool, path: Path):
-        super().__init__(file, encoding="latin1")
-        self._allow_torch, self._path = allow_torch, path
-
-    def find_class(self, module: str, name: str) -> Any:
-        if module == "torch" or module.startswith("torch."):
-            if not self._allow_torch:
-                raise pickle.UnpicklingError(f"unexpected torch object {module}.{name}")
-            from unidex_core._optional import require
-
-            require("torch", f"reading {self._path.name} (it stores torch tensors)")
-            return pickle.Unpickler.find_class(self, module, name)
-        if module.startswith(("chumpy", "scipy")):
-            raise pickle.UnpicklingError(f"unexpected class {module}.{name} in a parameter pickle")
-        return super().find_class(module, name)
-
-
-def read_param_pickle(path: str | os.PathLike, *, allow_torch: bool = False) -> Any:
-    """Read a dataset's pickle of MANO parameters with a restricted unpickler.
-
-    Only numpy arrays, plain containers and (with ``allow_torch``, e.g. TACO) torch tensors are
-    accepted; anything else is refused rather than executed.
-
-    Raises:
-        InputError: missing, truncated or corrupt file, or a class outside the allowed set.
-        MissingDependencyError: the file stores torch tensors and torch is not installed.
-    """
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as err:
-        raise InputError(f"{p}: cannot read ({err.strerror})") from err
-    try:
-        return _ParamUnpickler(io.BytesIO(raw), allow_torch=allow_torch, path=p).load()
-    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError, TypeError,
-            IndexError, KeyError, RuntimeError) as err:
-        from unidex_core.errors import MissingDependencyError
-
-        if isinstance(err, MissingDependencyError):
-            raise
-        raise InputError(f"{p}: truncated or corrupt pickle ({type(err).__name__}: {err})") from err
 
 
 def as_float_array(value: Any, size: int, what: str) -> np.ndarray:
@@ -331,8 +475,9 @@ def _read_pickle(path: Path) -> dict:
         raise ManoNotFoundError(_how_to_get(f"cannot read {path} ({err.strerror})")) from err
     try:
         d = _ManoUnpickler(io.BytesIO(raw), encoding="latin1").load()
-    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError, TypeError) as err:
-        raise InputError(f"{path}: not a readable MANO pickle ({type(err).__name__}: {err})") from err
+    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError, TypeError,
+            IndexError, KeyError) as err:
+        raise _pickle_error(path, err, "not a readable MANO pickle") from err
     if not isinstance(d, dict):
         raise InputError(f"{path}: expected a dict of arrays, got {type(d).__name__}")
     return d
