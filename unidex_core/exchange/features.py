@@ -18,8 +18,14 @@ not supported by this writer (UniDex datasets carry point clouds, not pixels).
 
 The UniDex features (SPEC §7):
 
-- ``observation.state`` float32 (82,) and ``action`` float32 (82,): FAAS vectors, names from
-  :func:`unidex_core.faas.dim_names`;
+- ``observation.state`` float32 (82,): the FAAS state of the frame, wrists ``T_camera_wrist`` in the
+  frame's own camera (OpenCV);
+- ``action`` float32 (82,): the FAAS target of the frame, the next frame's state with each wrist in the
+  **world** frame (``T_world_wrist``; a side absent there holds its last pose), so that an action chunk
+  can be expressed in the current camera from the ``action`` window and the current frame alone
+  (docs/policies.md); names from :func:`unidex_core.faas.dim_names`;
+- ``observation.T_world_camera`` float32 (9,): the pose of the frame's camera in the world, as a FAAS
+  9-D pose (6-D rotation by columns, then translation); written by ``unidex convert``;
 - ``observation.faas_mask`` bool (82,): the FAAS slot mask of the frame (which dims the hand drives,
   and which hands are present);
 - ``observation.pointcloud`` float32 (N, 6): xyz in metres + rgb in [0, 1], names
@@ -51,6 +57,7 @@ __all__ = [
     "ACTION",
     "FAAS_MASK",
     "POINTCLOUD",
+    "CAMERA_POSE",
     "RESIDUAL",
     "CONVERGED",
     "DEFAULT_KEYS",
@@ -71,6 +78,7 @@ STATE = "observation.state"
 ACTION = "action"
 FAAS_MASK = "observation.faas_mask"
 POINTCLOUD = "observation.pointcloud"
+CAMERA_POSE = "observation.T_world_camera"
 RESIDUAL = "retarget.residual_mm"
 CONVERGED = "retarget.converged"
 
@@ -81,6 +89,8 @@ SUPPORTED_DTYPES: tuple[str, ...] = (
     "bool", "uint8", "int8", "int16", "int32", "int64", "uint16", "uint32", "float16", "float32", "float64",
 )
 POINTCLOUD_CHANNELS: tuple[str, ...] = ("x", "y", "z", "r", "g", "b")
+POSE9_NAMES: list[str] = ["r00", "r10", "r20", "r01", "r11", "r21", "tx", "ty", "tz"]
+"""Entries of a FAAS 9-D pose: the first two rotation columns, then the translation."""
 _ARROW_EXT_NAME = "datasets.features.features.Array{n}DExtensionType"
 
 
@@ -157,14 +167,18 @@ def residual_names() -> list[str]:
     return [f"{side}.{finger}" for side in faas.SIDE_ORDER for finger in faas.FINGERS]
 
 
-def faas_features(pointcloud_points: int | None = None, residuals: bool = True) -> list[FeatureSpec]:
-    """The UniDex features (module docstring); ``pointcloud_points=N`` adds the (N, 6) point cloud."""
+def faas_features(pointcloud_points: int | None = None, residuals: bool = True,
+                  camera_pose: bool = False) -> list[FeatureSpec]:
+    """The UniDex features (module docstring); ``pointcloud_points=N`` adds the (N, 6) point cloud,
+    ``camera_pose`` the per-frame ``observation.T_world_camera``."""
     names = faas.dim_names()
     specs = [
         FeatureSpec(STATE, "float32", (faas.DIM,), names),
         FeatureSpec(ACTION, "float32", (faas.DIM,), names),
         FeatureSpec(FAAS_MASK, "bool", (faas.DIM,), names),
     ]
+    if camera_pose:
+        specs.append(FeatureSpec(CAMERA_POSE, "float32", (faas.WRIST_DIM,), POSE9_NAMES))
     if pointcloud_points is not None:
         if int(pointcloud_points) < 1:
             raise SpecError("feature 'observation.pointcloud'", f"points={pointcloud_points} must be >= 1")

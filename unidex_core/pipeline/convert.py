@@ -418,7 +418,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
                                 f"({', '.join(f'{f:g}' for f in sorted(other))} fps) than the dataset's {fps}")
     summary.fps = fps
     with_pc = cfg.episode.points > 0 and plan.has_depth
-    features = faas_features(pointcloud_points=cfg.episode.points if with_pc else None)
+    features = faas_features(pointcloud_points=cfg.episode.points if with_pc else None, camera_pose=True)
     task_cfg = cfg if with_pc or cfg.episode.points == 0 else replace(cfg, episode=replace(cfg.episode, points=0))
     info_extra = {
         "unidex_version": __version__,
@@ -433,6 +433,9 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth,
                        "frame": "source camera (OpenCV)"},
         "faas_reference_frame": "source camera (OpenCV)",
+        # observation.state wrists: T_camera_wrist; action wrists: T_world_wrist (next frame); camera: T_world_camera
+        "frames": {"state": "camera", "action": "world", "camera_pose": "observation.T_world_camera"},
+        "data": "human",
         "source_fps": source_fps,
         "reader_options": cfg.reader_options,
         "retarget": cfg.episode.retarget,

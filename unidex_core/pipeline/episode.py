@@ -20,8 +20,13 @@ dropped (reason ``"no valid hand (clip start/end)"``). Frames inside without any
 no episode.
 
 ``action[t]`` is, per side, the state of frame ``t + 1`` when that side is valid there, else the
-state of frame ``t`` (hold); the last frame's action repeats its state. Absolute values; the
-relative wrist chunks of SPEC §2 are built at training time with :func:`unidex_core.faas.relative_chunk`.
+last frame at or before ``t + 1`` where it is valid (hold; the first valid frame before that), with
+each wrist in the **world** frame (``T_world_wrist = T_world_camera @ T_camera_wrist``) instead of
+its camera: an action chunk ``action[t .. t+H-1]`` re-expressed in the current camera
+(``inv(T_world_camera[t]) @ T_world_wrist``), or relative to the current wrist, then needs only the
+current frame's ``observation.T_world_camera``, so head motion of egocentric recordings does not
+leak into actions (SPEC §9; :mod:`unidex_core.policy.chunks`). Joints are absolute in both. The
+relative wrist chunks of SPEC §2 are built at training time.
 """
 
 from __future__ import annotations
@@ -69,6 +74,7 @@ class RetargetedClip:
     fps: float
     frames: dict[str, np.ndarray]
     """``observation.state`` / ``action`` ``(T, 82)`` float32, ``observation.faas_mask`` ``(T, 82)`` bool,
+    ``observation.T_world_camera`` ``(T, 9)`` float32,
     ``retarget.residual_mm`` ``(T, 10)`` float32 (NaN where a side/finger is absent),
     ``retarget.converged`` ``(T, 2)`` bool."""
     robot: dict[str, dict[str, np.ndarray]]
@@ -196,18 +202,14 @@ def retarget_clip(
     n_masked = int(len(kept) - len(idx))
     masked = {MASKED_NO_HAND: n_masked} if n_masked else {}
     st = state[kept]
-    action = st.copy()
+    T_wc_kept = T_wc[kept]
+    action = _world_actions(st, T_wc_kept, {side: r["valid"][kept] for side, r in robot.items()})
     t = len(kept)
-    if t:
-        nxt = np.minimum(np.arange(t) + 1, t - 1)
-        for side, r in robot.items():
-            src = np.where(r["valid"][kept][nxt], nxt, np.arange(t))
-            for sl in (faas.WRIST[side], faas.JOINTS[side]):
-                action[:, sl] = st[src, sl]
     out = {
         "observation.state": st.astype(np.float32),
         "action": action.astype(np.float32),
         "observation.faas_mask": mask[kept],
+        "observation.T_world_camera": faas.pose9d_from_matrix(T_wc_kept).astype(np.float32),
         "retarget.residual_mm": residual[kept].reshape(t, 2 * len(faas.FINGERS)),
         "retarget.converged": converged[kept],
     }
@@ -224,6 +226,36 @@ def retarget_clip(
     }
     return RetargetedClip(key or f"{clip.sequence.id}/{clip.clip_id}/{spec.name}", episode_task(clip, spec),
                           clip.fps, out, robot_kept, kept, dropped, masked, stats)
+
+
+def _world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str, np.ndarray]) -> np.ndarray:
+    """Per-frame actions ``(T, 82)``: the next frame's state with the wrists in the world frame.
+
+    Args:
+        state: ``(T, 82)`` FAAS states, wrists ``T_camera_wrist``.
+        T_world_camera: ``(T, 4, 4)`` camera poses.
+        valid: side -> ``(T,)`` bool, where the side is present.
+
+    A side absent at ``t + 1`` holds the last frame at or before ``t + 1`` where it is present (or the
+    first one after, at the start of the clip). Sides absent in the whole clip keep the identity wrist
+    and zero joints of the state.
+    """
+    t = len(state)
+    action = state.astype(np.float64, copy=True)
+    if t == 0:
+        return action
+    nxt = np.minimum(np.arange(t) + 1, t - 1)
+    for side, ok in valid.items():
+        if not ok.any():
+            continue
+        idx = np.where(ok, np.arange(t), -1)
+        last = np.maximum.accumulate(idx)  # last valid frame at or before each frame
+        first = int(np.flatnonzero(ok)[0])
+        src = np.where(last[nxt] >= 0, last[nxt], first)
+        T_cam_wrist = faas.matrix_from_pose9d(state[src][:, faas.WRIST[side]])
+        action[:, faas.WRIST[side]] = faas.pose9d_from_matrix(T_world_camera[src] @ T_cam_wrist)
+        action[:, faas.JOINTS[side]] = state[src][:, faas.JOINTS[side]]
+    return action
 
 
 def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, hi: int, points: int) -> np.ndarray:
