@@ -293,15 +293,64 @@ class SourceSpec(_Frozen):
         return import_object(self.reader, f"source '{self.name}'")
 
 
+POLICY_INPUTS = ("pointcloud", "image", "state", "language")
+ACTION_SPACES = ("faas", "native")
+
+
+class PolicyPreset(_Frozen):
+    """One named size of a policy family, with its parameter count (computed without building it)."""
+
+    name: Id
+    parameters: int
+    description: str = ""
+    recipe: str = ""
+
+
 class PolicySpec(_Frozen):
-    """A policy family (UniDex-VLA, DP, DP3, pi0 ...)."""
+    """A policy family (UniDex-VLA, DP, DP3, pi0 ...): cheap metadata, no torch import."""
 
     name: Id
     display_name: str
     description: str = ""
     inputs: tuple[str, ...] = ()
+    """Observation inputs, from ``pointcloud``, ``image``, ``state``, ``language``."""
+    action_space: str = "faas"
+    """``faas`` (the 82-D unified space) or ``native`` (the hand's own joints and wrist)."""
+    presets: tuple[PolicyPreset, ...] = ()
+    lerobot_type: str | None = None
+    """The LeRobot policy type (``lerobot-train --policy.type=...``), a Python identifier."""
     factory: str
-    """``"module:attr"`` of the policy factory, imported only when the policy is used."""
+    """``"module:attr"`` of the policy family (:class:`unidex_core.policy.contract.PolicyFamily`),
+    imported only when the policy is used."""
+
+    @field_validator("inputs")
+    @classmethod
+    def _inputs(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        bad = [x for x in v if x not in POLICY_INPUTS]
+        if bad:
+            raise ValueError(f"unknown input(s) {bad}; valid inputs: {', '.join(POLICY_INPUTS)}")
+        return v
+
+    @field_validator("action_space")
+    @classmethod
+    def _space(cls, v: str) -> str:
+        if v not in ACTION_SPACES:
+            raise ValueError(f"action_space '{v}' is not one of: {', '.join(ACTION_SPACES)}")
+        return v
+
+    @field_validator("lerobot_type")
+    @classmethod
+    def _lerobot_type(cls, v: str | None) -> str | None:
+        if v is not None and not v.isidentifier():
+            raise ValueError(f"lerobot_type '{v}' must be a Python identifier (e.g. unidex_vla)")
+        return v
+
+    def preset(self, name: str) -> PolicyPreset:
+        for p in self.presets:
+            if p.name == name:
+                return p
+        raise SpecError(f"policy '{self.name}'", f"unknown preset '{name}'; valid presets: "
+                        f"{', '.join(p.name for p in self.presets)}")
     requires: tuple[str, ...] = ()
     plugin: str | None = None
     distribution: str | None = None

@@ -86,18 +86,32 @@ def list_sources(as_json: bool) -> None:
 def list_policies(as_json: bool) -> None:
     """List the installed policy families."""
     reg = _registry()
-    rows = [
-        {"name": p.name, "display_name": p.display_name, "inputs": list(p.inputs),
-         "distribution": p.distribution, "description": p.description}
-        for p in (reg.policies.get(n) for n in reg.policies.names())
-    ]
+    rows = [policy_summary(reg.policies.get(n)) for n in reg.policies.names()]
     if as_json:
         emit_json(rows)
         return
     if not rows:
         click.echo("No policies installed.")
         return
-    _table(rows, ["name", "display_name", "distribution"])
+    for r in rows:
+        r["inputs_"] = ",".join(r["inputs"])
+        r["presets_"] = ", ".join(f"{p['name']} ({_human(p['parameters'])})" for p in r["presets"])
+    _table(rows, ["name", "display_name", "inputs_", "action_space", "lerobot_type", "presets_", "distribution"])
+
+
+def policy_summary(spec) -> dict:
+    return {"name": spec.name, "display_name": spec.display_name, "description": spec.description,
+            "inputs": list(spec.inputs), "action_space": spec.action_space, "lerobot_type": spec.lerobot_type,
+            "presets": [{"name": p.name, "parameters": p.parameters, "recipe": p.recipe,
+                         "description": p.description} for p in spec.presets],
+            "distribution": spec.distribution}
+
+
+def _human(n: int) -> str:
+    for unit, div in (("B", 1e9), ("M", 1e6), ("k", 1e3)):
+        if n >= div:
+            return f"{n / div:.3g}{unit}"
+    return str(n)
 
 
 def hand_details(spec, sides) -> dict:

@@ -1,0 +1,110 @@
+"""Shared pieces of the LeRobot policy types of UniDex policies (``lerobot-train --policy.type=unidex_*``).
+
+Each UniDex policy plugin ships a ``lerobot_policy_<type>`` distribution (LeRobot discovers third-party
+policies by that distribution-name prefix) whose config class subclasses both LeRobot's
+``PreTrainedConfig`` and the policy's own config dataclass; the helpers here keep the recipe, the delta
+indices and the batch preparation identical to ``unidex train``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from unidex_core.policy.batch import ChunkSpec, prepare_batch, prepare_observation
+from unidex_core.policy.chunks import absolute_chunk
+from unidex_core.policy.schedule import lr_multiplier, resolve_steps
+
+__all__ = ["UniDexRecipeSchedulerConfig", "optimizer_preset", "scheduler_preset", "own_fields", "chunk_spec",
+           "UniDexLeRobotMixin", "REQUIRED_FEATURES"]
+
+REQUIRED_FEATURES = ("observation.state", "observation.faas_mask", "observation.T_world_camera")
+
+try:
+    from lerobot.optim.optimizers import AdamWConfig
+    from lerobot.optim.schedulers import LRSchedulerConfig
+except ImportError as err:  # pragma: no cover
+    raise ImportError("the LeRobot policy types of UniDex need lerobot >= 0.5 (Python >= 3.12)") from err
+
+
+if "unidex_recipe" not in LRSchedulerConfig.get_known_choices():
+
+    @LRSchedulerConfig.register_subclass("unidex_recipe")
+    @dataclass
+    class UniDexRecipeSchedulerConfig(LRSchedulerConfig):
+        """The recipes' schedule (warm-up, then cosine to ``decay_lr_ratio`` or constant), as ``unidex train``."""
+
+        num_warmup_steps: float | None = 0
+        num_decay_steps: float = 1.0
+        decay_lr_ratio: float = 0.1
+        schedule: str = "cosine"
+
+        def build(self, optimizer, num_training_steps: int):
+            warm = resolve_steps(self.num_warmup_steps or 0, num_training_steps)
+            decay = resolve_steps(self.num_decay_steps, num_training_steps)
+            return torch.optim.lr_scheduler.LambdaLR(
+                optimizer, lambda s: lr_multiplier(s, self.schedule, warm, decay, self.decay_lr_ratio))
+else:  # pragma: no cover - module re-imported
+    UniDexRecipeSchedulerConfig = LRSchedulerConfig.get_choice_class("unidex_recipe")
+
+
+def optimizer_preset(cfg) -> AdamWConfig:
+    return AdamWConfig(lr=cfg.lr, betas=tuple(cfg.betas), eps=cfg.eps, weight_decay=cfg.weight_decay,
+                       grad_clip_norm=cfg.grad_clip_norm)
+
+
+def scheduler_preset(cfg):
+    return UniDexRecipeSchedulerConfig(num_warmup_steps=cfg.warmup_steps, num_decay_steps=cfg.decay_steps,
+                                       decay_lr_ratio=cfg.decay_lr_ratio, schedule=cfg.schedule)
+
+
+def own_fields(lerobot_cfg, own_class) -> Any:
+    """The policy's own config (``own_class``) holding the field values of a LeRobot config instance."""
+    names = [f.name for f in dataclasses.fields(own_class)]
+    return own_class.from_dict({n: getattr(lerobot_cfg, n) for n in names})
+
+
+def chunk_spec(cfg) -> ChunkSpec:
+    if cfg.chunk_frame != "camera":
+        raise ValueError(f"chunk_frame '{cfg.chunk_frame}' needs per-step camera poses that lerobot-train does not "
+                         "window; use `unidex train` for the official convention")
+    return ChunkSpec(cfg.chunk_size, int(getattr(cfg, "frame_stride", 1)), cfg.chunk_frame, cfg.mask_loss)
+
+
+class UniDexLeRobotMixin:
+    """``forward``/``predict_action_chunk``/``select_action``/``reset`` of a LeRobot policy around a UniDex one.
+
+    The subclass sets ``self.inner`` (the UniDex policy module) and ``self.chunk`` (:class:`ChunkSpec`).
+    ``predict_action_chunk`` returns absolute FAAS ``(B, H, 82)``: wrists in the current camera frame.
+    """
+
+    inner: Any
+    chunk: ChunkSpec
+
+    def forward(self, batch: dict[str, Any]) -> tuple[torch.Tensor, dict]:
+        prepared = prepare_batch(batch, self.inner.normalizer, self.chunk)
+        loss = self.inner.loss(prepared)
+        return loss, {"loss": float(loss.detach())}
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Any], **kwargs: Any) -> torch.Tensor:
+        obs = prepare_observation(batch, self.inner.normalizer)
+        rel = self.inner.predict_chunk(obs, **kwargs)
+        return absolute_chunk(self.inner.normalizer.unnormalize(rel), obs["state_raw"])
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Any], **kwargs: Any) -> torch.Tensor:
+        if not getattr(self, "_queue", None):
+            chunk = self.predict_action_chunk(batch, **kwargs)  # (B, H, 82)
+            self._queue = deque(chunk.transpose(0, 1)[: self.config.n_action_steps])
+        return self._queue.popleft()
+
+    def reset(self) -> None:
+        self._queue = deque()
+
+    def get_optim_params(self):
+        return [p for p in self.parameters() if p.requires_grad]
