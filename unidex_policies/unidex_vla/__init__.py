@@ -1,0 +1,38 @@
+"""UniDex policy plugin: UniDex-VLA, the paper's 3D point-cloud vision-language-action model.
+
+Registration is cheap (no torch import): presets and parameter counts come from :mod:`.config`.
+"""
+
+from unidex_core import hookimpl
+from unidex_core.specs import PolicyPreset, PolicySpec
+
+from unidex_policies.unidex_vla.config import PRESETS, UniDexVLAConfig, param_counts
+
+_DESCRIPTIONS = {
+    "tiny": "tests and the CPU; no external file",
+    "small": "tens of millions of parameters; no external file",
+    "paper": "the official dimensions: Uni3D-L + Gemma-2B (PaliGemma) + 1024-wide experts",
+}
+
+
+def policy_spec() -> PolicySpec:
+    presets = []
+    for name in PRESETS:
+        cfg = UniDexVLAConfig(preset=name)
+        presets.append(PolicyPreset(name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
+                                    description=_DESCRIPTIONS.get(name, "")))
+    return PolicySpec(
+        name="unidex-vla",
+        display_name="UniDex-VLA",
+        description="Uni3D point-cloud encoder + PaliGemma mixture of transformers, flow matching (FAAS chunks)",
+        inputs=("pointcloud", "state", "language"),
+        action_space="faas",
+        presets=tuple(presets),
+        lerobot_type="unidex_vla",
+        factory="unidex_policies.unidex_vla.policy:FAMILY",
+    )
+
+
+@hookimpl
+def register_policies(register):
+    register(policy_spec())
