@@ -259,3 +259,17 @@ def test_tiny_overfits_one_batch():
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < losses[0] / 10, (losses[0], losses[-1])
+
+
+def test_with_real_prompt_tokenizer():
+    tok = pytest.importorskip("unidex_policies.unidex_vla.tokenizer")
+    torch.manual_seed(4)
+    cfg = UniDexVLAConfig(preset="tiny")
+    model = build(cfg).eval()
+    ids, tmask = tok.PromptTokenizer.from_config(cfg).encode(["pick up the cup\n", "go"])
+    pts, _, _, state, actions = batch(cfg)
+    noise = torch.randn_like(actions)
+    a = model.sample_actions(pts, ids, tmask, state, noise=noise, num_steps=2)
+    b = model.sample_actions(pts, ids, tmask, state, noise=noise, num_steps=2, use_kv_cache=False)
+    torch.testing.assert_close(a, b, atol=1e-4, rtol=0)
+    assert torch.isfinite(model.loss(pts, ids, tmask, state, actions)).item()
