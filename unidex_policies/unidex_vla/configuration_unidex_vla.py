@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lerobot.configs.policies import PreTrainedConfig
-from lerobot.configs.types import FeatureType
+from lerobot.configs.types import FeatureType, NormalizationMode
 
 from unidex_core.policy.lerobot import REQUIRED_FEATURES, chunk_spec, optimizer_preset, scheduler_preset
 
@@ -26,6 +26,10 @@ class UniDexVLALeRobotConfig(PreTrainedConfig, UniDexVLAConfig):
     n_action_steps: int = 30
     """Actions of a chunk executed by ``select_action`` before the next prediction."""
     extra: dict = field(default_factory=dict)
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=lambda: {
+        "VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.IDENTITY,
+        "ACTION": NormalizationMode.IDENTITY})
+    """Identity in LeRobot's processors: the policy normalises with the FAAS normaliser itself."""
 
     def __post_init__(self) -> None:
         PreTrainedConfig.__post_init__(self)
