@@ -233,27 +233,56 @@ def test_aborted_episode_leaves_nothing(tmp_path):
 
 
 # --- stats ---------------------------------------------------------------------------------------------
+def _present_only(x: np.ndarray, mask: np.ndarray, fn, neutral: float) -> np.ndarray:
+    """``fn`` (a nan-aware numpy reduction) per dim over the entries the mask marks present."""
+    xm = np.where(mask, x, np.nan)
+    has = mask.any(0)
+    return np.where(has, fn(np.where(has, xm, 0.0), 0), neutral)
+
+
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_stats_episode_and_aggregate(tmp_path):
+    from unidex_core.exchange._stats import MASKS, NEUTRAL
+
     episodes = [make_episode(s, n) for s, n in ((5, 6), (6, 9))]
     root = tmp_path / "ds"
     write_dataset(root, episodes, ["a", "b"]).finalize()
     ds = load_dataset(root)
+    assert MASKS == {STATE: FAAS_MASK, ACTION: FAAS_MASK}
     for e, ep in enumerate(episodes):
         st = ds.episode_stats(e)
-        for k in (STATE, RESIDUAL, POINTCLOUD, FAAS_MASK):
+        for k in (STATE, ACTION, RESIDUAL, POINTCLOUD, FAAS_MASK):
             x = ep[k].reshape(-1, ep[k].shape[-1]).astype(np.float64)
-            np.testing.assert_allclose(st[k]["mean"], np.nanmean(x, 0), rtol=1e-9, equal_nan=True)
-            np.testing.assert_allclose(st[k]["std"], np.nanstd(x, 0), rtol=1e-7, atol=1e-12, equal_nan=True)
-            np.testing.assert_allclose(st[k]["min"].astype(float), np.nanmin(x, 0), equal_nan=True)
-            np.testing.assert_allclose(st[k]["q50"], np.nanquantile(x, 0.5, axis=0), rtol=1e-9, equal_nan=True)
+            if k in MASKS:  # over present entries only; never present in the episode: neutral
+                m = ep[FAAS_MASK]
+                exp = {"mean": _present_only(x, m, np.nanmean, 0.0), "std": _present_only(x, m, np.nanstd, 1.0),
+                       "min": _present_only(x, m, np.nanmin, -1.0),
+                       "q50": _present_only(x, m, lambda a, ax: np.nanquantile(a, 0.5, axis=ax), 0.0)}
+            else:
+                exp = {"mean": np.nanmean(x, 0), "std": np.nanstd(x, 0), "min": np.nanmin(x, 0),
+                       "q50": np.nanquantile(x, 0.5, axis=0)}
+            np.testing.assert_allclose(st[k]["mean"], exp["mean"], rtol=1e-9, equal_nan=True)
+            np.testing.assert_allclose(st[k]["std"], exp["std"], rtol=1e-7, atol=1e-12, equal_nan=True)
+            np.testing.assert_allclose(st[k]["min"].astype(float), exp["min"], equal_nan=True)
+            np.testing.assert_allclose(st[k]["q50"], exp["q50"], rtol=1e-9, equal_nan=True)
             assert st[k]["count"].tolist() == [len(ep[STATE])]
         assert st[FAAS_MASK]["min"].dtype == bool
         np.testing.assert_array_equal(st["frame_index"]["max"], [len(ep[STATE]) - 1])
     stats = json.loads((root / "meta/stats.json").read_text())
     assert set(stats) == set(ds.features)
+    allm = np.concatenate([ep[FAAS_MASK] for ep in episodes])
     for k in (STATE, ACTION, RESIDUAL, POINTCLOUD):
         allx = np.concatenate([ep[k].reshape(-1, ep[k].shape[-1]) for ep in episodes]).astype(np.float64)
+        if k in MASKS:  # episodes weigh by their present entries: exact over the present entries
+            np.testing.assert_allclose(stats[k]["mean"], _present_only(allx, allm, np.nanmean, 0.0), rtol=1e-6)
+            np.testing.assert_allclose(stats[k]["std"], _present_only(allx, allm, np.nanstd, 1.0), rtol=1e-5)
+            np.testing.assert_allclose(stats[k]["max"], _present_only(allx, allm, np.nanmax, 1.0))
+            never = ~allm.any(0)
+            assert never.sum() == 82 - 9 - 12
+            for key, v in NEUTRAL.items():
+                np.testing.assert_allclose(np.asarray(stats[k][key])[never], v)
+            assert stats[k]["count"] == [15]
+            continue
         # episodes are weighted by frames (LeRobot's count), so a channel that is NaN on some frames
         # (residual 4: frame 0 of each episode) is only approximately the NaN-mean of all frames
         exact = [c for c in range(allx.shape[1]) if np.isfinite(allx[:, c]).all()]

@@ -17,25 +17,49 @@ Differences from LeRobot, on purpose:
   same numbers). LeRobot itself estimates quantiles from 5000-bin histograms.
 - Aggregation across episodes follows LeRobot's ``aggregate_stats`` formulas (count-weighted mean,
   parallel variance, count-weighted quantiles), folded one episode at a time.
+- Masked features (:data:`MASKS`: ``observation.state`` and ``action``, masked by
+  ``observation.faas_mask``, same shape): an absent hand is stored as an identity wrist and zero
+  joints, and a dim the robot does not drive as 0, so their statistics are computed over the
+  entries whose mask is True only (per dim). In the aggregate an episode weighs, per dim, by its
+  number of present entries (the mask's ``mean * count``, so a resumed writer gets the same numbers
+  from the episodes table). ``count`` stays the number of frames. A dim with no present entry
+  gets neutral statistics: mean 0, std 1, min -1, max 1, quantiles ``2q - 1`` (those of a uniform
+  on [-1, 1]); and in ``meta/stats.json`` a present dim whose std is 0 (up to float rounding,
+  ``std <= 1e-7 * max(1, |mean|)``: a constant dim) gets std 1, so LeRobot's mean/std
+  normalisation never divides by zero. Per-episode rows keep the true std (the aggregate needs
+  it).
 """
 
 from __future__ import annotations
 
 import hashlib
+import threading
 import warnings
+import weakref
+from collections import deque
 from collections.abc import Mapping
 
 import numpy as np
 
-from unidex_core.exchange.features import FeatureSpec
+from unidex_core.exchange.features import ACTION, FAAS_MASK, STATE, FeatureSpec
 
-__all__ = ["QUANTILES", "QUANTILE_KEYS", "STAT_KEYS", "QUANTILE_SAMPLES", "RunningStats", "StatsAggregate",
-           "stats_to_json", "stats_from_json"]
+__all__ = ["QUANTILES", "QUANTILE_KEYS", "STAT_KEYS", "QUANTILE_SAMPLES", "MASKS", "NEUTRAL",
+           "RunningStats", "StatsAggregate", "update_episode_stats", "stats_to_json", "stats_from_json"]
 
 QUANTILES: tuple[float, ...] = (0.01, 0.10, 0.50, 0.90, 0.99)
 QUANTILE_KEYS: tuple[str, ...] = tuple(f"q{int(round(q * 100)):02d}" for q in QUANTILES)
 STAT_KEYS: tuple[str, ...] = ("min", "max", "mean", "std", "count") + QUANTILE_KEYS
 QUANTILE_SAMPLES = 1 << 16
+
+MASKS: dict[str, str] = {STATE: FAAS_MASK, ACTION: FAAS_MASK}
+"""Feature -> the bool feature of the same shape that says which of its entries are present."""
+
+NEUTRAL: dict[str, float] = {"mean": 0.0, "std": 1.0, "min": -1.0, "max": 1.0,
+                             **{k: 2.0 * q - 1.0 for k, q in zip(QUANTILE_KEYS, QUANTILES)}}
+"""The statistics of a masked dim that is never present (a uniform on [-1, 1]; std 1, not its 0.58)."""
+
+#: a present dim of a masked feature with ``std <= CONSTANT_STD_RTOL * max(1, |mean|)`` is constant
+CONSTANT_STD_RTOL = 1e-7
 
 
 def _seed(text: str) -> int:
@@ -52,12 +76,43 @@ def _kind_cast(values: np.ndarray, spec: FeatureSpec) -> np.ndarray:
     return values.astype(np.float64)
 
 
+class _Episode:
+    """The :class:`RunningStats` built together for one episode (weak references)."""
+
+    __slots__ = ("seed_text", "members", "__weakref__")
+
+    def __init__(self, seed_text: str):
+        self.seed_text = seed_text
+        self.members: weakref.WeakValueDictionary[str, RunningStats] = weakref.WeakValueDictionary()
+
+
+_local = threading.local()
+
+
+def _join_episode(rs: RunningStats, seed_text: str) -> _Episode:
+    """The episode group ``rs`` belongs to: the one being built on this thread for ``seed_text``,
+    or a new one when there is none or it already has a feature of ``rs``'s name."""
+    ep = getattr(_local, "episode", None)
+    if ep is None or ep.seed_text != seed_text or rs.spec.name in ep.members:
+        ep = _local.episode = _Episode(seed_text)
+    ep.members[rs.spec.name] = rs
+    return ep
+
+
 class RunningStats:
     """Streaming statistics of one feature over one episode.
 
     Args:
         spec: the feature.
         seed_text: seeds the quantile subsample (use the episode key: reruns give equal stats).
+
+    Masked features (:data:`MASKS`) count only their present entries. The mask comes either with
+    the batch (``update(batch, valid=mask)``, or :func:`update_episode_stats` for all features at
+    once) or, when ``update`` is called without it, from the mask feature's own
+    :class:`RunningStats` of the same episode: the ones built one after another on one thread
+    with the same ``seed_text`` (as ``{name: RunningStats(spec, key) for ...}`` does) form the
+    episode, and the i-th batch of a masked feature is paired with the i-th batch of its mask
+    (whichever comes first waits for the other). Without a mask in the episode, all entries count.
     """
 
     def __init__(self, spec: FeatureSpec, seed_text: str = "", quantile_samples: int = QUANTILE_SAMPLES):
@@ -74,12 +129,69 @@ class RunningStats:
         self._rng = np.random.default_rng(_seed(f"{spec.name}|{seed_text}"))
         self._res_rows = np.empty((0, c))
         self._res_pri = np.empty(0)
+        self.mask_name: str | None = MASKS.get(spec.name)
+        self.masked = False
+        """Whether a mask was applied (then never-present channels get :data:`NEUTRAL` values)."""
+        self._explicit = False
+        self._pending: deque[np.ndarray] = deque()  # batches waiting for their mask
+        self._waiting: deque[np.ndarray] = deque()  # masks waiting for their batch
+        self._episode = _join_episode(self, seed_text)
 
-    def update(self, batch: np.ndarray) -> None:
-        """Add frames: ``batch`` (T, *spec.shape)."""
+    # -- pairing with the mask feature's batches -----------------------------------------------
+    def _mask_stats(self) -> RunningStats | None:
+        if self.mask_name is None or self._explicit:
+            return None
+        m = self._episode.members.get(self.mask_name)
+        if m is None or m.spec.shape != self.spec.shape or m.spec.np_dtype.kind != "b":
+            return None
+        return m
+
+    def _give_mask(self, mask: np.ndarray) -> None:
+        """This episode's mask feature got ``mask``: apply it to the oldest waiting batch."""
+        if self._explicit:
+            return
+        if self._pending:
+            self._add_paired(self._pending.popleft(), mask)
+        else:
+            self._waiting.append(np.array(mask, dtype=bool, copy=True))
+
+    def _add_paired(self, batch: np.ndarray, mask: np.ndarray) -> None:
+        mask = np.asarray(mask, dtype=bool)
+        self._add(batch, mask if mask.shape == batch.shape else None)  # not this batch's mask: count all
+
+    def _drain(self) -> None:
+        while self._pending:  # the mask feature got fewer batches than this one: count them all
+            self._add(self._pending.popleft(), None)
+
+    def update(self, batch: np.ndarray, valid: np.ndarray | None = None) -> None:
+        """Add frames: ``batch`` (T, *spec.shape); ``valid`` (same shape, bool): the present entries."""
+        batch = np.asarray(batch)
+        if valid is not None:
+            self._explicit = True
+            self._waiting.clear()
+            self._drain()
+            self._add(batch, np.asarray(valid, dtype=bool))
+        elif self._mask_stats() is not None:
+            if self._waiting:
+                self._add_paired(batch, self._waiting.popleft())
+            else:
+                self._pending.append(np.array(batch, copy=True))
+        else:
+            self._add(batch, None)
+        for rs in list(self._episode.members.values()):
+            if rs is not self and rs.mask_name == self.spec.name and rs._mask_stats() is self:
+                rs._give_mask(batch)
+
+    def _add(self, batch: np.ndarray, valid: np.ndarray | None) -> None:
         t = int(batch.shape[0])
         if t == 0:
             return
+        if valid is not None:
+            if valid.shape != batch.shape:
+                raise ValueError(f"stats of '{self.spec.name}': mask shape {valid.shape} "
+                                 f"!= batch shape {batch.shape}")
+            self.masked = True
+            batch = np.where(valid, batch.astype(np.float64), np.nan)
         self.frames += t
         x = np.asarray(batch).reshape(-1, self.channels)
         if x.dtype.kind == "f":
@@ -126,23 +238,43 @@ class RunningStats:
             self._res_rows, self._res_pri = rows, pris
 
     def result(self) -> dict[str, np.ndarray]:
-        """The episode's statistics: arrays of shape (C,), ``count`` (1,)."""
+        """The episode's statistics: arrays of shape (C,), ``count`` (1,) (the number of frames).
+
+        A channel without a finite value gets NaN, or :data:`NEUTRAL` values when a mask was applied.
+        """
+        self._drain()
         with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             has = self._n > 0
             mean = np.where(has, self._mean, np.nan)
             std = np.where(has, np.sqrt(np.maximum(self._m2 / np.maximum(self._n, 1), 0.0)), np.nan)
             qs = nan_quantiles(self._res_rows, QUANTILES, self.channels)
-        out = {
-            "min": _kind_cast(self._min, self.spec) if has.all() else self._min.copy(),
-            "max": _kind_cast(self._max, self.spec) if has.all() else self._max.copy(),
-            "mean": mean,
-            "std": std,
-            "count": np.array([self.frames], dtype=np.int64),
-        }
+        out = {"min": self._min.copy(), "max": self._max.copy(), "mean": mean, "std": std}
         for key, q in zip(QUANTILE_KEYS, qs):
             out[key] = np.asarray(q, dtype=np.float64)
+        if self.masked:
+            out = _with_neutral(out, has)
+            has = np.ones_like(has)
+        out["min"] = _kind_cast(out["min"], self.spec) if has.all() else out["min"]
+        out["max"] = _kind_cast(out["max"], self.spec) if has.all() else out["max"]
+        out["count"] = np.array([self.frames], dtype=np.int64)
         return out
+
+
+def _with_neutral(st: dict[str, np.ndarray], present: np.ndarray) -> dict[str, np.ndarray]:
+    """``st`` with :data:`NEUTRAL` values in the channels that are not ``present``."""
+    return {k: (np.where(present, np.asarray(v, dtype=np.float64), NEUTRAL[k]) if k in NEUTRAL else v)
+            for k, v in st.items()}
+
+
+def update_episode_stats(stats: Mapping[str, RunningStats], batches: Mapping[str, np.ndarray]) -> None:
+    """Add one batch of every feature, each masked feature (:data:`MASKS`) with its mask's batch."""
+    for name, batch in batches.items():
+        mask = MASKS.get(name)
+        if mask in batches and np.shape(batches[mask]) == np.shape(batch):
+            stats[name].update(batch, valid=batches[mask])
+        else:
+            stats[name].update(batch)
 
 
 def nan_quantiles(rows: np.ndarray, quantiles, channels: int) -> np.ndarray:
@@ -173,12 +305,28 @@ def episode_stats_for_indices(spec: FeatureSpec, values: np.ndarray, seed_text: 
 class StatsAggregate:
     """Dataset statistics, folded one episode at a time (LeRobot's ``aggregate_stats`` formulas).
 
-    NaN channels of an episode get zero weight; a channel never finite stays NaN.
+    NaN channels of an episode get zero weight; a channel never finite stays NaN. A masked feature
+    (:data:`MASKS`, when its mask is among the episode's stats) weighs each episode, per channel, by
+    its present entries (the mask's ``mean * count``); its channels never present get
+    :data:`NEUTRAL` statistics and a constant channel (std 0 up to float rounding) std 1.
     """
 
     def __init__(self, specs: Mapping[str, FeatureSpec]):
         self.specs = dict(specs)
         self._state: dict[str, dict[str, np.ndarray]] = {}
+        self._masked: set[str] = set()
+
+    @staticmethod
+    def _present(ep: Mapping[str, Mapping[str, np.ndarray]], name: str, cnt: float,
+                 shape: tuple[int, ...]) -> np.ndarray | None:
+        """Per channel, the number of entries of ``name`` its mask marks present in this episode."""
+        mask = ep.get(MASKS.get(name, ""), None)
+        if mask is None:
+            return None
+        frac = np.asarray(mask["mean"], dtype=np.float64)
+        if frac.shape != shape:
+            return None
+        return np.rint(np.clip(np.nan_to_num(frac), 0.0, 1.0) * cnt)
 
     def add(self, ep: Mapping[str, Mapping[str, np.ndarray]]) -> None:
         for name, st in ep.items():
@@ -186,11 +334,14 @@ class StatsAggregate:
                 continue
             cnt = float(np.asarray(st["count"]).reshape(-1)[0])
             mean_e = np.asarray(st["mean"], dtype=np.float64)
-            w_e = np.where(np.isfinite(mean_e), cnt, 0.0)
+            present = self._present(ep, name, cnt, mean_e.shape)
+            if present is not None:
+                self._masked.add(name)
+            w_e = np.where(np.isfinite(mean_e), cnt if present is None else present, 0.0)
             mean_e = np.where(w_e > 0, mean_e, 0.0)
             var_e = np.where(w_e > 0, np.asarray(st["std"], dtype=np.float64) ** 2, 0.0)
-            mn = np.asarray(st["min"], dtype=np.float64)
-            mx = np.asarray(st["max"], dtype=np.float64)
+            mn = np.where(w_e > 0, np.asarray(st["min"], dtype=np.float64), np.nan)
+            mx = np.where(w_e > 0, np.asarray(st["max"], dtype=np.float64), np.nan)
             q_e = {k: np.where(w_e > 0, np.asarray(st[k], dtype=np.float64), 0.0) for k in QUANTILE_KEYS}
             s = self._state.get(name)
             if s is None:
@@ -221,15 +372,22 @@ class StatsAggregate:
             has = s["w"] > 0
             safe = np.maximum(s["w"], 1e-300)
             d = {
-                "min": _kind_cast(s["min"], spec) if has.all() else s["min"].copy(),
-                "max": _kind_cast(s["max"], spec) if has.all() else s["max"].copy(),
+                "min": s["min"].copy(),
+                "max": s["max"].copy(),
                 "mean": np.where(has, s["mean"], np.nan),
                 "std": np.where(has, np.sqrt(np.maximum(s["var"], 0.0)), np.nan),
-                "count": s["count"].copy(),
             }
             for k in QUANTILE_KEYS:
                 d[k] = np.where(has, s[k] / safe, np.nan)
-            out[name] = d
+            if name in self._masked:
+                d = _with_neutral(d, has)
+                constant = has & (d["std"] <= CONSTANT_STD_RTOL * np.maximum(1.0, np.abs(d["mean"])))
+                d["std"] = np.where(constant, 1.0, d["std"])
+                has = np.ones_like(has)
+            d["min"] = _kind_cast(d["min"], spec) if has.all() else d["min"]
+            d["max"] = _kind_cast(d["max"], spec) if has.all() else d["max"]
+            d["count"] = s["count"].copy()
+            out[name] = {k: d[k] for k in STAT_KEYS}
         return out
 
 
