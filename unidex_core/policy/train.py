@@ -105,11 +105,15 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     from unidex_core.policy.schedule import lr_multiplier, resolve_steps
 
     try:
-        from accelerate import Accelerator
+        from accelerate import Accelerator, DistributedDataParallelKwargs
     except ImportError as err:  # pragma: no cover - accelerate comes with the policy extras
         raise InputError("unidex train needs accelerate (pip install accelerate)") from err
 
-    acc = Accelerator(gradient_accumulation_steps=1, cpu=not torch.cuda.is_available())
+    # find_unused_parameters: a policy may hold parameters that take no part in the loss by construction
+    # (UniDex-VLA: the last layer's vlm/proprio queries, o_proj and MLP, whose outputs no expert reads);
+    # without it DDP stops at the second step ("Expected to have finished reduction in the prior iteration")
+    acc = Accelerator(gradient_accumulation_steps=1, cpu=not torch.cuda.is_available(),
+                      kwargs_handlers=[DistributedDataParallelKwargs(find_unused_parameters=True)])
     run = Path(opts.out)
     if opts.weights and opts.episodes:
         raise InputError("give --weight or --episodes, not both")
