@@ -55,7 +55,7 @@ RECIPES: dict[str, dict[str, Any]] = {
 }
 
 _PAPER: dict[str, Any] = dict(
-    pc_variant="l", pc_groups=512, pc_group_size=64, pc_encoder_dim=512, **PC_VARIANTS["l"],
+    pc_variant="l", pc_groups=512, pc_group_size=64, pc_encoder_dim=512, pc_patch_widths=(128, 256, 512), **PC_VARIANTS["l"],
     vlm_width=2048, vlm_mlp=16384, vocab_size=257216, image_token_id=257152, n_layers=18, n_heads=8,
     n_kv_heads=1, head_dim=256, expert_width=1024, expert_mlp=4096, max_text_tokens=28,
     recipe="pretrain",
@@ -64,14 +64,14 @@ _PAPER: dict[str, Any] = dict(
 PRESETS: dict[str, dict[str, Any]] = {
     # tests and the CPU; no external file (the tokenizer ships in the package)
     "tiny": dict(
-        pc_variant="custom", pc_groups=32, pc_group_size=16, pc_encoder_dim=64, pc_width=64, pc_depth=2,
+        pc_variant="custom", pc_groups=32, pc_group_size=16, pc_encoder_dim=64, pc_patch_widths=(32, 64, 128), pc_width=64, pc_depth=2,
         pc_heads=2, pc_mlp_ratio=2.0, pc_swiglu=True, pc_scale_mlp=True, pc_qkv_fused=False,
         vlm_width=64, vlm_mlp=128, vocab_size=1025, image_token_id=1024, n_layers=2, n_heads=2, n_kv_heads=1,
         head_dim=32, expert_width=64, expert_mlp=128, max_text_tokens=24, recipe="short",
     ),
     # tens of millions of parameters, file-free
     "small": dict(
-        pc_variant="ti", pc_groups=128, pc_group_size=32, pc_encoder_dim=256, **PC_VARIANTS["ti"],
+        pc_variant="ti", pc_groups=128, pc_group_size=32, pc_encoder_dim=256, pc_patch_widths=(128, 256, 512), **PC_VARIANTS["ti"],
         vlm_width=384, vlm_mlp=1536, vocab_size=1025, image_token_id=1024, n_layers=6, n_heads=4, n_kv_heads=1,
         head_dim=64, expert_width=256, expert_mlp=1024, max_text_tokens=24, recipe="short",
     ),
@@ -95,6 +95,8 @@ class UniDexVLAConfig:
     pc_groups: int | None = None
     pc_group_size: int | None = None
     pc_encoder_dim: int | None = None
+    pc_patch_widths: tuple[int, int, int] | None = None
+    """Widths ``(c1, c2, c3)`` of the PointNet patch encoder's convolutions (official ``(128, 256, 512)``)."""
     pc_width: int | None = None
     pc_depth: int | None = None
     pc_heads: int | None = None
@@ -208,7 +210,8 @@ class UniDexVLAConfig:
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
-        d["betas"] = list(d["betas"]) if d["betas"] is not None else None
+        for k in ("betas", "pc_patch_widths"):
+            d[k] = list(d[k]) if d[k] is not None else None
         return d
 
     @classmethod
@@ -218,8 +221,9 @@ class UniDexVLAConfig:
         if unknown:
             raise ValueError(f"unidex-vla config: unknown fields {unknown}; valid: {sorted(names)}")
         d = dict(d)
-        if d.get("betas") is not None:
-            d["betas"] = tuple(d["betas"])
+        for k in ("betas", "pc_patch_widths"):
+            if d.get(k) is not None:
+                d[k] = tuple(d[k])
         return cls(**d)
 
 
@@ -256,7 +260,8 @@ def param_counts(c: UniDexVLAConfig) -> dict[str, int]:
     """
     cin = 6 if c.pc_use_rgb else 3
     e = c.pc_encoder_dim
-    patch = _linear(cin, 128) + 2 * 128 + _linear(128, 256) + _linear(512, 512) + 2 * 512 + _linear(512, e)
+    c1, c2, c3 = c.pc_patch_widths
+    patch = _linear(cin, c1) + 2 * c1 + _linear(c1, c2) + _linear(2 * c2, c3) + 2 * c3 + _linear(c3, e)
     uni3d = (patch + _linear(e, c.pc_width) + 2 * c.pc_width + _linear(3, 128) + _linear(128, c.pc_width)
              + c.pc_depth * _eva_block(c))
     projector = _linear(c.pc_width, c.vlm_width)

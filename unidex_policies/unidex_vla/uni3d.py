@@ -46,26 +46,27 @@ _FOREIGN = "outside point_encoder.*: a part of the full Uni3D model (CLIP towers
 class PatchEncoder(nn.Module):
     """PointNet patch encoder (Point-BERT / Uni3D ``Encoder``): one feature per group.
 
-    ``first_conv``: Conv1d(cin, 128), BN, ReLU, Conv1d(128, 256); max over the group's points; the global
-    feature is concatenated before the per-point ones (512 channels); ``second_conv``: Conv1d(512, 512), BN,
-    ReLU, Conv1d(512, out_dim); max over the points.
+    With ``widths = (c1, c2, c3)`` (official ``(128, 256, 512)``): ``first_conv``: Conv1d(cin, c1), BN, ReLU,
+    Conv1d(c1, c2); max over the group's points; the global feature is concatenated before the per-point
+    ones (2 c2 channels); ``second_conv``: Conv1d(2 c2, c3), BN, ReLU, Conv1d(c3, out_dim); max over the points.
     """
 
-    def __init__(self, in_channels: int, out_dim: int):
+    def __init__(self, in_channels: int, out_dim: int, widths: tuple[int, int, int] = (128, 256, 512)):
         super().__init__()
+        c1, c2, c3 = (int(w) for w in widths)
         self.out_dim = out_dim
         self.first_conv = nn.Sequential(
-            nn.Conv1d(in_channels, 128, 1), nn.BatchNorm1d(128), nn.ReLU(inplace=True), nn.Conv1d(128, 256, 1))
+            nn.Conv1d(in_channels, c1, 1), nn.BatchNorm1d(c1), nn.ReLU(inplace=True), nn.Conv1d(c1, c2, 1))
         self.second_conv = nn.Sequential(
-            nn.Conv1d(512, 512, 1), nn.BatchNorm1d(512), nn.ReLU(inplace=True), nn.Conv1d(512, out_dim, 1))
+            nn.Conv1d(2 * c2, c3, 1), nn.BatchNorm1d(c3), nn.ReLU(inplace=True), nn.Conv1d(c3, out_dim, 1))
 
     def forward(self, patches: torch.Tensor) -> torch.Tensor:
         """patches (B, G, K, cin) -> (B, G, out_dim)."""
         b, g, k, c = patches.shape
         x = patches.reshape(b * g, k, c).transpose(1, 2)  # (BG, cin, K)
-        f = self.first_conv(x)  # (BG, 256, K)
-        f_global = f.amax(dim=2, keepdim=True)  # (BG, 256, 1)
-        f = torch.cat([f_global.expand(-1, -1, k), f], dim=1)  # (BG, 512, K)
+        f = self.first_conv(x)  # (BG, c2, K)
+        f_global = f.amax(dim=2, keepdim=True)  # (BG, c2, 1)
+        f = torch.cat([f_global.expand(-1, -1, k), f], dim=1)  # (BG, 2 c2, K)
         f = self.second_conv(f)  # (BG, out_dim, K)
         return f.amax(dim=2).reshape(b, g, self.out_dim)
 
@@ -108,7 +109,7 @@ class Uni3DEncoder(nn.Module):
         self.cfg = cfg
         width = cfg.pc_width
         self.in_channels = 6 if cfg.pc_use_rgb else 3
-        self.encoder = PatchEncoder(self.in_channels, cfg.pc_encoder_dim)
+        self.encoder = PatchEncoder(self.in_channels, cfg.pc_encoder_dim, cfg.pc_patch_widths)
         self.encoder2trans = nn.Linear(cfg.pc_encoder_dim, width)
         self.cls_token = nn.Parameter(torch.zeros(1, 1, width))
         self.cls_pos = nn.Parameter(torch.zeros(1, 1, width))
