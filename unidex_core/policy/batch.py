@@ -96,12 +96,18 @@ def prepare_batch(raw: dict, normalizer: TorchNormalizer, spec: ChunkSpec) -> di
         "action_mask": (mask[:, None, :] & ~pad[:, :, None]) if spec.mask_loss else None,
         "chunk_abs": chunk_abs,
         "state_raw": state,
-        "prompts": list(raw.get("task", [""] * len(state))),
+        "prompts": _prompts(raw, len(state)),
     }
     if POINTS in raw:
         pts = raw[POINTS].float()
         out["points"] = pts[:, -1] if pts.dim() == 4 else pts
     return out
+
+
+def _prompts(raw: dict, n: int) -> list[str]:
+    """``raw["task"]`` as ``n`` prompts: a list as is, one string for every row (not split into characters)."""
+    task = raw.get("task", "")
+    return [task] * n if isinstance(task, str) else list(task)
 
 
 def prepare_observation(raw: dict, normalizer: TorchNormalizer) -> dict[str, Any]:
@@ -111,10 +117,8 @@ def prepare_observation(raw: dict, normalizer: TorchNormalizer) -> dict[str, Any
         "state": normalizer.normalize(state),
         "state_raw": state,
         "state_mask": _squeeze_time(raw[MASK].bool(), 1) if MASK in raw else None,
-        "prompts": list(raw.get("task", [""] * len(state))),
+        "prompts": _prompts(raw, len(state)),
     }
-    if isinstance(out["prompts"], str):
-        out["prompts"] = [out["prompts"]] * len(state)
     if POINTS in raw:
         pts = raw[POINTS].float()
         out["points"] = pts[:, -1] if pts.dim() == 4 else pts
