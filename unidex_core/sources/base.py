@@ -30,6 +30,7 @@ Most readers subclass :class:`BaseSourceReader`, which turns per-sequence failur
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -302,10 +303,15 @@ class BaseSourceReader:
         name: the registered source name.
         options: keyword options the factory accepts (``None`` values are ignored, so a CLI can pass
             every option it has); anything else raises :class:`InputError`.
+        parse_cache_size: how many parsed sequences :meth:`per_sequence` keeps (the most recently
+            used ones; 0 keeps none). Set it on a subclass or on one reader
+            (``reader.parse_cache_size = 8``), so memory stays flat however many sequences a
+            conversion reads.
     """
 
     name: ClassVar[str] = ""
     options: ClassVar[tuple[str, ...]] = ()
+    parse_cache_size: int = 4
 
     def __init__(self, **options: Any) -> None:
         given = {k: v for k, v in options.items() if v is not None}
@@ -314,14 +320,29 @@ class BaseSourceReader:
             valid = ", ".join(self.options) or "none"
             raise InputError(f"source '{self.name}' has no option(s) {unknown}; valid options: {valid}")
         self.config: dict[str, Any] = given
-        self._parsed: dict[Path, Any] = {}
+        self._parsed: OrderedDict[Path, Any] = OrderedDict()
 
     def per_sequence(self, seq: Sequence, parse: Callable[[Sequence], Any]) -> Any:
-        """``parse(seq)``, computed once per sequence folder for the life of this reader."""
+        """``parse(seq)``, kept for the :attr:`parse_cache_size` sequence folders used last (LRU).
+
+        A sequence pushed out is parsed again when it is asked for again (same result, more time);
+        clips and frames already handed out keep what they refer to. A failing ``parse`` is not kept.
+        """
         key = Path(seq.path)
-        if key not in self._parsed:
-            self._parsed[key] = parse(seq)
-        return self._parsed[key]
+        try:
+            value = self._parsed[key]
+            self._parsed.move_to_end(key)
+            return value
+        except KeyError:  # not kept (or pushed out meanwhile by another thread)
+            pass
+        value = parse(seq)
+        size = max(int(self.parse_cache_size), 0)
+        if size:
+            self._parsed[key] = value
+            self._parsed.move_to_end(key)
+        while len(self._parsed) > size:
+            self._parsed.popitem(last=False)
+        return value
 
     # -- to implement ---------------------------------------------------------------------------
     def can_read(self, root: str | Path) -> bool:  # pragma: no cover - abstract
