@@ -20,6 +20,8 @@ pytest.importorskip("torch")
 
 from convert_support import HOT3D_SAMPLE, check_episodes, installed, write_synthetic_h2o  # noqa: E402,F401
 
+from unidex_core import faas  # noqa: E402
+
 
 def _convert(source, hands, inp, out, points=64, **kw):
     from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
@@ -168,11 +170,18 @@ def test_frames_without_hand_trimmed_at_edges_masked_inside_clip_skipped(tmp_pat
     assert len(ep["observation.state"]) == 8  # frames 2..9
     assert ep["observation.faas_mask"][:, 0].tolist() == [True, True, True, False, False, True, True, True]
     np.testing.assert_allclose(ep["timestamp"], np.arange(8) / s.fps, atol=1e-6)  # the source clock, no gap collapsed
-    # the action holds the state where the next frame has no hand, and follows it otherwise
+    # the action holds the last present state where the next frame has no hand, and follows it otherwise
+    # (joints as stored, wrists in the world frame: T_world_camera @ T_camera_wrist)
     st, act = ep["observation.state"], ep["action"]
-    np.testing.assert_array_equal(act[2], st[2])
-    np.testing.assert_array_equal(act[4], st[5])
-    np.testing.assert_array_equal(act[0], st[1])
+    T_wc = faas.matrix_from_pose9d(ep["observation.T_world_camera"])
+    W = faas.WRIST["right"]
+
+    def world(t):
+        return faas.pose9d_from_matrix(T_wc[t] @ faas.matrix_from_pose9d(st[t, W]))
+
+    for t, src in ((0, 1), (2, 2), (3, 2), (4, 5), (7, 7)):
+        np.testing.assert_array_equal(act[t, faas.JOINTS["right"]], st[src, faas.JOINTS["right"]])
+        np.testing.assert_allclose(act[t, W], world(src), atol=1e-5)
     # reported on the command line too
     res = _cli("convert", "--source", "h2o", "--hand", "inspire", "--input", root, "--output", tmp_path / "o2",
                "--points", "0")
