@@ -3,15 +3,20 @@
 #   make demo   set up .venv (first run only) and run the demo
 #   make test   set up .venv (first run only) and run the whole test suite
 #
-# The set-up creates .venv with $(PYTHON) (>= 3.10), installs torch FIRST and pinned (otherwise pip
-# pulls a multi-GB CUDA build), then unidex-core with all extras and every first-party plugin
+# The set-up creates .venv with Python 3.12 (lerobot 0.6.x needs it; see FIND_PYTHON below), installs
+# the `lerobot` extra of pyproject.toml FIRST (lerobot 0.6.1 and its torch: a CUDA build from PyPI that
+# runs on CPU; about 6.4 GB in all), then unidex-core with all extras and every first-party plugin
 # distribution under plugins/ (the template plugins/unidex-hands-example is not installed).
 # A stamp file makes later runs fast; it is redone when a pyproject.toml changes or a plugin appears.
 
-PYTHON ?= python3
+# the interpreter that creates .venv; empty = the first working Python $(PY_VERSION) among
+# python$(PY_VERSION) on PATH, pyenv's versions/$(PY_VERSION)*, `uv python find $(PY_VERSION)`
+PYTHON ?=
+PY_VERSION ?= 3.12
 VENV ?= .venv
-TORCH ?= torch==2.13.0
-# extra pip arguments for the torch step only (e.g. --index-url of a CPU-only mirror)
+# the extras installed first (torch comes from their ranges); the requirement itself is in pyproject.toml
+FIRST_EXTRAS ?= lerobot
+# extra pip arguments for that first step only (e.g. --index-url of a torch mirror)
 TORCH_PIP_ARGS ?=
 PYTEST_ARGS ?=
 
@@ -50,14 +55,31 @@ docs: $(STAMP)
 docs-check: $(STAMP)
 	$(PY) -m unidex_core.cli.gendoc --output docs/cli.md --check
 
+# prints the first candidate that really is Python $(PY_VERSION) (pyenv's shims exist but fail when the
+# version is not selected, so every candidate is run)
+define FIND_PYTHON
+want=$(PY_VERSION); \
+ok() { "$$1" -c "import sys; sys.exit(0 if '%d.%d' % sys.version_info[:2] == '$$want' else 1)" >/dev/null 2>&1; }; \
+pyenv_root=$$(pyenv root 2>/dev/null || echo "$${PYENV_ROOT:-$$HOME/.pyenv}"); \
+for c in "python$$want" $$(ls -d "$$pyenv_root"/versions/$$want*/bin/python$$want 2>/dev/null | sort -rV) \
+         $$(command -v uv >/dev/null 2>&1 && uv python find "$$want" 2>/dev/null); do \
+  if ok "$$c"; then command -v "$$c" || echo "$$c"; exit 0; fi; \
+done; exit 1
+endef
+
 $(PY):
-	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else "UniDex needs Python >= 3.10; set PYTHON=python3.X")'
-	$(PYTHON) -m venv $(VENV)
+	@py="$(PYTHON)"; \
+	if [ -z "$$py" ]; then \
+	  py=$$( $(FIND_PYTHON) ) || { echo "make: no working Python $(PY_VERSION) found (tried python$(PY_VERSION), pyenv's versions/$(PY_VERSION)*, uv python find $(PY_VERSION)); install one or set PYTHON=/path/to/python$(PY_VERSION)" >&2; exit 1; }; \
+	fi; \
+	"$$py" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 12) else "UniDex'"'"'s development venv needs Python >= 3.12 (lerobot 0.6); set PYTHON=python3.12")' || exit 1; \
+	echo "creating $(VENV) with $$py ($$("$$py" -c 'import platform; print(platform.python_version())'))"; \
+	"$$py" -m venv $(VENV)
 
 # the list of plugin folders is part of the stamp, so a new plugin triggers a re-install
 $(STAMP): $(PY) $(MANIFESTS) Makefile
-	$(PY) -m pip install --quiet $(TORCH_PIP_ARGS) "$(TORCH)"
-	$(PY) -m pip install --quiet "$(TORCH)" -e ".[all,dev]" $(foreach p,$(PLUGINS),-e "$(p)")
+	$(PY) -m pip install --quiet $(TORCH_PIP_ARGS) -e ".[$(FIRST_EXTRAS)]"
+	$(PY) -m pip install --quiet -e ".[all,dev,$(FIRST_EXTRAS)]" $(foreach p,$(PLUGINS),-e "$(p)")
 	@echo "$(PLUGINS)" > $@
 
 # a plugin folder added or removed since the last install

@@ -25,7 +25,7 @@ def pytest_configure(config: pytest.Config) -> None:
     # the markers are declared in pyproject.toml; registered here too for runs with another rootdir
     config.addinivalue_line("markers", "integration: builds wheels / creates virtual environments (slow, run in CI)")
     config.addinivalue_line("markers", "reference: compares against ../shared/reference (skipped when absent)")
-    config.addinivalue_line("markers", "lerobot: needs the separate lerobot venv (tools/lerobot_venv.sh)")
+    config.addinivalue_line("markers", "lerobot: imports the real lerobot 0.6.x in-process (the `lerobot` extra)")
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:

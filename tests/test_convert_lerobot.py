@@ -1,20 +1,17 @@
-"""The dataset ``unidex demo`` converts is read by the real ``lerobot`` (0.4.4, its own venv).
+"""The dataset ``unidex demo`` converts is read by the real ``lerobot`` (0.6.x, in this process).
 
-Same venv and skip rules as tests/test_lerobot_compat.py (skipped without network unless
-``UNIDEX_REQUIRE_LEROBOT=1``). tools/lerobot_check.py opens the converted dataset offline with
-``LeRobotDataset(repo_id, root=...)`` and compares every frame (FAAS state, action, mask, point
-cloud, residuals) and the features with what our reader returns, runs a ``delta_timestamps``
-window query (action and point cloud) and a DataLoader batch, and writes the same frames with
-LeRobot's own writer to compare the layouts.
+Same fixture and skip rules as tests/test_lerobot_compat.py (skipped when lerobot is not
+importable, unless ``UNIDEX_REQUIRE_LEROBOT=1``). :func:`run_lerobot_checks` opens the converted
+dataset offline with ``LeRobotDataset(repo_id, root=...)`` and compares every frame (FAAS state,
+action, mask, point cloud, residuals) and the features with what our reader returns, runs a
+``delta_timestamps`` window query (action and point cloud) and a DataLoader batch, and writes the
+same frames with LeRobot's own writer to compare the layouts.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -22,12 +19,12 @@ pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 
 from convert_support import REPO, installed  # noqa: E402,F401
-from test_lerobot_compat import lerobot_python  # noqa: E402,F401  (the venv fixture)
+from test_lerobot_compat import lerobot, lerobot_modules, run_lerobot_checks  # noqa: E402,F401  (fixtures)
 
 pytestmark = [pytest.mark.integration, pytest.mark.lerobot]
 
 
-def test_lerobot_reads_the_converted_demo(tmp_path, installed, lerobot_python):
+def test_lerobot_reads_the_converted_demo(tmp_path, installed, lerobot):
     from unidex_core.cli import cli
     from unidex_core.exchange import load_dataset
     from unidex_core.exchange.features import DEFAULT_KEYS
@@ -43,21 +40,9 @@ def test_lerobot_reads_the_converted_demo(tmp_path, installed, lerobot_python):
     assert features["observation.pointcloud"]["shape"] == [256, 6]
     episodes = [{k: v for k, v in ds.episode(i).items() if k in features} for i in range(ds.num_episodes)]
     assert all(ep["observation.faas_mask"][:, [0, 9]].all() for ep in episodes)  # both hands, every frame
-    expected = tmp_path / "expected.npz"
     meta = {"fps": ds.fps, "tasks": [ds.episode_task(i) for i in range(ds.num_episodes)], "features": features}
-    np.savez(expected, meta=json.dumps(meta),
-             **{f"ep{e}/{k}": v for e, ep in enumerate(episodes) for k, v in ep.items()})
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "HF_HOME": str(tmp_path / "hf"),
-           "HF_LEROBOT_HOME": str(tmp_path / "hf_lerobot"), "PYTHONPATH": ""}
-    proc = subprocess.run([str(lerobot_python), str(REPO / "tools" / "lerobot_check.py"), "--root", str(root),
-                           "--expected", str(expected), "--reference-out", str(tmp_path / "lerobot_written"),
-                           "--robot-type", info["robot_type"]], capture_output=True, text=True, timeout=600, env=env)
-    try:
-        report = json.loads(proc.stdout)
-    except json.JSONDecodeError:
-        pytest.fail(f"lerobot_check.py printed no report (rc {proc.returncode}):\n{proc.stderr[-3000:]}")
-    failed = [f"{c['check']}: {c['detail']}" for c in report["checks"] if not c["ok"]]
-    assert report["ok"] and not failed, "\n".join(failed)
-    names = {c["check"] for c in report["checks"]}
+    report = run_lerobot_checks(lerobot, root, meta, episodes, tmp_path / "lerobot_written", info["robot_type"])
+    assert report.ok, f"lerobot {lerobot.version}:\n" + "\n".join(report.failed)
+    names = {c["check"] for c in report.checks}
     assert {"dataset: every frame equals what was written", "dataset: delta_timestamps windows and *_is_pad",
             "metadata: features dtype/shape"} <= names
