@@ -59,12 +59,33 @@ def fingertips_in_camera(spec, side: str, vec: np.ndarray) -> np.ndarray:
     return np.einsum("mij,mfj->mfi", T_cam_base[:, :3, :3], tips_base) + T_cam_base[:, None, :3, 3]
 
 
-def _dataset_hand(view) -> str:
-    u = view.ds.unidex or {}
-    hands = u.get("hands") or []
-    if len(hands) != 1:
-        raise InputError(f"{view.root}: holds hands {hands}; evaluate a one-hand dataset or pass --hand")
-    return hands[0]
+def _episode_hands(view, registered) -> list[str]:
+    """The hand of every episode: the last part of its key (``seq/clip/hand``), else the dataset's one hand."""
+    by_index = {i: k for k, i in view.ds.keys.items()}
+    hands = (view.ds.unidex or {}).get("hands") or []
+    out = []
+    for e in range(view.num_episodes):
+        last = by_index.get(e, "").rsplit("/", 1)[-1]
+        if last in registered:
+            out.append(last)
+        elif len(hands) == 1:
+            out.append(hands[0])
+        else:
+            raise InputError(f"{view.root}: cannot tell the hand of episode {e} (key {by_index.get(e)!r}, "
+                             f"dataset hands {hands})")
+    return out
+
+
+def _twin_episode(view, e: int, hand: str) -> int | None:
+    """The episode of the same clip converted for ``hand`` with the same frames, if the dataset has it."""
+    by_index = {i: k for k, i in view.ds.keys.items()}
+    key = by_index.get(e)
+    if not key or "/" not in key:
+        return None
+    twin = view.ds.keys.get(key.rsplit("/", 1)[0] + "/" + hand)
+    if twin is None or (view.ep_to[twin] - view.ep_from[twin]) != (view.ep_to[e] - view.ep_from[e]):
+        return None
+    return int(twin)
 
 
 def evaluate(opts: EvalOptions) -> dict[str, Any]:
@@ -80,7 +101,7 @@ def evaluate(opts: EvalOptions) -> dict[str, Any]:
     tnorm = TorchNormalizer(norm)
     if opts.dataset:
         view = DatasetView(opts.dataset)
-        frames = view.frames_of(list(range(view.num_episodes)))
+        episodes = list(range(view.num_episodes))
         which = "all episodes of the dataset"
     else:
         sets = info.get("data", {}).get("datasets", [])
@@ -89,22 +110,28 @@ def evaluate(opts: EvalOptions) -> dict[str, Any]:
             raise InputError(f"{opts.run}: the run held out no episode ({'; '.join(d['note'] for d in sets)}); "
                              "pass --dataset DIR")
         view = DatasetView(held[0][0])
-        frames = view.frames_of(held[0][1])
-        which = f"held-out episodes {held[0][1]}"
+        episodes = list(held[0][1])
+        which = f"held-out episodes {episodes}"
     chunk = ChunkSpec(cfg.chunk_size, stride_for(view.fps, cfg.target_fps, str(view.root)), cfg.chunk_frame,
                       cfg.mask_loss)
     windows = WindowDataset(view, chunk)
+    reg = get_registry()
+    registered = set(reg.hands.names())
+    ep_hand = _episode_hands(view, registered)
+    if opts.hand:
+        reg.hands.get(opts.hand)  # a clear error for an unknown hand
+    frames = view.frames_of(episodes)
     if opts.max_windows:
         frames = frames[np.linspace(0, len(frames) - 1, min(opts.max_windows, len(frames))).astype(int)]
-    reg = get_registry()
-    own = reg.hands.get(_dataset_hand(view))
-    target = reg.hands.get(opts.hand) if opts.hand else own
     g = torch.Generator().manual_seed(opts.seed)
     sq_err, n_err = np.zeros(faas.DIM), np.zeros(faas.DIM)
     tip_err: dict[str, list[float]] = {}
+    tip_err_hand: dict[str, list[float]] = {}
     joint_err: list[float] = []
+    compared_cross = 0
     for lo in range(0, len(frames), opts.batch_size):
-        raw = collate([windows[int(i)] for i in frames[lo:lo + opts.batch_size]])
+        idx = [int(i) for i in frames[lo:lo + opts.batch_size]]
+        raw = collate([windows[i] for i in idx])
         batch = prepare_batch(raw, tnorm, chunk)
         pred = model.predict_chunk(batch, generator=g)
         m = batch["action_mask"] if batch["action_mask"] is not None else \
@@ -116,38 +143,50 @@ def evaluate(opts: EvalOptions) -> dict[str, Any]:
         t_abs = batch["chunk_abs"].double().numpy()
         valid = (~batch["action_is_pad"]).numpy()
         smask = batch["state_mask"].numpy()
-        for side in faas.SIDE_ORDER:
-            if side not in target.sides or side not in own.sides:
-                continue
-            present = smask[:, faas.WRIST[side].start]
-            sel = valid & present[:, None]
-            if not sel.any():
-                continue
-            P = p_abs[sel]
-            T = t_abs[sel]
-            tp = fingertips_in_camera(target, side, P)
-            tt = fingertips_in_camera(own, side, T) if target is own else None
-            if tt is None:
-                continue  # another hand: compare with its own trajectory below when available
-            tip_err.setdefault(side, []).extend((np.linalg.norm(tp - tt, axis=-1) * 1000).ravel().tolist())
-            jm = faas.faas_map(own, side).mask
-            js = faas.JOINTS[side]
-            joint_err.extend(np.abs(P[:, js][:, jm] - T[:, js][:, jm]).ravel().tolist())
+        for b, i in enumerate(idx):
+            e = view.episode_of(i)
+            own = reg.hands.get(ep_hand[e])
+            target, truth = own, t_abs[b]
+            if opts.hand and opts.hand != own.name:
+                target = reg.hands.get(opts.hand)
+                twin = _twin_episode(view, e, target.name)
+                if twin is None:
+                    continue
+                tw = collate([windows[int(view.ep_from[twin] + i - view.ep_from[e])]])
+                truth = prepare_batch(tw, tnorm, chunk)["chunk_abs"][0].double().numpy()
+                compared_cross += 1
+            for side in faas.SIDE_ORDER:
+                if side not in target.sides or side not in own.sides or not smask[b, faas.WRIST[side].start]:
+                    continue
+                sel = valid[b]
+                if not sel.any():
+                    continue
+                P, T = p_abs[b][sel], truth[sel]
+                err = np.linalg.norm(fingertips_in_camera(target, side, P) - fingertips_in_camera(target, side, T),
+                                     axis=-1) * 1000
+                tip_err.setdefault(side, []).extend(err.ravel().tolist())
+                tip_err_hand.setdefault(target.name, []).extend(err.ravel().tolist())
+                jm = faas.faas_map(target, side).mask
+                js = faas.JOINTS[side]
+                joint_err.extend(np.abs(P[:, js][:, jm] - T[:, js][:, jm]).ravel().tolist())
     mse = np.where(n_err > 0, sq_err / np.maximum(n_err, 1), np.nan)
     groups = {k: float(np.nanmean(mse[v])) if np.isfinite(mse[v]).any() else None for k, v in SLOT_GROUPS.items()}
     all_tips = [x for v in tip_err.values() for x in v]
     out: dict[str, Any] = {
         "run": str(opts.run), "checkpoint": ckpt.name, "policy": info.get("policy"), "dataset": str(view.root),
-        "evaluated": which, "windows": int(len(frames)), "hand": target.name, "dataset_hand": own.name,
+        "evaluated": which, "windows": int(len(frames)), "hand": opts.hand or "(each episode's own)",
+        "dataset_hands": sorted({ep_hand[e] for e in episodes}),
         "action_mse": float(np.nansum(sq_err) / max(n_err.sum(), 1)),
         "action_mse_by_group": groups,
         "fingertip_error_mm": float(np.mean(all_tips)) if all_tips else None,
         "fingertip_error_mm_by_side": {s: float(np.mean(v)) for s, v in tip_err.items()},
-        "joint_abs_error_rad": float(np.mean(joint_err)) if joint_err else None,
+        "fingertip_error_mm_by_hand": {h: float(np.mean(v)) for h, v in tip_err_hand.items()},
+        "joint_abs_error": float(np.mean(joint_err)) if joint_err else None,
         "seed": opts.seed,
     }
-    if target is not own:
-        out["fingertip_error_mm"] = None
-        out["note"] = (f"decoded for {target.name}; the dataset holds {own.name}'s trajectory only, so no "
-                       "fingertip error against ground truth is reported")
+    if opts.hand and not all_tips:
+        out["note"] = (f"decoded for {opts.hand}; the dataset holds no episode of {opts.hand} for the same clips, "
+                       "so there is no trajectory to compare with")
+    elif opts.hand:
+        out["cross_hand_windows"] = compared_cross
     return out
