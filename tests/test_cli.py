@@ -208,7 +208,7 @@ def test_doctor_json(run, hands):
     assert d["hands"] == ["example", "toy4", "toy5"] and d["plugin_failures"] == [] and d["hand_problems"] == {}
     extras = {e["module"]: e for e in d["extras"]}
     assert list(extras) == sorted(extras)
-    assert extras["lerobot"]["install"] == "use a separate venv: pip install lerobot==0.4.4"
+    assert extras["lerobot"]["install"] == "pip install 'unidex-core[lerobot]'"
     assert extras["viser"]["install"] == "pip install 'unidex-core[gui]'"
     assert all(isinstance(e["present"], bool) for e in extras.values())
     text = run("doctor").output

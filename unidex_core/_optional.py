@@ -46,9 +46,8 @@ OPTIONAL: dict[str, Optional] = {
         Optional("open3d", "open3d-cpu", "open3d", "an alternative FPS backend (not needed: fpsample is faster)"),
         Optional("viser", "viser", "gui", "the calibration web GUI"),
         Optional("ray", "ray", "ray", "the Ray executor"),
-        # lerobot 0.4.4 pins a torch that conflicts with torch 2.13, so it has no extra here
-        Optional("lerobot", "lerobot", None, "reading datasets with LeRobot",
-                 install="use a separate venv: pip install lerobot==0.4.4"),
+        Optional("lerobot", "lerobot", "lerobot", "training policies inside LeRobot (Python >= 3.12)"),
+        Optional("accelerate", "accelerate", "lerobot", "multi-process training (unidex train)"),
     )
 }
 
