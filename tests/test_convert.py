@@ -87,18 +87,21 @@ def test_hot3d_sample_trajectory_only(tmp_path, installed):
     s = _convert("hot3d", ["shadow", "inspire"], HOT3D_SAMPLE, tmp_path / "out", points=10000)
     reader = installed.sources.get("hot3d").load()()
     got = check_episodes(tmp_path / "out", reader, HOT3D_SAMPLE, ["shadow", "inspire"], None, installed)
-    assert s.episodes == 2 and s.frames == 2 * 68
+    # the default reads one camera stream (Aria RGB 214-1): 34 evenly spaced frames at 30 fps, no warning
+    assert s.episodes == 2 and s.frames == 2 * 34
     meta = json.loads((tmp_path / "out" / "meta" / "unidex.json").read_text())
     assert meta["pointcloud"]["points"] == 0  # no depth in the sample: no point-cloud feature
-    assert abs(meta["source_fps"] - 60.903) < 1e-2 and s.fps == 61
-    assert any("stored as 61 fps" in p for p in s.problems)
+    assert abs(meta["source_fps"] - 30.0) < 0.1 and s.fps == 30
+    assert meta["sequences"]["Aria/P0003_c701bd11"]["stream"] == "214-1"
+    assert not any("uneven" in p or "stored as" in p for p in s.problems)
     for _, ep in got.values():
         assert ep["observation.faas_mask"][:, [0, 9]].all()  # both hands tracked throughout
         assert np.isfinite(ep["retarget.residual_mm"]).all()
-    # every timestamp interleaves two camera streams 0.1 ms apart: flagged; one stream is even, at 30 fps
-    assert any("uneven frame spacing" in p for p in s.problems)
-    one = _convert("hot3d", ["shadow"], HOT3D_SAMPLE, tmp_path / "rgb", reader_options={"stream": "214-1"})
-    assert one.fps == 30 and one.frames == 34 and not any("uneven" in p or "stored as" in p for p in one.problems)
+    # every timestamp (stream=all) interleaves two camera streams 0.1 ms apart: flagged, stored as 61 fps
+    every = _convert("hot3d", ["shadow"], HOT3D_SAMPLE, tmp_path / "all", reader_options={"stream": "all"})
+    assert every.fps == 61 and every.frames == 68
+    assert any("uneven frame spacing" in p for p in every.problems)
+    assert any("stored as 61 fps" in p for p in every.problems)
 
 
 # -- point clouds: the robot hand in, the human hand out ----------------------------------------------

@@ -72,6 +72,33 @@ def test_stream_option_keeps_one_camera_stream(fx):
     assert p.severity == "error" and "did you mean '214-1'" in p.message
 
 
+def test_default_stream_is_rgb_and_other_streams_are_options(fx):
+    ts = TIMESTAMPS_NS
+    # a SLAM stream 0.09 ms after each RGB timestamp, with hand poses at both (as in the release)
+    jl = fx.path / "umetrack_hand_pose_trajectory.jsonl"
+    lines = [json.loads(x) for x in jl.read_text().splitlines()]
+    jl.write_text("\n".join(json.dumps(r) for r in lines + [{**r, "timestamp_ns": r["timestamp_ns"] + 90_000}
+                                                              for r in lines]) + "\n")
+    mask = fx.path / "masks" / "mask_hand_pose_available.csv"
+    mask.write_text(mask.read_text() + "".join(f"{t + 90_000},1201-1,True\n{t + 90_000},1201-2,True\n" for t in ts))
+    (clip,) = Hot3DReader().clips(fx.root)
+    assert [int(f.key) for f in clip.frames()] == list(ts) and clip.sequence.meta["stream"] == "214-1"
+    (slam,) = Hot3DReader(stream="1201-2").clips(fx.root)
+    assert [int(f.key) for f in slam.frames()] == [t + 90_000 for t in ts]
+    (both,) = Hot3DReader(stream="all").clips(fx.root)
+    assert both.num_frames == 6 and both.sequence.meta["stream"] == "all"
+    # a sequence without the RGB stream (Quest 3) takes its first stream
+    mask.write_text("timestamp[ns],stream_id,mask\n" + "".join(f"{t + 90_000},1201-2,True\n{t + 90_000},1201-1,True\n"
+                                                                for t in ts))
+    (quest,) = Hot3DReader().clips(fx.root)
+    assert quest.sequence.meta["stream"] == "1201-1" and quest.num_frames == 3
+    # without the mask file: every timestamp, and a warning that says why
+    mask.unlink()
+    (clip,) = Hot3DReader().clips(fx.root)
+    assert clip.num_frames == 6
+    assert any("every hand-pose timestamp is kept" in p.message for p in Hot3DReader().problems(fx.root))
+
+
 def test_bad_input_is_reported_per_sequence(fx, tmp_path):
     # a second, broken copy next to the good one
     bad = fx.root / "Aria" / "P0004_broken"
@@ -138,16 +165,54 @@ def test_plugin_registers_and_detects(fx, unidex_registry, tmp_path):
 
 
 # --- the real sample --------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def real(request):
+def _real_root():
     from conftest import SHARED
 
     root = SHARED / "reference" / "hot3d-sample"
     if not root.is_dir():
-        pytest.skip(f"the HOT3D sample is not at {root}")
-    reader = Hot3DReader()
+        pytest.skip(f"the real HOT3D sample is not at {root} (shared/reference is absent on this machine)")
+    return root
+
+
+@pytest.fixture(scope="module")
+def real(request):
+    root = _real_root()
+    reader = Hot3DReader(stream="all")
     (seq,) = reader.sequences(root)
     return root, seq, sequence_frames(reader, seq)
+
+
+def _mask_timestamps(seq, stream):
+    import csv
+
+    with open(seq.path / "masks" / "mask_hand_pose_available.csv", newline="") as f:
+        return sorted(int(r["timestamp[ns]"]) for r in csv.DictReader(f) if r["stream_id"] == stream)
+
+
+@pytest.mark.reference
+def test_real_sample_default_is_the_rgb_stream_at_30_fps():
+    root = _real_root()
+    reader = Hot3DReader()
+    (seq,) = reader.sequences(root)
+    (clip,) = reader.clips(seq)
+    fr = list(clip.frames())
+    # one stream: exactly the RGB stream's timestamps (34 of the 68 hand-pose lines)
+    assert clip.sequence.meta["stream"] == "214-1"
+    assert [int(f.key) for f in fr] == _mask_timestamps(seq, "214-1") and len(fr) == 34
+    assert clip.fps == pytest.approx(30.0, abs=0.1)
+    dt = np.diff([f.timestamp_s for f in fr])
+    assert (dt > 0).all()  # monotonically increasing
+    assert dt.min() > 0.03 and dt.max() < 0.037  # no near-duplicate pair (interleaved streams are 0.07-0.1 ms apart)
+    assert not [p for p in reader.problems(root) if "stream" in p.message]
+
+    # the other stream is an option, and 'all' the old interleaving
+    (slam,) = Hot3DReader(stream="1201-1").clips(seq)
+    keys = [int(f.key) for f in slam.frames()]
+    assert keys == _mask_timestamps(seq, "1201-1") and not set(keys) & set(_mask_timestamps(seq, "214-1"))
+    assert slam.sequence.meta["stream"] == "1201-1" and slam.fps == pytest.approx(30.0, abs=0.1)
+    (both,) = Hot3DReader(stream="all").clips(seq)
+    assert both.num_frames == 68 and both.fps == pytest.approx(60.9, abs=0.1)
+    assert np.diff([f.timestamp_s for f in both.frames()]).min() < 1e-3  # the pairs the default avoids
 
 
 @pytest.mark.reference

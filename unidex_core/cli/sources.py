@@ -62,7 +62,7 @@ def detect(directory: Path, as_json: bool) -> None:
 @click.option("--mano-dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
               help="Folder with MANO_RIGHT.pkl / MANO_LEFT.pkl, for sources that need MANO.")
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
-              help="A reader option (repeatable), e.g. --option stream=214-1 for hot3d.")
+              help="A reader option (repeatable), e.g. --option stream=1201-1 for hot3d.")
 def inspect_cmd(source: str | None, input_dir: Path, as_json: bool, keypoints_out: Path | None,
                 mano_dir: Path | None, options: tuple[str, ...]) -> None:
     """Show what a source reads from a folder: sequences, clips, frames, modalities, hands, problems."""

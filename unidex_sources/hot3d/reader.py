@@ -12,7 +12,8 @@ A sequence is a folder (``<participant>_<hash>/``, e.g. ``Aria/P0003_c701bd11``)
     intrinsics/intrinsics.txt                  optional, with RGB/: "<name>: [fx fy]" / "[cx cy]" / "[w h]"
     cam_extrinsic/<timestamp_ns>.txt           optional, with RGB/: 4x4 T_world_camera (OpenCV camera)
 
-Frames are the hand-trajectory timestamps. Keypoints and wrist poses are in the HOT3D world frame
+Frames are the hand-trajectory timestamps of one camera stream (default the Aria RGB stream
+``214-1``, option ``stream``; see :class:`Hot3DReader`). Keypoints and wrist poses are in the HOT3D world frame
 (metres). ``T_world_hand`` is the UmeTrack wrist transform as stored. Without pre-extracted images
 there is no camera calibration (it lives in ``recording.vrs``): ``T_world_camera`` is then the
 headset pose ``T_world_device`` and ``K`` is NaN. HOT3D has no depth.
@@ -58,6 +59,11 @@ HEADSET_HEADER = ("object_uid", "timestamp[ns]", "t_wo_x[m]", "t_wo_y[m]", "t_wo
                   "q_wo_w", "q_wo_x", "q_wo_y", "q_wo_z")
 MAX_DEPTH = 4
 """How many folder levels below the root are searched for sequences."""
+STREAM_FILE = "masks/mask_hand_pose_available.csv"
+DEFAULT_STREAM = "214-1"
+"""The Aria RGB camera stream: the default (a Quest 3 sequence, which has none, takes its first stream)."""
+ALL_STREAMS = "all"
+"""Option value keeping every hand-pose timestamp (every camera stream interleaved)."""
 HEADSET_TOLERANCE_NS = 20_000_000
 """A headset pose further than this (20 ms) from a hand timestamp counts as missing."""
 _IMAGE_EXT = (".jpg", ".jpeg", ".png")
@@ -100,6 +106,7 @@ class _Loaded:
     K: np.ndarray | None = None
     image_size: tuple[int, int] = (0, 0)
     cam_dir: Path | None = None
+    stream: str = "all"
 
 
 def _is_sequence(d: Path) -> bool:
@@ -111,14 +118,18 @@ def _is_sequence(d: Path) -> bool:
 class Hot3DReader(BaseSourceReader):
     """Reader for HOT3D sequences (Aria or Quest 3) in the official release layout.
 
-    Frames follow ``umetrack_hand_pose_trajectory.jsonl`` (the hand poses are sampled at the
-    timestamps of every camera stream, e.g. RGB ``214-1`` and SLAM ``1201-1`` about 0.1 ms apart);
-    clips follow ``prompt.txt`` when present (else one clip per sequence, no language); fps is the
-    mean sample rate of the timestamps kept.
+    Frames follow ``umetrack_hand_pose_trajectory.jsonl`` at the timestamps of one camera stream
+    (the hand poses are sampled at the timestamps of every stream, e.g. Aria RGB ``214-1`` and SLAM
+    ``1201-1``/``1201-2`` about 0.1 ms apart, which interleaved would look like one 61 fps clip with
+    frame pairs 0.1 ms apart); clips follow ``prompt.txt`` when present (else one clip per sequence,
+    no language); fps is the mean sample rate of the timestamps kept (30 for Aria RGB).
 
     Options:
-        stream: keep only the timestamps of this camera stream (e.g. ``"214-1"``, Aria RGB), found
-            in ``masks/mask_hand_pose_available.csv``; default: every timestamp.
+        stream: the camera stream whose timestamps are kept, from
+            ``masks/mask_hand_pose_available.csv``; default ``"214-1"`` (Aria RGB; a sequence without
+            it takes its first stream, e.g. Quest 3's ``1201-1``); ``"1201-1"`` etc. for another;
+            ``"all"`` keeps every timestamp (streams interleaved). Without that file every timestamp
+            is kept, with a warning. The stream used is in the clip's ``sequence.meta["stream"]``.
     """
 
     name = NAME
@@ -165,9 +176,8 @@ class Hot3DReader(BaseSourceReader):
         if not records:
             raise InputError(f"{hands_file}: no readable hand pose line")
         records.sort(key=lambda r: r[0])
-        stream = self.config.get("stream")
-        if stream is not None:
-            keep = self._stream_timestamps(d, str(stream))
+        stream, keep = self._select_stream(seq, d, problems)
+        if keep is not None:
             records = [r for r in records if r[0] in keep]
             if not records:
                 raise InputError(f"{hands_file}: no hand pose at a timestamp of stream '{stream}'")
@@ -199,31 +209,50 @@ class Hot3DReader(BaseSourceReader):
                 tr.keypoints = kp
             hands[side] = tr
         T_wd = self._headset(seq, d / HEADSET_FILE, ts, problems)
-        loaded = _Loaded(ts, hands, T_wd, problems)
+        loaded = _Loaded(ts, hands, T_wd, problems, stream=stream)
         self._images(seq, d, loaded)
         return loaded
 
-    @staticmethod
-    def _stream_timestamps(d: Path, stream: str) -> set[int]:
-        path = d / "masks" / "mask_hand_pose_available.csv"
-        if not path.is_file():
-            raise InputError(f"{path} is missing: it maps timestamps to camera streams (option stream='{stream}')")
-        keep, seen = set(), set()
-        with open(path, newline="", encoding="utf-8") as f:
-            for row in csv.DictReader(f):
-                sid = (row.get("stream_id") or "").strip()
-                seen.add(sid)
-                if sid == stream:
-                    try:
-                        keep.add(int(row["timestamp[ns]"]))
-                    except (KeyError, ValueError):
-                        continue
-        if not keep:
+    def _select_stream(self, seq: Sequence, d: Path, problems: list[Problem]) -> tuple[str, set[int] | None]:
+        """``(stream name, its timestamps)``; ``None`` timestamps: keep every hand-pose timestamp."""
+        stream = self.config.get("stream")
+        stream = None if stream is None else str(stream).strip()
+        if stream == ALL_STREAMS:
+            return ALL_STREAMS, None
+        path = d / STREAM_FILE
+        if stream is None and not path.is_file():
+            problems.append(Problem(seq.id, "warning", f"{STREAM_FILE} is missing, so the camera streams cannot be "
+                                                       "told apart: every hand-pose timestamp is kept (streams may "
+                                                       "interleave)"))
+            return ALL_STREAMS, None
+        streams = self._streams(path, stream)
+        if stream is None:
+            stream = DEFAULT_STREAM if DEFAULT_STREAM in streams else min(streams)
+        if stream not in streams:
             from unidex_core.errors import did_you_mean
 
             raise InputError(f"{path}: no camera stream '{stream}'; streams there: "
-                             f"{', '.join(sorted(seen))}{did_you_mean(stream, seen)}")
-        return keep
+                             f"{', '.join(sorted(streams))}{did_you_mean(stream, streams)} (or '{ALL_STREAMS}')")
+        return stream, streams[stream]
+
+    @staticmethod
+    def _streams(path: Path, stream: str | None) -> dict[str, set[int]]:
+        """stream id -> its timestamps, from ``masks/mask_hand_pose_available.csv``."""
+        if not path.is_file():
+            raise InputError(f"{path} is missing: it maps timestamps to camera streams (option stream='{stream}')")
+        out: dict[str, set[int]] = {}
+        with open(path, newline="", encoding="utf-8") as f:
+            for row in csv.DictReader(f):
+                sid = (row.get("stream_id") or "").strip()
+                try:
+                    t = int(row["timestamp[ns]"])
+                except (KeyError, TypeError, ValueError):
+                    continue
+                if sid:
+                    out.setdefault(sid, set()).add(t)
+        if not out:
+            raise InputError(f"{path}: no 'timestamp[ns],stream_id' rows")
+        return out
 
     @staticmethod
     def _hand_entry(h) -> tuple[np.ndarray, np.ndarray, float]:
@@ -427,7 +456,7 @@ class Hot3DReader(BaseSourceReader):
         ts = loaded.timestamps_ns
         fps = self._fps(ts)
         n = len(ts)
-        seq = Sequence(seq.id, seq.path, seq.source, n, fps, seq.meta)
+        seq = Sequence(seq.id, seq.path, seq.source, n, fps, {**seq.meta, "stream": loaded.stream})
         prompts = self._prompts(seq, ts)
         spans = prompts if prompts else [(None, 0, n)]
 
