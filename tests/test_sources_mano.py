@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+from optional_support import require_optional
+
 from unidex_core.errors import InputError
 from unidex_core.sources.mano import (
     ENV_MANO_DIR,
@@ -163,9 +165,9 @@ def test_corrupt_pickle_is_an_input_error(tmp_path):
 @pytest.mark.parametrize("flat,pca", [(True, False), (False, True)])
 def test_matches_smplx_when_installed(tmp_path, flat, pca):
     """Cross-check against smplx's MANO (an independent implementation) on the fake model."""
-    smplx = pytest.importorskip("smplx", reason="smplx is not installed (optional cross-check)")
-    torch = pytest.importorskip("torch")
-    sparse = pytest.importorskip("scipy.sparse")
+    smplx = require_optional("smplx", "smplx is not installed (the independent MANO cross-check)")
+    torch = require_optional("torch", "torch is not installed (smplx runs on it)")
+    sparse = require_optional("scipy.sparse", "scipy is not installed (smplx reads a sparse J_regressor)")
     from unidex_core.sources.mano import ManoModel
 
     rng = np.random.default_rng(5)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from optional_support import require_optional
+
 from unidex_core.errors import InputError
 from unidex_core.sources.mp4 import mp4_info, write_mp4_header
 
@@ -25,7 +27,7 @@ def test_not_an_mp4(tmp_path):
 
 
 def test_real_encoded_video(tmp_path):
-    av = pytest.importorskip("av", reason="PyAV is not installed (optional: only this cross-check uses it)")
+    av = require_optional("av", "PyAV is not installed (the encoded-video cross-check)")
     path = tmp_path / "real.mp4"
     with av.open(str(path), "w") as c:
         s = c.add_stream("mpeg4", rate=15)
