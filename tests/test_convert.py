@@ -52,6 +52,41 @@ def test_h2o_fixture(tmp_path, installed):
     m = ep["observation.faas_mask"]
     assert m[:, 0].all() and m[:, 9].tolist() == [False, True]
     assert json.loads((tmp_path / "out" / "meta" / "info.json").read_text())["fps"] == 30
+    meta = json.loads((tmp_path / "out" / "meta" / "unidex.json").read_text())
+    assert meta["faas_reference_frame"] == meta["pointcloud"]["frame"] == "source camera (OpenCV)"
+
+
+def test_reference_frame_names_what_the_reader_gives(tmp_path, installed):
+    """HOT3D without camera extrinsics places the headset (T_world_device), not a camera: say so."""
+    from unidex_sources.hot3d.fixtures import TIMESTAMPS_NS, write_hot3d
+    from unidex_sources.hot3d.reader import HEADSET_FRAME
+
+    fx = write_hot3d(tmp_path / "hot3d")
+    _convert("hot3d", ["inspire"], fx.root, tmp_path / "out")
+    meta = json.loads((tmp_path / "out" / "meta" / "unidex.json").read_text())
+    assert meta["faas_reference_frame"] == meta["pointcloud"]["frame"] == HEADSET_FRAME
+    assert "headset" in HEADSET_FRAME and "OpenCV" not in HEADSET_FRAME and "camera (" not in HEADSET_FRAME
+    assert meta["sequences"][fx.sequence]["reference_frame"] == HEADSET_FRAME
+    # with images and a camera pose for every frame: the camera
+    fx2 = write_hot3d(tmp_path / "hot3d_cam", with_images=True)
+    (fx2.path / "cam_extrinsic").mkdir()
+    for t in TIMESTAMPS_NS:
+        np.savetxt(fx2.path / "cam_extrinsic" / f"{t}.txt", np.eye(4))
+    _convert("hot3d", ["inspire"], fx2.root, tmp_path / "out_cam")
+    meta = json.loads((tmp_path / "out_cam" / "meta" / "unidex.json").read_text())
+    assert meta["faas_reference_frame"] == "source camera (OpenCV)"
+    # images but no extrinsics: T_world_camera is still the headset pose, and so labelled
+    fx3 = write_hot3d(tmp_path / "hot3d_rgb", with_images=True)
+    _convert("hot3d", ["inspire"], fx3.root, tmp_path / "out_rgb")
+    assert json.loads((tmp_path / "out_rgb" / "meta" / "unidex.json").read_text())["faas_reference_frame"] == HEADSET_FRAME
+
+
+def test_plan_with_sequences_in_different_frames_names_each():
+    from unidex_core.pipeline.convert import _Plan
+
+    plan = _Plan([], reference_frames={"a": "source camera (OpenCV)", "b": "headset"})
+    assert plan.reference_frame == "per sequence (sequences.<id>.reference_frame)"
+    assert _Plan([], reference_frames={"a": "headset", "b": "headset"}).reference_frame == "headset"
 
 
 def test_hoi4d_fixture(tmp_path, installed):
@@ -93,6 +128,7 @@ def test_hot3d_sample_trajectory_only(tmp_path, installed):
     assert meta["pointcloud"]["points"] == 0  # no depth in the sample: no point-cloud feature
     assert abs(meta["source_fps"] - 30.0) < 0.1 and s.fps == 30
     assert meta["sequences"]["Aria/P0003_c701bd11"]["stream"] == "214-1"
+    assert meta["faas_reference_frame"].startswith("HOT3D headset device frame")  # no cam_extrinsic/ in the sample
     assert not any("uneven" in p or "stored as" in p for p in s.problems)
     for _, ep in got.values():
         assert ep["observation.faas_mask"][:, [0, 9]].all()  # both hands tracked throughout

@@ -180,6 +180,18 @@ class _Plan:
     fps_values: dict[float, int] = field(default_factory=dict)
     has_depth: bool = False
     sequence_meta: dict[str, dict] = field(default_factory=dict)
+    reference_frames: dict[str, str] = field(default_factory=dict)
+    """sequence id -> what its ``Frame.T_world_camera`` is (:func:`~unidex_core.sources.base.reference_frame`)."""
+
+    @property
+    def reference_frame(self) -> str:
+        """The FAAS reference frame of every sequence, or a pointer to the per-sequence names when they differ."""
+        from unidex_core.sources.base import CAMERA_FRAME
+
+        names = sorted(set(self.reference_frames.values()))
+        if len(names) == 1:
+            return names[0]
+        return "per sequence (sequences.<id>.reference_frame)" if names else CAMERA_FRAME
 
 
 def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
@@ -187,11 +199,14 @@ def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
 
     No clip is kept: a task is re-resolved by :func:`run_task` from (sequence id, clip id).
     """
+    from unidex_core.sources.base import reference_frame
+
     hands = list(hands)
     plan = _Plan([])
     for seq in reader.sequences(root):
         for clip in reader.clips(seq):
             meta = clip.sequence.meta or seq.meta  # a clip's sequence carries what reading it found out
+            plan.reference_frames[seq.id] = reference_frame(reader, clip)
             if meta:
                 plan.sequence_meta[seq.id] = dict(meta)
             fps = float(clip.fps)
@@ -202,6 +217,9 @@ def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
                 plan.has_depth = first is not None and first.depth is not None
             for hand in hands:
                 plan.tasks.append(Task(seq.id, clip.clip_id, hand, clip.num_frames))
+    if len(set(plan.reference_frames.values())) > 1:  # name each sequence's frame where they differ
+        for sid, name in plan.reference_frames.items():
+            plan.sequence_meta.setdefault(sid, {})["reference_frame"] = name
     return plan
 
 
@@ -431,8 +449,9 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "default_offsets": {sp.name: {s: sp.side(s).offset_for(cfg.source).as_vector() for s in sp.sides}
                             for sp in specs},
         "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth,
-                       "frame": "source camera (OpenCV)"},
-        "faas_reference_frame": "source camera (OpenCV)",
+                       "frame": plan.reference_frame},
+        # what observation.T_world_camera places: the source camera, or what the reader says it is
+        "faas_reference_frame": plan.reference_frame,
         # observation.state wrists: T_camera_wrist; action wrists: T_world_wrist (next frame); camera: T_world_camera
         "frames": {"state": "camera", "action": "world", "camera_pose": "observation.T_world_camera"},
         "data": "human",

@@ -9,8 +9,10 @@ Two steps:
    the point clouds batch by batch, so memory does not grow with the clip's length.
    :func:`build_episode` is the in-memory variant (all arrays returned; small clips, tests).
 
-Frames: the FAAS reference frame is the source camera (OpenCV), as in the official code: the state
-holds each canonical wrist pose ``T_camera_wrist`` and the joints.
+Frames: the FAAS reference frame is the frame ``Frame.T_world_camera`` places, the source camera
+(OpenCV) as in the official code, or what the reader names instead
+(:func:`unidex_core.sources.base.reference_frame`, e.g. HOT3D's headset without camera calibration):
+the state holds each canonical wrist pose ``T_camera_wrist`` in it and the joints.
 
 Which frames are kept (docs/conversion.md): the episode runs from the first to the last frame in
 which at least one of the hand's sides is valid (annotated and retargeted); frames outside are

@@ -59,6 +59,8 @@ __all__ = [
     "Problem",
     "SourceReader",
     "BaseSourceReader",
+    "CAMERA_FRAME",
+    "reference_frame",
     "CV_FROM_GL",
     "camera_gl_to_cv",
     "camera_cv_to_gl",
@@ -101,6 +103,9 @@ KEYPOINT_PARENTS: tuple[int, ...] = (-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0
 BONES: tuple[tuple[int, int], ...] = tuple((p, c) for c, p in enumerate(KEYPOINT_PARENTS) if p >= 0)
 """The 20 ``(parent, child)`` bones."""
 HAND_SIDES: tuple[str, str] = ("left", "right")
+
+CAMERA_FRAME = "source camera (OpenCV)"
+"""What ``Frame.T_world_camera`` is for most sources: the pose of the camera the images come from."""
 
 Loader = Callable[[], "np.ndarray | None"]
 """A lazy reader of one image-like array; returns ``None`` when the file turns out to be absent."""
@@ -213,7 +218,10 @@ class Sequence:
         source: name of the source that found it.
         num_frames: frame count when known without reading every frame, else ``None``.
         fps: nominal frame rate when the data says it, else ``None``.
-        meta: source-specific facts (subject, camera, task ids ...), JSON-serialisable.
+        meta: source-specific facts (subject, camera, task ids ...), JSON-serialisable. The key
+            ``"reference_frame"`` (on a clip's sequence) names what ``Frame.T_world_camera`` is when
+            it is not the images' camera (e.g. a headset pose without camera calibration); see
+            :func:`reference_frame`.
     """
 
     id: str
@@ -270,6 +278,19 @@ class Problem:
         return f"{self.severity}: {where}: {self.message}"
 
 
+def reference_frame(reader: Any, clip: Clip | None = None) -> str:
+    """The name of the frame ``Frame.T_world_camera`` places for ``clip`` (the FAAS reference frame).
+
+    ``clip.sequence.meta["reference_frame"]`` when the reader set it, else the reader's
+    ``reference_frame`` attribute, else :data:`CAMERA_FRAME`.
+    """
+    if clip is not None:
+        name = (clip.sequence.meta or {}).get("reference_frame")
+        if name:
+            return str(name)
+    return str(getattr(reader, "reference_frame", None) or CAMERA_FRAME)
+
+
 # --------------------------------------------------------------------------------------------
 # The reader protocol
 # --------------------------------------------------------------------------------------------
@@ -307,10 +328,13 @@ class BaseSourceReader:
             used ones; 0 keeps none). Set it on a subclass or on one reader
             (``reader.parse_cache_size = 8``), so memory stays flat however many sequences a
             conversion reads.
+        reference_frame: the name of the frame ``Frame.T_world_camera`` places for every sequence
+            (default :data:`CAMERA_FRAME`); a clip's ``sequence.meta["reference_frame"]`` overrides it.
     """
 
     name: ClassVar[str] = ""
     options: ClassVar[tuple[str, ...]] = ()
+    reference_frame: ClassVar[str] = CAMERA_FRAME
     parse_cache_size: int = 4
 
     def __init__(self, **options: Any) -> None:

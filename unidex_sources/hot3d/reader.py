@@ -16,7 +16,9 @@ Frames are the hand-trajectory timestamps of one camera stream (default the Aria
 ``214-1``, option ``stream``; see :class:`Hot3DReader`). Keypoints and wrist poses are in the HOT3D world frame
 (metres). ``T_world_hand`` is the UmeTrack wrist transform as stored. Without pre-extracted images
 there is no camera calibration (it lives in ``recording.vrs``): ``T_world_camera`` is then the
-headset pose ``T_world_device`` and ``K`` is NaN. HOT3D has no depth.
+headset pose ``T_world_device`` and ``K`` is NaN, and the clip's ``sequence.meta["reference_frame"]``
+says so (:data:`HEADSET_FRAME`; the camera frame only where ``cam_extrinsic/`` covers every frame).
+HOT3D has no depth.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ from unidex_core.sources.base import (
 
 from unidex_sources.hot3d import umetrack
 
-__all__ = ["Hot3DReader", "HAND_KEYS", "rotation_from_quat_wxyz", "MAX_DEPTH"]
+__all__ = ["Hot3DReader", "HAND_KEYS", "HEADSET_FRAME", "rotation_from_quat_wxyz", "MAX_DEPTH"]
 
 NAME = "hot3d"
 HAND_KEYS = {"0": "left", "1": "right"}
@@ -62,6 +64,9 @@ MAX_DEPTH = 4
 STREAM_FILE = "masks/mask_hand_pose_available.csv"
 DEFAULT_STREAM = "214-1"
 """The Aria RGB camera stream: the default (a Quest 3 sequence, which has none, takes its first stream)."""
+HEADSET_FRAME = "HOT3D headset device frame (T_world_device of headset_trajectory.csv; not a camera)"
+"""What ``Frame.T_world_camera`` is without ``cam_extrinsic/`` (the camera calibration lives in recording.vrs)."""
+MIXED_FRAME = "source camera (OpenCV) where cam_extrinsic/<timestamp_ns>.txt exists, else " + HEADSET_FRAME
 ALL_STREAMS = "all"
 """Option value keeping every hand-pose timestamp (every camera stream interleaved)."""
 HEADSET_TOLERANCE_NS = 20_000_000
@@ -392,6 +397,18 @@ class Hot3DReader(BaseSourceReader):
                     pass
         return loaded.T_world_device[i]
 
+    @staticmethod
+    def _reference_frame(loaded: _Loaded) -> str:
+        """What ``Frame.T_world_camera`` is: the camera where every frame has its extrinsics, else the headset."""
+        from unidex_core.sources.base import CAMERA_FRAME
+
+        if loaded.cam_dir is None:
+            return HEADSET_FRAME
+        have = sum((loaded.cam_dir / f"{int(t)}.txt").is_file() for t in loaded.timestamps_ns)
+        if have == len(loaded.timestamps_ns):
+            return CAMERA_FRAME
+        return MIXED_FRAME if have else HEADSET_FRAME
+
     def _frame(self, loaded: _Loaded, i: int) -> Frame:
         hands = {}
         for side, tr in loaded.hands.items():
@@ -456,7 +473,8 @@ class Hot3DReader(BaseSourceReader):
         ts = loaded.timestamps_ns
         fps = self._fps(ts)
         n = len(ts)
-        seq = Sequence(seq.id, seq.path, seq.source, n, fps, {**seq.meta, "stream": loaded.stream})
+        seq = Sequence(seq.id, seq.path, seq.source, n, fps,
+                       {**seq.meta, "stream": loaded.stream, "reference_frame": self._reference_frame(loaded)})
         prompts = self._prompts(seq, ts)
         spans = prompts if prompts else [(None, 0, n)]
 
