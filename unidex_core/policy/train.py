@@ -96,12 +96,11 @@ def _check_frames(views) -> None:
 
 def train(opts: TrainOptions) -> dict[str, Any]:
     """Train (or resume) a run; returns the final summary (also in ``RUN/run.json``)."""
-    import numpy as np
     import torch
 
     from unidex_core.policy.batch import ChunkSpec, TorchNormalizer, prepare_batch
     from unidex_core.policy.checkpoint import latest_checkpoint, read_json, save_checkpoint
-    from unidex_core.policy.data import DatasetView, Mixture, WindowDataset, stride_for
+    from unidex_core.policy.data import DatasetView, Mixture, WindowDataset, collate, stride_for
     from unidex_core.policy.schedule import lr_multiplier, resolve_steps
 
     try:
@@ -190,8 +189,6 @@ def train(opts: TrainOptions) -> dict[str, Any]:
         total = 0.0
         for micro in range(opts.grad_accum):
             pairs = mix.indices(step * opts.grad_accum + micro, per_rank * world)[rank::world]
-            from unidex_core.policy.data import collate
-
             raw = collate([mix.datasets[d][i] for d, i in pairs])
             raw = {k: (v.to(acc.device) if hasattr(v, "to") else v) for k, v in raw.items()}
             batch = prepare_batch(raw, tnorm, chunks[0])
@@ -229,7 +226,7 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     summary = {"run": str(run), "steps": opts.steps, "final_loss": last_loss, "held_out": split_notes}
     if acc.is_main_process:
         _plot(metrics_path, run / "loss.png")
-    acc.end_training() if hasattr(acc, "end_training") else None
+    acc.end_training()
     return summary
 
 
