@@ -99,8 +99,11 @@ def test_faas_features_layout():
 
 
 def test_feature_spec_errors():
-    with pytest.raises(SpecError, match="dtype 'video'.*choose one of"):
-        FeatureSpec("cam", "video", (4, 4, 3))
+    with pytest.raises(SpecError, match="dtype 'image'.*choose one of"):
+        FeatureSpec("cam", "image", (4, 4, 3))
+    with pytest.raises(SpecError, match="video feature has shape"):
+        FeatureSpec("cam", "video", (4, 4))
+    assert FeatureSpec("cam", "video", (4, 4, 3)).is_video
     with pytest.raises(SpecError, match="shape"):
         FeatureSpec("x", "float32", ())
     with pytest.raises(SpecError, match="names has 2 entries"):

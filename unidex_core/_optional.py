@@ -46,6 +46,7 @@ OPTIONAL: dict[str, Optional] = {
         Optional("open3d", "open3d-cpu", "open3d", "an alternative FPS backend (not needed: fpsample is faster)"),
         Optional("viser", "viser", "gui", "the calibration web GUI"),
         Optional("ray", "ray", "ray", "the Ray executor"),
+        Optional("av", "av", "video", "video features (unidex convert --images)"),
         Optional("lerobot", "lerobot", "lerobot", "training policies inside LeRobot (Python >= 3.12)"),
         Optional("accelerate", "accelerate", "lerobot", "multi-process training (unidex train)"),
     )

@@ -23,6 +23,7 @@ from unidex_core.exchange.features import (
     faas_features,
     lerobot_features,
     residual_names,
+    video_feature,
 )
 from unidex_core.exchange.reader import LocalDataset, load_dataset
 from unidex_core.exchange.writer import DatasetWriter, EpisodeSpool, EpisodeWriter, SpooledEpisode
@@ -38,6 +39,7 @@ __all__ = [
     "faas_features",
     "lerobot_features",
     "residual_names",
+    "video_feature",
     "DatasetWriter",
     "EpisodeSpool",
     "EpisodeWriter",

@@ -13,8 +13,10 @@ shape        Arrow type                      HF feature (parquet ``huggingface``
 ``(A, B)``   ``list<list<T>>`` + extension   ``Array2D(shape, dtype)``
 ===========  ==============================  =========================================
 
-Up to 5-D features map to ``Array2D`` .. ``Array5D`` in the same way. Image and video features are
-not supported by this writer (UniDex datasets carry point clouds, not pixels).
+Up to 5-D features map to ``Array2D`` .. ``Array5D`` in the same way. ``dtype: "video"`` features
+(``(H, W, 3)`` uint8 frames, names ``["height", "width", "channels"]``, an ``info`` block) are not in
+the data parquet: they are MP4 files (:mod:`unidex_core.exchange.video`). ``image`` (PNG in
+parquet) is not written.
 
 The UniDex features (SPEC §7):
 
@@ -34,7 +36,9 @@ The UniDex features (SPEC §7):
 - ``retarget.residual_mm`` float32 (10,): per-fingertip retargeting residual in mm, flattened
   ``(side, finger)`` in FAAS side order (right, left) x (thumb .. little), NaN where the side is
   absent or the hand lacks the finger (1-D on purpose, so merge tools keep working);
-- ``retarget.converged`` bool (2,): whether the solver converged, per side (right, left).
+- ``retarget.converged`` bool (2,): whether the solver converged, per side (right, left);
+- ``observation.images.<camera>`` video (H, W, 3) (``unidex convert --images``): the egocentric colour
+  frame after visual alignment; ``observation.images.<camera>_raw`` the source frame (``--raw-images``).
 
 The writer adds LeRobot's five defaults itself: ``timestamp`` float32, ``frame_index``,
 ``episode_index``, ``index``, ``task_index`` int64, all of shape (1,).
@@ -72,6 +76,8 @@ __all__ = [
     "arrow_type",
     "arrow_schema",
     "hf_features_json",
+    "video_feature",
+    "VIDEO_NAMES",
 ]
 
 STATE = "observation.state"
@@ -88,6 +94,8 @@ DEFAULT_KEYS: tuple[str, ...] = ("timestamp", "frame_index", "episode_index", "i
 SUPPORTED_DTYPES: tuple[str, ...] = (
     "bool", "uint8", "int8", "int16", "int32", "int64", "uint16", "uint32", "float16", "float32", "float64",
 )
+VIDEO_DTYPE = "video"
+VIDEO_NAMES: list[str] = ["height", "width", "channels"]
 POINTCLOUD_CHANNELS: tuple[str, ...] = ("x", "y", "z", "r", "g", "b")
 POSE9_NAMES: list[str] = ["r00", "r10", "r20", "r01", "r11", "r21", "tx", "ty", "tz"]
 """Entries of a FAAS 9-D pose: the first two rotation columns, then the translation."""
@@ -99,13 +107,15 @@ class FeatureSpec:
     """One per-frame feature: name, numpy dtype string, shape (no batch axis), optional names.
 
     ``names`` is free-form as in LeRobot: ``None``, one name per element of a 1-D feature, a list of
-    axis names, or a dict.
+    axis names, or a dict. A ``"video"`` feature has shape ``(H, W, 3)`` (uint8 frames) and an
+    ``info`` block (:func:`unidex_core.exchange.video.video_info`).
     """
 
     name: str
     dtype: str
     shape: tuple[int, ...]
     names: Any = field(default=None, compare=False)
+    info: Any = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         shape = tuple(int(s) for s in self.shape)
@@ -114,9 +124,12 @@ class FeatureSpec:
         problems = []
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             problems.append(f"name {self.name!r} must be a non-empty string without '/'")
-        if self.dtype not in SUPPORTED_DTYPES:
+        if self.dtype == VIDEO_DTYPE:
+            if len(shape) != 3 or shape[2] != 3:
+                problems.append(f"a video feature has shape (height, width, 3), got {shape}")
+        elif self.dtype not in SUPPORTED_DTYPES:
             problems.append(f"dtype {self.dtype!r} is not supported; choose one of {', '.join(SUPPORTED_DTYPES)} "
-                            "(image/video features are not written by unidex)")
+                            "or 'video' (image features are not written by unidex)")
         if not 1 <= len(shape) <= 5 or any(s < 1 for s in shape):
             problems.append(f"shape {shape} must have 1 to 5 positive dimensions")
         if (isinstance(self.names, list) and len(shape) == 1 and shape[0] > 1
@@ -126,8 +139,24 @@ class FeatureSpec:
             raise SpecError(where, problems)
 
     @property
+    def is_video(self) -> bool:
+        return self.dtype == VIDEO_DTYPE
+
+    @property
     def np_dtype(self) -> np.dtype:
-        return np.dtype(self.dtype)
+        """The frames' numpy dtype (uint8 for a video)."""
+        return np.dtype("uint8") if self.is_video else np.dtype(self.dtype)
+
+    @property
+    def stats_spec(self) -> FeatureSpec:
+        """The spec its statistics are kept in: itself, or float32 ``(3,)`` for a video (LeRobot stores a
+        video's per-channel stats in [0, 1] with shape ``(3, 1, 1)``)."""
+        return FeatureSpec(self.name, "float32", (3,)) if self.is_video else self
+
+    @property
+    def stats_shape(self) -> tuple[int, ...]:
+        """The shape of each statistic (but ``count``) in stats.json and the episodes table."""
+        return (3, 1, 1) if self.is_video else (self.shape[-1],)
 
     @property
     def is_scalar(self) -> bool:
@@ -143,13 +172,16 @@ class FeatureSpec:
         names = self.names
         if isinstance(names, tuple):
             names = list(names)
-        return {"dtype": self.dtype, "shape": list(self.shape), "names": names}
+        out = {"dtype": self.dtype, "shape": list(self.shape), "names": names}
+        if self.info is not None:
+            out["info"] = self.info
+        return out
 
     @classmethod
     def from_lerobot(cls, name: str, entry: Mapping) -> FeatureSpec:
         """Parse one ``meta/info.json`` feature entry."""
         try:
-            return cls(name, str(entry["dtype"]), tuple(entry["shape"]), entry.get("names"))
+            return cls(name, str(entry["dtype"]), tuple(entry["shape"]), entry.get("names"), entry.get("info"))
         except (KeyError, TypeError) as err:
             raise SpecError(f"feature '{name}'", f"expected keys dtype, shape, names; got {dict(entry)!r}") from err
 
@@ -187,6 +219,16 @@ def faas_features(pointcloud_points: int | None = None, residuals: bool = True,
         specs.append(FeatureSpec(RESIDUAL, "float32", (2 * len(faas.FINGERS),), residual_names()))
         specs.append(FeatureSpec(CONVERGED, "bool", (2,), list(faas.SIDE_ORDER)))
     return specs
+
+
+def video_feature(name: str, height: int, width: int, fps: int, encoder=None) -> FeatureSpec:
+    """A ``"video"`` feature of ``(height, width, 3)`` frames encoded with ``encoder``
+    (default :func:`unidex_core.exchange.video.default_encoder`)."""
+    from unidex_core.exchange.video import default_encoder, video_info
+
+    enc = encoder if encoder is not None else default_encoder()
+    return FeatureSpec(name, VIDEO_DTYPE, (int(height), int(width), 3), list(VIDEO_NAMES),
+                       video_info(height, width, fps, enc))
 
 
 def feature_specs(features: Iterable[FeatureSpec] | Mapping[str, Any]) -> dict[str, FeatureSpec]:
@@ -279,7 +321,7 @@ def arrow_schema(specs: Mapping[str, FeatureSpec], with_defaults: bool = True):
     """The data parquet schema: user features, then the defaults, with the HF metadata."""
     import pyarrow as pa
 
-    allspecs = dict(specs)
+    allspecs = {n: s for n, s in specs.items() if not s.is_video}  # videos are MP4 files, not columns
     if with_defaults:
         allspecs.update(default_features())
     fields = [arrow_field(s) for s in allspecs.values()]

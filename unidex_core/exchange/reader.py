@@ -9,7 +9,9 @@
     for row, arrays in ds.iter_episodes(columns=["action", "observation.state"]): ...
     ds.validate()                      # [] or a list of problems (layout, indices, files, stats)
 
-It reads any v3.0 dataset without videos: an episode is located through its row in
+Video features (``observation.images.*``) are listed in ``ds.video_keys`` and decoded with PyAV
+by ``ds.episode_video(index, key)`` (``(T, H, W, 3) uint8``); ``ds.episode()`` returns the parquet
+features only. An episode is located through its row in
 ``meta/episodes`` (data file, then a filter on ``episode_index``), so files holding several
 episodes (as LeRobot writes them) work as well as one file per episode (as UniDex writes them).
 """
@@ -72,6 +74,9 @@ class LocalDataset:
         self.features: dict[str, FeatureSpec] = {
             k: FeatureSpec.from_lerobot(k, v) for k, v in self.info["features"].items()
             if v.get("dtype") not in ("image", "video", "string")
+        }
+        self.video_features: dict[str, FeatureSpec] = {
+            k: FeatureSpec.from_lerobot(k, v) for k, v in self.info["features"].items() if v.get("dtype") == "video"
         }
         self.fps: int = self.info["fps"]
         stats_path = self.root / STATS_PATH
@@ -139,6 +144,26 @@ class LocalDataset:
         row = self._row(index)
         return self.root / self.info["data_path"].format(chunk_index=row["data/chunk_index"],
                                                          file_index=row["data/file_index"])
+
+    @property
+    def video_keys(self) -> list[str]:
+        return list(self.video_features)
+
+    def video_file(self, index: int, key: str) -> Path:
+        """The MP4 holding episode ``index``'s frames of video feature ``key``."""
+        if key not in self.video_features:
+            raise UnknownNameError("video feature", key, self.video_features)
+        row = self._row(index)
+        return self.root / self.info["video_path"].format(video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
+                                                          file_index=row[f"videos/{key}/file_index"])
+
+    def episode_video(self, index: int, key: str) -> np.ndarray:
+        """The decoded frames ``(T, H, W, 3) uint8`` of video feature ``key`` in episode ``index``."""
+        from unidex_core.exchange.video import decode_video
+
+        row = self._row(index)
+        start = float(row[f"videos/{key}/from_timestamp"])
+        return decode_video(self.video_file(index, key), start, start + row["length"] / self.fps)
 
     def _row(self, index: int) -> dict:
         if not 0 <= index < len(self._episodes):
@@ -215,7 +240,7 @@ class LocalDataset:
         for k in DEFAULT_KEYS:
             if k not in self.features:
                 problems.append(f"feature '{k}' missing from info.features")
-        missing_stats = [k for k in self.features if k not in self.stats]
+        missing_stats = [k for k in [*self.features, *self.video_features] if k not in self.stats]
         if missing_stats and n:
             problems.append(f"stats.json lacks {', '.join(missing_stats)}")
         referenced = set()
@@ -261,12 +286,24 @@ class LocalDataset:
             absent = [k for k in self.features if k not in schema_names]
             if absent:
                 problems.append(f"episode {i}: data file lacks columns {', '.join(absent)}")
+            for key in self.video_features:
+                try:
+                    vpath = self.video_file(i, key)
+                except KeyError:
+                    problems.append(f"episode {i}: meta/episodes lacks the videos/{key}/* columns")
+                    continue
+                referenced.add(vpath.resolve())
+                if not vpath.is_file():
+                    problems.append(f"episode {i}: video {vpath.relative_to(self.root)} is missing")
             start += row["length"]
         data_dir = self.root / "data"
         if data_dir.is_dir():
             for p in sorted(data_dir.glob("*/*.parquet")):
                 if p.resolve() not in referenced:
                     problems.append(f"orphan data file {p.relative_to(self.root)} (no episode refers to it)")
+        for p in sorted((self.root / "videos").glob("*/*/*.mp4")) if (self.root / "videos").is_dir() else []:
+            if p.resolve() not in referenced:
+                problems.append(f"orphan video file {p.relative_to(self.root)} (no episode refers to it)")
         leftovers = [p for p in self.root.rglob("*") if _io.is_tmp_name(p.name)]
         if leftovers:
             problems.append(f"temp files left ({len(leftovers)}), e.g. {leftovers[0].relative_to(self.root)}")

@@ -39,7 +39,11 @@ Layout and guarantees (docs/dataset.md):
   moment leaves metadata that claims only episodes whose data file is complete; ``resume=True``
   deletes temp files, spools and orphan data files, drops journal lines of unclaimed episodes and
   rebuilds info/stats from the episodes table;
-- ``finalize()`` writes ``"complete": true`` and the episode keys into ``meta/unidex.json``.
+- ``finalize()`` writes ``"complete": true`` and the episode keys into ``meta/unidex.json``;
+- a ``"video"`` feature (:mod:`.video`) is encoded into an MP4 spool file while the episode is
+  recorded; at commit it is renamed to ``videos/<key>/chunk-CCC/file-FFF.mp4`` (one file per
+  episode, same indices as the data file) right after the data file, before the journal line, so
+  the same guarantees hold (an unclaimed video is an orphan that ``resume=True`` deletes).
 """
 
 from __future__ import annotations
@@ -65,6 +69,8 @@ from unidex_core.exchange._stats import (
     episode_stats_for_indices,
     stats_to_json,
 )
+from unidex_core.exchange.video import VIDEO_PATH, VideoStreamWriter, encoder_from_info, video_duration_s, \
+    video_stats_sample
 from unidex_core.exchange.features import (
     DEFAULT_KEYS,
     FeatureSpec,
@@ -182,6 +188,8 @@ class SpooledEpisode:
     path: str
     features: dict
     stats: dict = field(repr=False)
+    videos: dict = field(default_factory=dict)
+    """Video feature -> its encoded MP4 spool file."""
 
 
 class EpisodeSpool:
@@ -198,21 +206,36 @@ class EpisodeSpool:
         self.key = _check_key(key)
         self.specs = feature_specs(features)
         self._features_json = lerobot_features(self.specs, include_defaults=False)
+        self._data_specs = {n: s for n, s in self.specs.items() if not s.is_video}
+        self._video_specs = {n: s for n, s in self.specs.items() if s.is_video}
         spool = Path(spool_dir)
         spool.mkdir(parents=True, exist_ok=True)
         self.path = spool / f"{_slug(key)}-{os.getpid()}-{id(self):x}.arrow"
-        row_bytes = sum(s.size * s.np_dtype.itemsize for s in self.specs.values())
+        row_bytes = sum(s.size * s.np_dtype.itemsize for s in self._data_specs.values())
         self._batch_rows = max(1, int(batch_bytes) // max(row_bytes, 1))
-        self._buf: dict[str, list[np.ndarray]] = {n: [] for n in self.specs}
+        self._buf: dict[str, list[np.ndarray]] = {n: [] for n in self._data_specs}
         self._buf_rows = 0
         self._rows = 0
-        self._stats = {n: RunningStats(s, key) for n, s in self.specs.items()}
+        self._stats = {n: RunningStats(s.stats_spec, key) for n, s in self.specs.items()}
+        self._videos: dict[str, VideoStreamWriter] = {}
+        self._video_frames = 0
         self._sink = None
         self._ipc = None
         self.state = "open"
 
     def __len__(self) -> int:
         return self._rows + self._buf_rows
+
+    def _video_writer(self, name: str) -> VideoStreamWriter:
+        vw = self._videos.get(name)
+        if vw is None:
+            spec = self._video_specs[name]
+            info = spec.info or {}
+            fps = int(info.get("video.fps") or 30)
+            path = self.path.with_name(f"{self.path.stem}.{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)}.mp4")
+            vw = self._videos[name] = VideoStreamWriter(path, fps, spec.shape[1], spec.shape[0],
+                                                        encoder_from_info(info))
+        return vw
 
     # -- adding frames ------------------------------------------------------------------------
     def _check_keys(self, frame: Mapping, what: str) -> None:
@@ -254,8 +277,12 @@ class EpisodeSpool:
             self._append(arrays, t)
 
     def _append(self, arrays: dict[str, np.ndarray], t: int) -> None:
-        for n, a in arrays.items():
-            self._buf[n].append(a)
+        for n, spec in self._video_specs.items():  # encoded now: frames are never buffered
+            self._video_writer(n).add(arrays[n])
+            self._stats[n].update(video_stats_sample(arrays[n]))
+        self._video_frames += t
+        for n in self._data_specs:
+            self._buf[n].append(arrays[n])
         self._buf_rows += t
         if self._buf_rows >= self._batch_rows:
             self._flush()
@@ -269,14 +296,14 @@ class EpisodeSpool:
         for n, a in cols.items():
             self._stats[n].update(a)
         if self._ipc is None:
-            self._schema = arrow_schema(self.specs, with_defaults=False)
+            self._schema = arrow_schema(self._data_specs, with_defaults=False)
             self._sink = pa.OSFile(str(self.path), "wb")
             self._ipc = pa.ipc.new_file(self._sink, self._schema)
-        batch = pa.RecordBatch.from_arrays([_to_arrow(self.specs[n], cols[n]) for n in self.specs],
+        batch = pa.RecordBatch.from_arrays([_to_arrow(self._data_specs[n], cols[n]) for n in self._data_specs],
                                            schema=self._schema)
         self._ipc.write_batch(batch)
         self._rows += self._buf_rows
-        self._buf = {n: [] for n in self.specs}
+        self._buf = {n: [] for n in self._data_specs}
         self._buf_rows = 0
 
     def _close_files(self) -> None:
@@ -295,9 +322,16 @@ class EpisodeSpool:
             raise InputError(f"episode '{self.key}' has no frames; skip it instead of committing it")
         self._flush()
         self._close_files()
+        videos = {}
+        for n in self._video_specs:
+            vw = self._video_writer(n)
+            vw.close()
+            if vw.frames != self._rows:
+                raise InputError(f"episode '{self.key}': video '{n}' has {vw.frames} frames, expected {self._rows}")
+            videos[n] = str(vw.path)
         self.state = "finished"
         stats = {n: rs.result() for n, rs in self._stats.items()}
-        return SpooledEpisode(self.key, task, self._rows, str(self.path), self._features_json, stats)
+        return SpooledEpisode(self.key, task, self._rows, str(self.path), self._features_json, stats, videos)
 
     def abort(self) -> None:
         """Discard the episode and its spool file."""
@@ -305,7 +339,9 @@ class EpisodeSpool:
             return
         self._close_files()
         self.state = "aborted"
-        self._buf = {n: [] for n in self.specs}
+        self._buf = {n: [] for n in self._data_specs}
+        for vw in self._videos.values():
+            vw.abort()
         try:
             self.path.unlink()
         except FileNotFoundError:
@@ -351,11 +387,14 @@ def _stats_columns_schema(specs: Mapping[str, FeatureSpec]):
 
     fields = []
     for name, spec in specs.items():
-        kind = spec.np_dtype.kind
+        kind = spec.stats_spec.np_dtype.kind
         ext = pa.bool_() if kind == "b" else pa.int64() if kind in "iu" else pa.float64()
         for k in STAT_KEYS:
             t = ext if k in ("min", "max") else pa.int64() if k == "count" else pa.float64()
-            fields.append(pa.field(f"stats/{name}/{k}", pa.list_(t)))
+            lt = pa.list_(t)
+            if spec.is_video and k != "count":  # (3, 1, 1), as lerobot stores image stats
+                lt = pa.list_(pa.list_(pa.list_(t)))
+            fields.append(pa.field(f"stats/{name}/{k}", lt))
     return fields
 
 
@@ -368,6 +407,12 @@ def _episodes_schema(specs: Mapping[str, FeatureSpec]):
         pa.field("data/file_index", pa.int64()), pa.field("dataset_from_index", pa.int64()),
         pa.field("dataset_to_index", pa.int64()),
     ]
+    for name, spec in specs.items():  # lerobot's order: after the data columns, before the stats
+        if spec.is_video:
+            head += [pa.field(f"videos/{name}/chunk_index", pa.int64()),
+                     pa.field(f"videos/{name}/file_index", pa.int64()),
+                     pa.field(f"videos/{name}/from_timestamp", pa.float64()),
+                     pa.field(f"videos/{name}/to_timestamp", pa.float64())]
     tail = [pa.field("meta/episodes/chunk_index", pa.int64()), pa.field("meta/episodes/file_index", pa.int64())]
     return pa.schema(head + _stats_columns_schema(specs) + tail)
 
@@ -378,17 +423,36 @@ def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[
         st = ep_stats[name]
         for k in STAT_KEYS:
             v = np.asarray(st[k]).reshape(-1)
-            if k in ("min", "max") and spec.np_dtype.kind in "biu" and not np.isfinite(v.astype(float)).all():
+            if k in ("min", "max") and spec.stats_spec.np_dtype.kind in "biu" and not np.isfinite(v.astype(float)).all():
                 raise InputError(f"stats of '{name}': {k} is not finite")
+            if spec.is_video and k != "count":
+                v = v.reshape(spec.stats_shape)
             row[f"stats/{name}/{k}"] = v.tolist()
     return row
 
 
+def _stats_json(stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[str, FeatureSpec]) -> dict:
+    """``meta/stats.json``: video stats reshaped to (3, 1, 1) as lerobot stores them."""
+    out = {}
+    for name, st in stats.items():
+        spec = specs.get(name)
+        if spec is not None and spec.is_video:
+            st = {k: (np.asarray(v).reshape(spec.stats_shape) if k != "count" else v) for k, v in st.items()}
+        out[name] = st
+    return stats_to_json(out)
+
+
 def _list_column_to_numpy(column) -> np.ndarray:
-    """A ``list<T>`` column whose lists all have length C -> (rows, C)."""
+    """A ``list<T>`` column (or nested lists, e.g. a video's (3, 1, 1)) of C values per row -> (rows, C)."""
+    import pyarrow as pa
+
     arr = column.combine_chunks() if column.num_chunks != 1 else column.chunk(0)
     rows = len(arr)
-    values = arr.flatten().to_numpy(zero_copy_only=False)
+    values = arr
+    while pa.types.is_list(values.type) or pa.types.is_large_list(values.type) \
+            or pa.types.is_fixed_size_list(values.type):
+        values = values.flatten()
+    values = values.to_numpy(zero_copy_only=False)
     return values.reshape(rows, -1) if rows else values.reshape(0, 0)
 
 
@@ -537,17 +601,19 @@ class DatasetWriter:
         self.meta_rows_per_file = int(rows_per_file)
         self.spool_dir = self.root / SPOOL_DIR
         self._all_specs = {**specs, **default_features()}
+        self._video_specs = {n: s for n, s in specs.items() if s.is_video}
         self._ep_schema = _episodes_schema(self._all_specs)
         self._data_schema = arrow_schema(specs)
         # dictionary encoding only pays for discrete columns; on float arrays it is slow and useless
-        self._dictionary_columns = [n for n, s in self._all_specs.items() if s.np_dtype.kind in "biu"]
+        self._dictionary_columns = [n for n, s in self._all_specs.items()
+                                    if not s.is_video and s.np_dtype.kind in "biu"]
         self._keys: dict[str, int] = {}
         self._lengths: list[int] = []
         self._tasks: dict[str, int] = {}
         self._tail = None  # pyarrow Table: the rows of the last, not yet full, episodes file
         self._n = 0
         self._frames = 0
-        self._agg = StatsAggregate(self._all_specs)
+        self._agg = StatsAggregate({n: s.stats_spec for n, s in self._all_specs.items()})
 
     @staticmethod
     def _check_fps(fps) -> int:
@@ -637,6 +703,13 @@ class DatasetWriter:
                 raise InputError(f"{where}: episode {row['episode_index']} claims {rel}, which is missing or "
                                  f"has the wrong length; cannot resume")
             referenced.add(path.resolve())
+            for vkey in self._video_specs:
+                vrel = VIDEO_PATH.format(video_key=vkey, chunk_index=row[f"videos/{vkey}/chunk_index"],
+                                         file_index=row[f"videos/{vkey}/file_index"])
+                if not (self.root / vrel).is_file():
+                    raise InputError(f"{where}: episode {row['episode_index']} claims {vrel}, which is missing; "
+                                     f"cannot resume")
+                referenced.add((self.root / vrel).resolve())
         n = len(rows)
         # 3. the journal: keep lines of claimed episodes only
         keys: dict[str, int] = {}
@@ -663,7 +736,7 @@ class DatasetWriter:
         if dropped:
             _io.atomic_write_bytes(jpath, ("\n".join(kept) + "\n" if kept else "").encode(), self.durable)
         # 4. orphan data files (renamed into place, never claimed)
-        for p in (self.root / "data").glob("*/*.parquet"):
+        for p in [*(self.root / "data").glob("*/*.parquet"), *(self.root / "videos").glob("*/*/*.mp4")]:
             if p.resolve() not in referenced:
                 p.unlink()
         # 5. in-memory state
@@ -794,6 +867,19 @@ class DatasetWriter:
             tmp.unlink()
             raise InputError(f"episode '{ep.key}': spool holds {done} frames, expected {length}")
         _io.replace_durably(tmp, final, self.durable)
+        # (b') the videos: encoded in the spool, renamed into place (same indices as the data file)
+        video_cols = {}
+        for vkey in self._video_specs:
+            src = Path(ep.videos[vkey]) if vkey in ep.videos else None
+            if src is None or not src.is_file():
+                raise InputError(f"episode '{ep.key}': the video of '{vkey}' is missing from the spool")
+            vrel = VIDEO_PATH.format(video_key=vkey, chunk_index=chunk, file_index=fidx)
+            vfinal = self.root / vrel
+            vfinal.parent.mkdir(parents=True, exist_ok=True)
+            _io.replace_durably(src, vfinal, self.durable)
+            video_cols.update({f"videos/{vkey}/chunk_index": chunk, f"videos/{vkey}/file_index": fidx,
+                               f"videos/{vkey}/from_timestamp": 0.0,
+                               f"videos/{vkey}/to_timestamp": video_duration_s(vfinal)})
         # (c) the journal line (a line past the episodes table is dropped on resume)
         self._journal({"key": ep.key, "episode_index": i, "length": length, "task": ep.task, "data_file": rel})
         # (d) the episode row: rewriting the last episodes file is the commit point
@@ -811,6 +897,7 @@ class DatasetWriter:
             "episode_index": i, "tasks": [ep.task], "length": length,
             "data/chunk_index": chunk, "data/file_index": fidx,
             "dataset_from_index": start, "dataset_to_index": start + length,
+            **video_cols,
             **_stats_row(stats, self._all_specs),
             "meta/episodes/chunk_index": mchunk, "meta/episodes/file_index": mfile,
         }
@@ -863,7 +950,7 @@ class DatasetWriter:
             "fps": self.fps,
             "splits": {"train": f"0:{self._n}"} if self._n else {},
             "data_path": DATA_PATH,
-            "video_path": None,
+            "video_path": VIDEO_PATH if self._video_specs else None,
             "features": lerobot_features(self.specs),
         }
 
@@ -872,8 +959,8 @@ class DatasetWriter:
 
     def _write_stats(self, indent: int | None = None) -> None:
         # compact while writing (json's C encoder), indented as LeRobot's by finalize()
-        _io.atomic_write_json(self.root / STATS_PATH, stats_to_json(self._agg.result()), self.durable,
-                              indent=indent)
+        _io.atomic_write_json(self.root / STATS_PATH, _stats_json(self._agg.result(), self._all_specs),
+                              self.durable, indent=indent)
 
     def _write_tasks(self) -> None:
         """``meta/tasks.parquet`` as pandas writes it (index = task string), with pyarrow alone."""
