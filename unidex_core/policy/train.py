@@ -138,6 +138,10 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     norm = make_normalizer()
     views = [DatasetView(d) for d in opts.datasets]
     _check_frames(views)
+    configure = getattr(family, "configure_for_data", None)
+    if configure is not None and ckpt is None:
+        # optional hook: a policy whose config depends on the data (a native-action policy needs the hand)
+        cfg = configure(cfg, [dict(v.ds.unidex or {}) for v in views])
     train_eps, held_eps, split_notes = _data_frames(opts, views, opts.seed)
     chunks = [ChunkSpec(cfg.chunk_size, stride_for(v.fps, cfg.target_fps, str(v.root)), cfg.chunk_frame,
                         cfg.mask_loss) for v in views]
