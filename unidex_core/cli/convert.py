@@ -69,6 +69,11 @@ _IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing"})
 @click.option("--calibration", "calibration_files", multiple=True, type=click.Path(dir_okay=False),
               help="Calibration file (unidex calibrate); repeatable, one per (hand, side).")
 @click.option("--points", type=click.IntRange(min=0), default=10000, show_default=True, help="Points per frame (0 = no point clouds).")
+@click.option("--images/--no-images", default=False, show_default=True,
+              help="Write the aligned egocentric colour frame as the video feature observation.images.<camera>.")
+@click.option("--image-size", type=click.IntRange(min=16), default=224, show_default=True,
+              help="Side of the square image frames (centre crop, then resize).")
+@click.option("--raw-images", is_flag=True, help="With --images: also the source frame (observation.images.<camera>_raw).")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes (with --executor ray: the CPUs of the local Ray it starts, if none is running).")
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,
@@ -82,8 +87,8 @@ _IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing"})
 @click.option("--report", type=click.Path(dir_okay=False), default=None, help="Write an HTML report here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def convert_cmd(source, hands, input_dir, output, calibration_files, points, workers, executor, resume, overwrite,
-                mano_dir, options, report, as_json, quiet):
+def convert_cmd(source, hands, input_dir, output, calibration_files, points, images, image_size, raw_images, workers,
+                executor, resume, overwrite, mano_dir, options, report, as_json, quiet):
     """Convert a human source into a LeRobot dataset for one or more hands."""
     from unidex_core.calibration import default_calibration_path, find_user_calibrations, load_calibration
     from unidex_core.errors import SpecError
@@ -128,7 +133,7 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, wor
         source=source, hands=tuple(names), input=input_dir, output=output,
         reader_options={**_parse_options(options), **({"mano_dir": mano_dir} if mano_dir else {})},
         calibrations=calibs, calibration_ik={h: d for h, d in ik.items() if d}, calibration_files=files,
-        episode=EpisodeOptions(points=points),
+        episode=EpisodeOptions(points=points, image_size=image_size if images else 0, raw_images=images and raw_images),
         workers=workers, executor=executor, resume=resume, overwrite=overwrite,
     )
     summary = convert(cfg, progress=_progress_printer(not quiet and not as_json and sys.stderr.isatty() or False))

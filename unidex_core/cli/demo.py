@@ -29,8 +29,13 @@ from unidex_core.cli._app import cli
 @click.option("--frames", default=30, show_default=True, help="Frames of the synthetic recording.")
 @click.option("--points", default=4000, show_default=True, help="Points per frame in the point clouds.")
 @click.option("--two-hands", is_flag=True, help="Record both hands.")
+@click.option("--images/--no-images", default=False, show_default=True,
+              help="Write the aligned colour frame as the video feature observation.images.ego.")
+@click.option("--image-size", type=click.IntRange(min=16), default=224, show_default=True,
+              help="Side of the square image frames (centre crop, then resize).")
+@click.option("--raw-images", is_flag=True, help="With --images: also the rendered frame (observation.images.ego_raw).")
 @click.option("--workers", default=1, show_default=True, help="Local worker processes.")
-def demo(out_dir, source, hands, frames, points, two_hands, workers) -> None:
+def demo(out_dir, source, hands, frames, points, two_hands, images, image_size, raw_images, workers) -> None:
     """Convert a synthetic egocentric recording for every installed hand into a LeRobot dataset."""
     import shutil
     from pathlib import Path
@@ -73,7 +78,9 @@ def demo(out_dir, source, hands, frames, points, two_hands, workers) -> None:
     import_object(spec.synthetic, f"synthetic writer of source '{source}'")(rec, out / "input")
     click.echo(f"2/3 converting for {len(names)} hand(s): {', '.join(names)}")
     summary = convert(ConvertConfig(source=source, hands=tuple(names), input=str(out / "input"),
-                                    output=str(out / "dataset"), episode=EpisodeOptions(points=points),
+                                    output=str(out / "dataset"),
+                                    episode=EpisodeOptions(points=points, image_size=image_size if images else 0,
+                                                           raw_images=images and raw_images),
                                     workers=workers))
     print_summary(summary)
     report = write_report(out / "dataset", out / "report.html")

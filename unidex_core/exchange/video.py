@@ -130,6 +130,9 @@ class VideoStreamWriter:
         from unidex_core._optional import require
 
         av = require("av", "video features (--images)")
+        import os
+
+        os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its configuration on stderr at level 3 (info)
         self.path = Path(path)
         self.width, self.height = int(width), int(height)
         self.frames = 0

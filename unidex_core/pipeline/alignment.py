@@ -15,7 +15,17 @@ import numpy as np
 from unidex_core.geometry import invert_transform, transform_points
 from unidex_core.specs import HandSpec
 
-__all__ = ["make_pointcloud_fn", "robot_meshes_in_camera"]
+__all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera"]
+
+
+def image_keys(options) -> tuple[str | None, str | None]:
+    """``(aligned image key, raw image key)`` of :class:`~.episode.EpisodeOptions` (``None``: not written)."""
+    from unidex_core.exchange.video import IMAGE_PREFIX
+
+    if not getattr(options, "image_size", 0):
+        return None, None
+    cam = options.camera
+    return f"{IMAGE_PREFIX}{cam}", (f"{IMAGE_PREFIX}{cam}_raw" if options.raw_images else None)
 
 
 def robot_meshes_in_camera(spec: HandSpec, robot: dict) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -32,6 +42,61 @@ def robot_meshes_in_camera(spec: HandSpec, robot: dict) -> list[tuple[np.ndarray
         verts, faces = posed_vertices(spec, side, {k: T @ v for k, v in poses.items()})
         out.append((verts[0], faces))
     return out
+
+
+def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None, box=None,
+                  stride: int = 1, pointcloud: bool = True) -> Callable:
+    """``(frame, robot) -> {feature: array}``: the point cloud (``options.points > 0`` and
+    ``pointcloud``) and the images (``options.image_size > 0``) of one frame, from one z-buffer merge.
+
+    - ``observation.pointcloud`` ``(N, 6) float32`` (zeros for a frame without depth);
+    - ``observation.images.<camera>`` ``(S, S, 3) uint8``: :func:`unidex_core.pointcloud.image.aligned_image`
+      (a frame without depth: the robot is drawn over the whole scene, no z-test);
+    - ``observation.images.<camera>_raw``: the source frame, cropped and resized the same way.
+    """
+    from unidex_core.pointcloud import align_frame, aligned_image, human_hand_mask, points_from_aligned, to_square
+    from unidex_core.registry import get_registry
+
+    if box is None:
+        box = options.pointcloud_box
+    if box is None:
+        try:
+            box = get_registry().sources.get(source).crop_box
+        except Exception:
+            box = None
+    with_pc = pointcloud and options.points > 0
+    img_key, raw_key = image_keys(options)
+    size = int(getattr(options, "image_size", 0) or 0)
+
+    def fn(frame, robot: dict) -> dict:
+        out: dict = {}
+        depth = frame.depth() if frame.depth is not None else None
+        w, h = frame.image_size
+        if with_pc and depth is None:
+            out["observation.pointcloud"] = np.zeros((options.points, 6), np.float32)
+        if img_key is None and (not with_pc or depth is None):
+            return out
+        rgb_src = frame.rgb() if frame.rgb is not None else None
+        rgb = rgb_src if rgb_src is not None else np.full((h, w, 3), 128, np.uint8)
+        T_cw = invert_transform(frame.T_world_camera)
+        kps = [transform_points(T_cw, frame.hand(s).keypoints[None])[0] for s in ("left", "right")
+               if frame.hand(s).valid]
+        pre = frame.mask() if frame.mask is not None else None
+        mask = human_hand_mask((w, h), frame.K, np.stack(kps) if kps else np.full((1, 21, 3), np.nan),
+                               precomputed=pre, scene_depth=depth, segmenter=segmenter, rgb=rgb)
+        scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
+        aligned = align_frame(scene_depth, rgb, frame.K, human_mask=mask,
+                              robot_meshes=robot_meshes_in_camera(spec, robot))
+        if with_pc and depth is not None:
+            out["observation.pointcloud"] = points_from_aligned(aligned, frame.K, box=box, n_points=options.points,
+                                                                max_depth=options.max_depth, stride=stride, start=0)
+        if img_key is not None:
+            out[img_key] = aligned_image(aligned, frame.K, size)
+            if raw_key is not None:
+                out[raw_key] = to_square(rgb, size)
+        return out
+
+    return fn
 
 
 def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None,

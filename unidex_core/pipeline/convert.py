@@ -269,14 +269,19 @@ def run_task(cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
                             spacing=spacing_warning(rc.stats["source_timestamps"], round(clip.fps) or 1))
         if rc.num_frames == 0:
             return result
-        pc_fn = None
-        if POINTCLOUD in spool_args["features"]:
+        pc_fn = frame_fn = None
+        with_video = any(f.get("dtype") == "video" for f in spool_args["features"].values())
+        if with_video:  # point cloud and images from one z-buffer merge per frame
+            from unidex_core.pipeline.alignment import make_frame_fn
+
+            frame_fn = make_frame_fn(spec, cfg.source, cfg.episode, pointcloud=POINTCLOUD in spool_args["features"])
+        elif POINTCLOUD in spool_args["features"]:
             from unidex_core.pipeline.alignment import make_pointcloud_fn
 
             pc_fn = make_pointcloud_fn(spec, cfg.source, cfg.episode)
         spool = EpisodeSpool(**spool_args, key=task.key)
         try:
-            stream_episode(rc, frames, spool, pc_fn, cfg.episode)
+            stream_episode(rc, frames, spool, pc_fn, cfg.episode, frame_fn=frame_fn)
             result.spooled = spool.finish(rc.task)
         except BaseException:
             spool.abort()
@@ -284,6 +289,51 @@ def run_task(cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
         return result
     except (UnidexError, OSError) as err:
         return TaskResult(task.key, task.hand, error=f"{type(err).__name__}: {err}")
+
+
+def _image_plan(reader, root: str, cfg: ConvertConfig, fps: int) -> tuple[list, dict | None, ConvertConfig]:
+    """The video features, the ``images`` block of ``meta/unidex.json`` and the task config for ``--images``.
+
+    The first frame of each sequence gives its image size and intrinsics; a source without colour
+    images gets no image feature (a problem line says so).
+    """
+    from unidex_core.exchange import video_feature
+    from unidex_core.pipeline.alignment import image_keys
+    from unidex_core.pointcloud.image import ROBOT_ALBEDO, square_crop_box, square_intrinsics
+
+    size = int(cfg.episode.image_size)
+    camera = str(getattr(reader, "camera_name", None) or cfg.episode.camera)
+    intr: dict[str, dict] = {}
+    for seq in reader.sequences(root):
+        for clip in reader.clips(seq):
+            first = next(iter(clip.frames()), None)
+            if first is None or first.rgb is None:
+                continue
+            w, h = (int(v) for v in first.image_size)
+            intr[seq.id] = {"source_size": [w, h], "crop": list(square_crop_box(w, h)),
+                            "K_source": np.asarray(first.K, dtype=float).round(9).tolist(),
+                            "K": square_intrinsics(first.K, w, h, size).round(9).tolist()}
+            break
+    if not intr:
+        return [], None, replace(cfg, episode=replace(cfg.episode, image_size=0, raw_images=False))
+    task_cfg = replace(cfg, episode=replace(cfg.episode, camera=camera))
+    keys = [k for k in image_keys(task_cfg.episode) if k]
+    features = [video_feature(k, size, size, fps) for k in keys]
+    ks = {json.dumps(v["K"]) for v in intr.values()}
+    block = {
+        "camera": camera, "features": keys, "size": [size, size],
+        "content": {keys[0]: "after visual alignment: human hand removed (nearest-pixel fill), robot hand "
+                             "z-merged with the scene depth and Lambert-shaded (head light)",
+                    **({keys[1]: "the source frame"} if len(keys) > 1 else {})},
+        "square": "centre crop to the largest square, then area-average resize to size x size "
+                  "(no padding, no stretching)",
+        "robot_albedo": list(ROBOT_ALBEDO),
+        "K": json.loads(next(iter(ks))) if len(ks) == 1 else "per sequence (images.intrinsics.<id>.K)",
+        "intrinsics": intr,
+        "codec": features[0].info["video.codec"],
+        "files": "one mp4 per episode per feature",
+    }
+    return features, block, task_cfg
 
 
 def _worker_init() -> None:
@@ -438,6 +488,13 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
     with_pc = cfg.episode.points > 0 and plan.has_depth
     features = faas_features(pointcloud_points=cfg.episode.points if with_pc else None, camera_pose=True)
     task_cfg = cfg if with_pc or cfg.episode.points == 0 else replace(cfg, episode=replace(cfg.episode, points=0))
+    images_meta = None
+    if cfg.episode.image_size > 0:
+        video_features, images_meta, task_cfg = _image_plan(reader, cfg.input, task_cfg, fps)
+        features += video_features
+        if images_meta is None:
+            summary.problems.append(f"warning: --images: the {cfg.source} reader gives no colour images here; "
+                                    f"no image feature is written")
     info_extra = {
         "unidex_version": __version__,
         "source": cfg.source,
@@ -461,6 +518,8 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         # what each source reader knows of its sequences (subject, task ids, capture settings ...)
         "sequences": plan.sequence_meta,
     }
+    if images_meta is not None:
+        info_extra["images"] = images_meta
     info_extra = json.loads(json.dumps(info_extra, default=str))  # tuples -> lists, as stored: resume compares them
     writer = DatasetWriter(cfg.output, fps=fps, features=features, robot_type="+".join(cfg.hands),
                            info_extra=info_extra, resume=cfg.resume, overwrite=cfg.overwrite)

@@ -65,6 +65,12 @@ class EpisodeOptions:
     seed: int = 0
     batch_frames: int = 16
     """Frames per batch handed to the episode sink (point clouds of one batch are in memory at once)."""
+    image_size: int = 0
+    """Side of the square ``observation.images.<camera>`` frames (0 = no images; ``--images`` gives 224)."""
+    raw_images: bool = False
+    """Also write the source frame as ``observation.images.<camera>_raw`` (needs ``image_size``)."""
+    camera: str = "ego"
+    """The camera name in the image feature keys (the reader's ``camera_name``, default ``ego``)."""
 
 
 @dataclass
@@ -268,10 +274,12 @@ def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, 
 
 
 def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callable | None = None,
-                   options: EpisodeOptions = EpisodeOptions()) -> int:
+                   options: EpisodeOptions = EpisodeOptions(), frame_fn: Callable | None = None) -> int:
     """Write the kept frames of ``rc`` into ``sink`` (``add_frames``), point clouds computed per batch.
 
     ``frames`` is the clip's frame list (lazy images: each batch loads only its own depth/RGB).
+    ``frame_fn(frame, robot) -> {feature: array}`` adds per-frame features (point cloud, images:
+    :func:`~unidex_core.pipeline.alignment.make_frame_fn`), in place of ``pointcloud_fn``.
     Returns the number of frames written. The caller finishes/commits the sink.
     """
     with_pc = pointcloud_fn is not None and options.points > 0
@@ -281,6 +289,10 @@ def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callab
         batch = {k: v[lo:hi] for k, v in rc.frames.items()}
         if with_pc:
             batch["observation.pointcloud"] = _clouds(rc, frames, pointcloud_fn, lo, hi, options.points)
+        if frame_fn is not None:
+            per = [frame_fn(frames[int(rc.kept[t])], rc.robot_at(t)) for t in range(lo, hi)]
+            for k in per[0] if per else ():
+                batch[k] = np.stack([p[k] for p in per])
         sink.add_frames(batch)
     return rc.num_frames
 

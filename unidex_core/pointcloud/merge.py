@@ -47,7 +47,8 @@ def _valid_depth(d: np.ndarray) -> np.ndarray:
     return np.isfinite(d) & (d > 0)
 
 
-def merge_depth(scene_depth, scene_rgb, human_mask, robot_depth, robot_color=ROBOT_COLOR):
+def merge_depth(scene_depth, scene_rgb, human_mask, robot_depth, robot_color=ROBOT_COLOR, *,
+                return_robot_mask: bool = False):
     """Scene with the human hand removed and the robot hand z-merged in.
 
     Args:
@@ -61,6 +62,7 @@ def merge_depth(scene_depth, scene_rgb, human_mask, robot_depth, robot_color=ROB
     Returns:
         ``(depth (H, W) float32 with 0 = empty, rgb (H, W, 3) uint8)``. Masked pixels without
         robot have depth 0 and rgb 0; robot pixels have the robot depth and ``robot_color``.
+        With ``return_robot_mask``, also the ``(H, W) bool`` pixels the robot took.
     """
     depth = np.asarray(scene_depth, dtype=np.float32)
     rgb = np.asarray(scene_rgb)
@@ -87,6 +89,10 @@ def merge_depth(scene_depth, scene_rgb, human_mask, robot_depth, robot_color=ROB
         robot = _valid_depth(rd) & ((out_d == 0) | (rd < out_d))
         out_d[robot] = rd[robot]
         out_rgb[robot] = color.astype(np.uint8)
+    else:
+        robot = np.zeros(hw, dtype=bool)
+    if return_robot_mask:
+        return out_d, out_rgb, robot
     return out_d, out_rgb
 
 

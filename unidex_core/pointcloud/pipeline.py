@@ -32,7 +32,7 @@ from unidex_core.pointcloud.merge import (
 )
 from unidex_core.pointcloud.render import concat_meshes, render_depth
 
-__all__ = ["scene_point_cloud", "robot_depth_image"]
+__all__ = ["scene_point_cloud", "robot_depth_image", "align_frame"]
 
 
 def robot_depth_image(robot_meshes: Sequence[tuple[np.ndarray, np.ndarray]], K, size: tuple[int, int]) -> np.ndarray | None:
@@ -42,6 +42,46 @@ def robot_depth_image(robot_meshes: Sequence[tuple[np.ndarray, np.ndarray]], K, 
         return None
     V, F = concat_meshes(meshes)
     return render_depth(V, F, K, size)
+
+
+def align_frame(depth, rgb, K, *, human_mask=None, robot_meshes=(), robot_depth=None,
+                robot_color=ROBOT_COLOR) -> dict:
+    """The z-buffer merge of one frame, shared by the point cloud and the image
+    (:func:`unidex_core.pointcloud.image.aligned_image`).
+
+    Returns ``{"depth": merged (H, W) float32 (0 = empty), "rgb": merged (H, W, 3) uint8 (robot
+    pixels ``robot_color``, removed human pixels 0), "robot_depth": (H, W) float32 (inf = no robot),
+    "robot_mask": (H, W) bool (pixels the robot took), "human_mask": the mask given}``.
+    """
+    d = np.asarray(depth)
+    if d.ndim != 2:
+        raise InputError(f"align_frame: depth must be (H, W), got {d.shape}")
+    h, w = d.shape
+    rd = robot_depth_image(robot_meshes, K, (w, h)) if robot_meshes else None
+    if robot_depth is not None:
+        given = np.asarray(robot_depth, dtype=np.float32)
+        given = np.where(np.isfinite(given) & (given > 0), given, np.float32(np.inf))
+        rd = given if rd is None else np.minimum(rd, given)
+    merged_d, merged_rgb, robot = merge_depth(d, rgb, human_mask, rd, robot_color, return_robot_mask=True)
+    if rd is None:
+        rd = np.full((h, w), np.inf, np.float32)
+    hm = None if human_mask is None else np.asarray(human_mask, dtype=bool)
+    return {"depth": merged_d, "rgb": merged_rgb, "robot_depth": rd, "robot_mask": robot, "human_mask": hm}
+
+
+def points_from_aligned(aligned: dict, K, *, T_out_camera=None, box=None, n_points: int = 10_000,
+                        max_depth: float | None = MAX_DEPTH_M, stride: int = 1, rng=None, start: int = 0,
+                        backend: str = "auto", return_count: bool = False):
+    """The rest of :func:`scene_point_cloud` after :func:`align_frame`: back-project, frame, crop, FPS."""
+    pts = backproject(aligned["depth"], aligned["rgb"], K, max_depth, stride=stride)
+    if T_out_camera is not None:
+        pts = transform(pts, T_out_camera)
+    if box is not None:
+        lo, hi = box
+        pts = crop_box(pts, lo, hi)
+    out, n_real = farthest_point_sample(pts, n_points, start=start, rng=rng, backend=backend)
+    out = np.ascontiguousarray(out, dtype=np.float32)
+    return (out, n_real) if return_count else out
 
 
 def scene_point_cloud(
@@ -87,22 +127,10 @@ def scene_point_cloud(
         ``(N, 6) float32`` xyz metres in the output frame + rgb in [0, 1]; with ``return_count``,
         ``(points, n_real)``. A frame without any valid point gives zeros and ``n_real = 0``.
     """
-    d = np.asarray(depth)
-    if d.ndim != 2:
-        raise InputError(f"scene_point_cloud: depth must be (H, W), got {d.shape}")
-    h, w = d.shape
-    rd = robot_depth_image(robot_meshes, K, (w, h)) if robot_meshes else None
-    if robot_depth is not None:
-        given = np.asarray(robot_depth, dtype=np.float32)
-        given = np.where(np.isfinite(given) & (given > 0), given, np.float32(np.inf))
-        rd = given if rd is None else np.minimum(rd, given)
-    merged_d, merged_rgb = merge_depth(d, rgb, human_mask, rd, robot_color)
-    pts = backproject(merged_d, merged_rgb, K, max_depth, stride=stride)
-    if T_out_camera is not None:
-        pts = transform(pts, T_out_camera)
-    if box is not None:
-        lo, hi = box
-        pts = crop_box(pts, lo, hi)
-    out, n_real = farthest_point_sample(pts, n_points, start=start, rng=rng, backend=backend)
-    out = np.ascontiguousarray(out, dtype=np.float32)
-    return (out, n_real) if return_count else out
+    if np.ndim(depth) != 2:
+        raise InputError(f"scene_point_cloud: depth must be (H, W), got {np.shape(depth)}")
+    aligned = align_frame(depth, rgb, K, human_mask=human_mask, robot_meshes=robot_meshes,
+                          robot_depth=robot_depth, robot_color=robot_color)
+    return points_from_aligned(aligned, K, T_out_camera=T_out_camera, box=box, n_points=n_points,
+                               max_depth=max_depth, stride=stride, rng=rng, start=start, backend=backend,
+                               return_count=return_count)
