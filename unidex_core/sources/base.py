@@ -360,13 +360,22 @@ class BaseSourceReader:
         except KeyError:  # not kept (or pushed out meanwhile by another thread)
             pass
         value = parse(seq)
+        self.keep_parsed(seq, value)
+        return value
+
+    def keep_parsed(self, seq: Sequence, value: Any) -> None:
+        """Put ``value`` in the :meth:`per_sequence` cache for ``seq`` (as the most recent entry).
+
+        For what a reader learns of a sequence before it is asked for it (e.g. while listing
+        sequences), so that too stays within :attr:`parse_cache_size`.
+        """
+        key = Path(seq.path)
         size = max(int(self.parse_cache_size), 0)
         if size:
             self._parsed[key] = value
             self._parsed.move_to_end(key)
         while len(self._parsed) > size:
             self._parsed.popitem(last=False)
-        return value
 
     # -- to implement ---------------------------------------------------------------------------
     def can_read(self, root: str | Path) -> bool:  # pragma: no cover - abstract

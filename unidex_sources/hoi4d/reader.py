@@ -176,7 +176,6 @@ class Hoi4dReader(BaseSourceReader):
         if self.clip_mode not in CLIP_MODES:
             raise InputError(f"source 'hoi4d': option clips='{self.clip_mode}' is not valid; "
                              f"valid: {', '.join(CLIP_MODES)}")
-        self._files: dict[str, _SeqFiles] = {}
 
     # -- protocol ---------------------------------------------------------------------------------
     def can_read(self, root: str | Path) -> bool:
@@ -201,7 +200,6 @@ class Hoi4dReader(BaseSourceReader):
                 sid = self.relative_id(root, main)
             except ValueError:  # a hand-pose-only sequence next to the input folder
                 sid = "/".join(key)
-            self._files[sid] = files
             c, t = int(key[2][1:]), int(key[6][1:])
             meta = {
                 "key": "/".join(key), "camera": key[0], "human": key[1], "category": key[2], "instance": key[3],
@@ -210,7 +208,9 @@ class Hoi4dReader(BaseSourceReader):
                 "world_frame": "3Dseg reconstruction" if files.trajectory else "camera (no 3Dseg/output.log)",
                 "root": str(root),
             }
-            seqs.append(Sequence(sid, main, NAME, files.num_frames or None, self._fps(files)[0], meta))
+            seq = Sequence(sid, main, NAME, files.num_frames or None, self._fps(files)[0], meta)
+            self.keep_parsed(seq, files)  # bounded like every parsed sequence (parse_cache_size)
+            seqs.append(seq)
         return seqs
 
     def sequence_clips(self, seq: Sequence) -> Iterator[Clip]:
@@ -285,11 +285,18 @@ class Hoi4dReader(BaseSourceReader):
 
     # -- files --------------------------------------------------------------------------------------
     def _seq_files(self, seq: Sequence) -> _SeqFiles:
-        if seq.id not in self._files and "root" in seq.meta:  # e.g. a Sequence sent to another process
-            self.find_sequences(Path(seq.meta["root"]))
-        if seq.id not in self._files:
+        """The sequence's files and parsed arrays, kept for the ``parse_cache_size`` sequences used last."""
+        return self.per_sequence(seq, self._relocate)
+
+    def _relocate(self, seq: Sequence) -> _SeqFiles:
+        """Find one sequence's files again (pushed out of the cache, or a Sequence sent to another process)."""
+        meta = seq.meta or {}
+        if "root" not in meta or "key" not in meta:
             raise InputError(f"hoi4d: unknown sequence '{seq.id}'; list it with sequences(root) first")
-        return self._files[seq.id]
+        layout = _Layout.find(Path(meta["root"]))
+        key = tuple(str(meta["key"]).split("/"))
+        folders = [tree.joinpath(*key) for tree in layout.data_trees if tree.joinpath(*key).is_dir()]
+        return self._locate(layout, key, folders)
 
     def _locate(self, layout: _Layout, key: tuple[str, ...], folders: list[Path]) -> _SeqFiles:
         def first(rel: str) -> Path | None:

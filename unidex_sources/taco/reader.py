@@ -146,7 +146,6 @@ class TacoReader(BaseSourceReader):
     def __init__(self, **options: Any) -> None:
         super().__init__(**options)
         self.mano_dir = resolve_mano_dir(self.config.get("mano_dir"))  # fails early, saying where to get MANO
-        self._files: dict[str, _SeqFiles] = {}
 
     # -- protocol ---------------------------------------------------------------------------------
     def can_read(self, root: str | Path) -> bool:
@@ -160,22 +159,27 @@ class TacoReader(BaseSourceReader):
                     keys.setdefault((trip.name, seq.name), {})[tree] = seq
         out = []
         for (trip, name), dirs in keys.items():
-            rgb_dir = dirs.get("rgb")
-            depth_dir = dirs.get("depth")
-            files = _SeqFiles(
-                trip, name, dict(dirs),
-                numbered_files(rgb_dir / "colorframes", ("jpg", "png")) if rgb_dir else {},
-                numbered_files(depth_dir / "depthframes", ("png",)) if depth_dir else {},
-            )
+            files = self._list_files(trip, name, dirs)
             main = next(dirs[t] for t in ("hands", "camera", "rgb", "depth") if t in dirs)
             sid = self.relative_id(root, main)
-            self._files[sid] = files
             action = parse_triplet(trip)
             meta = {"triplet": trip, "session": name, "root": str(root),
                     **({"action": action[0], "tool": action[1], "target": action[2]} if action else {})}
             n = self._num_frames(files, quiet=True)
-            out.append(Sequence(sid, main, NAME, n, self._video(files)[0], meta))
+            seq = Sequence(sid, main, NAME, n, self._video(files)[0], meta)
+            self.keep_parsed(seq, files)  # bounded like every parsed sequence (parse_cache_size)
+            out.append(seq)
         return out
+
+    @staticmethod
+    def _list_files(trip: str, name: str, dirs: dict[str, Path]) -> _SeqFiles:
+        rgb_dir = dirs.get("rgb")
+        depth_dir = dirs.get("depth")
+        return _SeqFiles(
+            trip, name, dict(dirs),
+            numbered_files(rgb_dir / "colorframes", ("jpg", "png")) if rgb_dir else {},
+            numbered_files(depth_dir / "depthframes", ("png",)) if depth_dir else {},
+        )
 
     def sequence_clips(self, seq: Sequence) -> Iterator[Clip]:
         files = self._seq_files(seq)
@@ -227,11 +231,20 @@ class TacoReader(BaseSourceReader):
 
     # -- files --------------------------------------------------------------------------------------
     def _seq_files(self, seq: Sequence) -> _SeqFiles:
-        if seq.id not in self._files and "root" in seq.meta:
-            self.find_sequences(Path(seq.meta["root"]))
-        if seq.id not in self._files:
+        """The sequence's files and parsed arrays, kept for the ``parse_cache_size`` sequences used last."""
+        return self.per_sequence(seq, self._locate)
+
+    def _locate(self, seq: Sequence) -> _SeqFiles:
+        """List one sequence's files again (it was pushed out of the cache, or comes from another process)."""
+        meta = seq.meta or {}
+        if not {"root", "triplet", "session"} <= set(meta):
             raise InputError(f"taco: unknown sequence '{seq.id}'; list it with sequences(root) first")
-        return self._files[seq.id]
+        root, trip, name = Path(meta["root"]), str(meta["triplet"]), str(meta["session"])
+        dirs = {tree: root / folder / trip / name for tree, folder in TREES.items()
+                if (root / folder / trip / name).is_dir()}
+        if not dirs:
+            raise InputError(f"taco: sequence '{seq.id}' is no longer under {root}")
+        return self._list_files(trip, name, dirs)
 
     def _extrinsics(self, files: _SeqFiles) -> np.ndarray:
         """``(n, 4, 4)`` world -> camera, validated."""
