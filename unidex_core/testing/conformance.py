@@ -103,9 +103,77 @@ def check_source(spec: SourceSpec) -> dict:
     return {"source": spec.name}
 
 
-def check_policy(spec: PolicySpec) -> dict:
-    """Check a policy spec: its factory imports and is callable."""
-    factory = spec.load()
-    if not callable(factory):
-        raise AssertionError(f"policy '{spec.name}': factory {spec.factory} is not callable")
-    return {"policy": spec.name}
+def check_policy(spec: PolicySpec, build_presets: tuple[str, ...] = ("tiny",), batch_size: int = 2,
+                 points: int = 256, hand: str = "inspire") -> dict:
+    """Check a policy plugin against the contract (:mod:`unidex_core.policy.contract`).
+
+    The family loads and has ``make_config``/``config_from_dict``/``build``; every listed preset exists in
+    the spec; for each preset in ``build_presets`` the built model's parameter count equals the spec's, a
+    config survives ``to_dict``/``config_from_dict``, the loss of a synthetic prepared batch is finite and
+    has gradients, and ``predict_chunk`` returns ``(B, chunk_size, 82)`` finite values. A config with a
+    ``hand`` field (policies that act in a hand's native joints) gets ``hand``.
+    """
+    import torch
+
+    from unidex_core import faas
+    from unidex_core.policy.train import make_normalizer
+
+    problems = []
+    family = spec.load()
+    for attr in ("make_config", "config_from_dict", "build"):
+        if not callable(getattr(family, attr, None)):
+            problems.append(f"factory {spec.factory} has no callable '{attr}'")
+    if not spec.presets:
+        problems.append("the spec lists no presets")
+    if problems:
+        raise AssertionError(f"policy '{spec.name}' does not conform:\n  " + "\n  ".join(problems))
+    results = {}
+    for name in build_presets:
+        preset = spec.preset(name)
+        cfg = family.make_config(name)
+        if hasattr(cfg, "hand") and getattr(cfg, "hand") is None:
+            cfg = family.make_config(name, hand=hand)
+        again = family.config_from_dict(cfg.to_dict())
+        if again.to_dict() != cfg.to_dict():
+            problems.append(f"preset '{name}': config_from_dict(to_dict()) changes the config")
+        torch.manual_seed(0)
+        model = family.build(cfg, make_normalizer())
+        n = sum(p.numel() for p in model.parameters())
+        if n != preset.parameters:
+            problems.append(f"preset '{name}': the built model has {n:,} parameters, the spec says {preset.parameters:,}")
+        h = int(cfg.chunk_size)
+        batch = _policy_batch(hand, batch_size, h, points)
+        loss = model.loss(batch, generator=torch.Generator().manual_seed(1))
+        if not torch.isfinite(loss):
+            problems.append(f"preset '{name}': loss is {float(loss)}")
+        loss.backward()
+        if not any(p.grad is not None and p.grad.abs().sum() > 0 for p in model.parameters()):
+            problems.append(f"preset '{name}': the loss has no gradient")
+        with torch.no_grad():
+            out = model.predict_chunk(batch, generator=torch.Generator().manual_seed(2))
+        if tuple(out.shape) != (batch_size, h, faas.DIM) or not torch.isfinite(out).all():
+            problems.append(f"preset '{name}': predict_chunk gave {tuple(out.shape)} (expected {(batch_size, h, faas.DIM)})")
+        results[name] = n
+    if problems:
+        raise AssertionError(f"policy '{spec.name}' does not conform:\n  " + "\n  ".join(problems))
+    return {"policy": spec.name, "parameters": results}
+
+
+def _policy_batch(hand: str, batch_size: int, horizon: int, points: int) -> dict:
+    """A prepared batch (:func:`unidex_core.policy.batch.prepare_batch`) of a smooth trajectory of ``hand``."""
+    import numpy as np
+    import torch
+
+    from unidex_core.policy.batch import ChunkSpec, TorchNormalizer, prepare_batch
+    from unidex_core.policy.train import make_normalizer
+    from unidex_core.registry import get_hand
+    from unidex_core.testing.policy_data import episode_arrays
+
+    ep = episode_arrays(get_hand(hand), batch_size + horizon, seed=0, points=points)
+    idx = np.arange(batch_size)
+    raw = {k: torch.as_tensor(ep[k][idx]) for k in
+           ("observation.state", "observation.faas_mask", "observation.T_world_camera", "observation.pointcloud")}
+    raw["action"] = torch.as_tensor(np.stack([ep["action"][i:i + horizon] for i in idx]))
+    raw["action_is_pad"] = torch.zeros(batch_size, horizon, dtype=torch.bool)
+    raw["task"] = [f"Use {hand.capitalize()} hands to grab the mug."] * batch_size
+    return prepare_batch(raw, TorchNormalizer(make_normalizer()), ChunkSpec(horizon))
