@@ -163,14 +163,17 @@ def run_cli(*args, env=None, timeout=300, **kw) -> subprocess.CompletedProcess:
 
 
 def assert_same_datasets(a: Path, b: Path) -> None:
-    """The same episodes (keys, order, tasks) with identical arrays."""
+    """The same episodes (keys, order, tasks) with identical arrays, and byte-identical videos."""
     from unidex_core.exchange import load_dataset
 
     da, db = load_dataset(a), load_dataset(b)
     assert da.keys == db.keys
     assert da.tasks == db.tasks
+    assert da.video_keys == db.video_keys
     for i in range(da.num_episodes):
         ea, eb = da.episode(i), db.episode(i)
         assert ea.keys() == eb.keys()
         for k in ea:
             np.testing.assert_array_equal(ea[k], eb[k], err_msg=f"episode {i} {k}")
+        for k in da.video_keys:
+            assert da.video_file(i, k).read_bytes() == db.video_file(i, k).read_bytes(), f"episode {i} {k}"

@@ -83,14 +83,17 @@ def _journal_lines(out: Path) -> int:
         return 0
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_kill_9_then_resume_equals_uninterrupted(tmp_path, installed, workers):
+@pytest.mark.parametrize("workers,images", [(1, False), (2, False), (1, True)],
+                         ids=["workers1", "workers2", "workers1-images"])
+def test_kill_9_then_resume_equals_uninterrupted(tmp_path, installed, workers, images):
     from unidex_core.exchange import load_dataset
 
+    if images:
+        pytest.importorskip("av")
     inp = write_synthetic_h2o(tmp_path / "in", sequences=6, frames=8, size=(64, 48))
     env = {"UNIDEX_CALIBRATION_DIR": os.environ["UNIDEX_CALIBRATION_DIR"], "OMP_NUM_THREADS": "1"}
     args = ["convert", "--source", "h2o", "--hand", ",".join(HANDS), "--input", inp, "--points", POINTS,
-            "--workers", workers, "--quiet"]
+            "--workers", workers, "--quiet", *(["--images", "--raw-images", "--image-size", "64"] if images else [])]
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-c", "from unidex_core.cli import main; main()",
                              *map(str, args), "--output", str(out)], env={**os.environ, **env},
@@ -111,11 +114,14 @@ def test_kill_9_then_resume_equals_uninterrupted(tmp_path, installed, workers):
     assert not ds.complete and 2 <= ds.num_episodes < 12  # (the 3rd journal line may precede its commit point)
     # leftovers of the step that was cut short are allowed (an orphan data file, a temp file, info.json
     # totals one commit behind the episodes table): --resume removes or rebuilds them
-    allowed = ("orphan data file", "temp files left", "meta/unidex.json: the dataset is not finalized",
+    allowed = ("orphan data file", "orphan video file", "temp files left", "meta/unidex.json: the dataset is not finalized",
                "info.total_episodes=", "info.total_frames=")
     assert [p for p in ds.validate() if not p.startswith(allowed)] == []
     for i in range(ds.num_episodes):
         assert len(ds.episode(i)["observation.pointcloud"]) == 8
+        for key in ds.video_keys:  # every claimed video is complete
+            assert ds.episode_video(i, key).shape == (8, 64, 64, 3)
+    assert ds.video_keys == (["observation.images.ego", "observation.images.ego_raw"] if images else [])
     refused = run_cli(*args, "--output", out, env=env)
     assert refused.returncode != 0 and "already holds a dataset" in refused.stderr + refused.stdout
     resumed = run_cli(*args, "--output", out, "--resume", "--json", env=env)
@@ -127,3 +133,4 @@ def test_kill_9_then_resume_equals_uninterrupted(tmp_path, installed, workers):
     assert load_dataset(out).complete
     assert_same_datasets(tmp_path / "clean", out)
     assert not list(out.rglob("*.tmp*")) and not (out / ".unidex-spool").exists()
+    assert load_dataset(out).validate() == []

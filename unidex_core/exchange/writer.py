@@ -432,12 +432,14 @@ def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[
 
 
 def _stats_json(stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[str, FeatureSpec]) -> dict:
-    """``meta/stats.json``: video stats reshaped to (3, 1, 1) as lerobot stores them."""
+    """``meta/stats.json``: every statistic but ``count`` as float64 (as lerobot 0.6 writes them: its
+    normaliser computes ``max - min``, which fails on bool tensors), video stats shaped (3, 1, 1)."""
     out = {}
     for name, st in stats.items():
         spec = specs.get(name)
+        st = {k: (np.asarray(v, dtype=np.float64) if k != "count" else v) for k, v in st.items()}
         if spec is not None and spec.is_video:
-            st = {k: (np.asarray(v).reshape(spec.stats_shape) if k != "count" else v) for k, v in st.items()}
+            st = {k: (v.reshape(spec.stats_shape) if k != "count" else v) for k, v in st.items()}
         out[name] = st
     return stats_to_json(out)
 

@@ -15,7 +15,7 @@ point cloud is built from (human hand out, robot hand in where it is nearer):
 
 Square output (:func:`square_crop_box`, :func:`square_intrinsics`): the largest centred square is
 cropped (no padding, no stretching: pixels stay square and the focal lengths equal), then resized
-to ``size x size`` with area averaging (PIL ``BOX``). A 640x480 frame loses 80 columns on each side.
+to ``size x size`` with exact area averaging (fractional pixel coverage). A 640x480 frame loses 80 columns on each side.
 The intrinsics of the result follow from the crop offset and the scale, with pixel centres at
 integer coordinates: ``f' = f * s``, ``c' = (c - offset + 0.5) * s - 0.5``.
 """
@@ -122,10 +122,25 @@ def square_intrinsics(K, width: int, height: int, size: int) -> np.ndarray:
     return out
 
 
+_AREA_CACHE: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _area_matrix(n_in: int, n_out: int) -> np.ndarray:
+    """``(n_out, n_in)`` weights of an exact area resample: output pixel ``i`` averages the input
+    interval ``[i, i + 1) * n_in / n_out`` with fractional coverage at its ends (so the pixel-centre
+    mapping ``c' = (c + 0.5) * s - 0.5`` holds exactly; PIL's ``BOX`` rounds the ends to whole pixels)."""
+    key = (n_in, n_out)
+    if key not in _AREA_CACHE:
+        edges = np.arange(n_out + 1) * (n_in / n_out)
+        lo, hi = edges[:-1, None], edges[1:, None]
+        j = np.arange(n_in)[None, :]
+        overlap = np.clip(np.minimum(hi, j + 1) - np.maximum(lo, j), 0.0, None)
+        _AREA_CACHE[key] = overlap / overlap.sum(axis=1, keepdims=True)
+    return _AREA_CACHE[key]
+
+
 def to_square(rgb: np.ndarray, size: int) -> np.ndarray:
     """Centre-crop ``rgb`` ``(H, W, 3) uint8`` to a square and resize it to ``(size, size, 3)`` (area average)."""
-    from PIL import Image
-
     img = np.asarray(rgb)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise InputError(f"to_square: expected an (H, W, 3) uint8 image, got {img.shape} {img.dtype}")
@@ -134,7 +149,9 @@ def to_square(rgb: np.ndarray, size: int) -> np.ndarray:
     crop = img[y0:y0 + side, x0:x0 + side]
     if side == size:
         return np.ascontiguousarray(crop)
-    return np.asarray(Image.fromarray(np.ascontiguousarray(crop)).resize((size, size), Image.Resampling.BOX))
+    A = _area_matrix(side, int(size)).astype(np.float32)
+    out = np.einsum("ij,jkc,lk->ilc", A, crop.astype(np.float32), A, optimize=True)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
 def aligned_image(aligned: dict, K, size: int, *, albedo=ROBOT_ALBEDO) -> np.ndarray:
