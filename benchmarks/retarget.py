@@ -11,7 +11,7 @@ Methods:
 * ``ours``: :class:`~unidex_core.retarget.SequenceRetargeter` with the default
   :class:`~unidex_core.retarget.RetargetConfig` (``ours-frame``: the stateless per-frame
   :meth:`Retargeter.solve` on the same batch; ``ours-raw``: the sequence pass with
-  ``smoothing=0``, which fits the noisy targets, noise included);
+  ``smoothing_s=0``, which fits the noisy targets, noise included);
 * ``pybullet``: ``calculateInverseKinematics2`` with the official UniDex settings (1000 iterations,
   residual 1e-3, damping 0.1, warm start from the previous frame, clip afterwards; hands with mimic
   joints use the official loop: 50 outer x 5 inner iterations, slaves overwritten, best kept);
@@ -450,7 +450,7 @@ def main(argv=None) -> int:
     runners = {
         "ours": lambda s, p, r: run_ours(s, p, r),
         "ours-frame": lambda s, p, r: run_ours(s, p, r, per_frame=True),
-        "ours-raw": lambda s, p, r: run_ours(s, p, r, smoothing=0.0),
+        "ours-raw": lambda s, p, r: run_ours(s, p, r, smoothing_s=0.0),
         "pybullet": run_pybullet,
         "dex": run_dex,
     }

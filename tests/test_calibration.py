@@ -74,6 +74,55 @@ def test_calibration_file_round_trip_and_rejections(tmp_path):
         load_calibration(tmp_path / "o.json")
 
 
+def _v1_file(path, **extra):
+    """A calibration file as version 1 wrote it: smoothing in frames, no fps."""
+    data = {"format": "unidex-calibration", "version": 1, "source": "h2o", "hand": "inspire", "side": "right",
+            "offset": {"xyz": [0.01, 0.0, 0.0], "rpy": [0.0, 0.1, 0.0]},
+            "ik": {"w_rest": 2e-6, "smoothing": 3.0}, "library_version": "0.1.0", "frames": ["s/000:0-7"],
+            "residual_before_mm": 4.0, "residual_after_mm": 2.0, "method": "auto", **extra}
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_old_frame_based_calibration_file_converts_on_read(tmp_path):
+    from unidex_core.calibration import VERSION
+
+    assert VERSION == 2
+    with pytest.warns(UserWarning, match="no fps: assuming 30 fps"):
+        cal = load_calibration(_v1_file(tmp_path / "v1.json"), hand="inspire", side="right", source="h2o")
+    assert cal.version == 2 and cal.ik == {"w_rest": 2e-6, "smoothing_s": pytest.approx(3.0 / 30)}
+    assert cal.fps is None and cal.offset.xyz == (0.01, 0.0, 0.0) and cal.method == "auto"
+    # a frame rate in the file is used (no warning)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cal60 = load_calibration(_v1_file(tmp_path / "v1_60.json", fps=60))
+    assert cal60.ik["smoothing_s"] == pytest.approx(3.0 / 60) and cal60.fps == 60
+    # saved again it is a version 2 file in seconds, read without conversion
+    p = save_calibration(cal, tmp_path / "v2.json")
+    data = json.loads(p.read_text())
+    assert data["version"] == 2 and data["ik"]["smoothing_s"] == pytest.approx(0.1) and "smoothing" not in data["ik"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_calibration(p) == cal
+    # a smoothing that is not a number is an error naming the field
+    bad = json.loads(_v1_file(tmp_path / "b.json").read_text())
+    bad["ik"]["smoothing"] = "three"
+    (tmp_path / "b.json").write_text(json.dumps(bad))
+    with pytest.raises(SpecError, match="ik.smoothing"), pytest.warns(UserWarning):
+        load_calibration(tmp_path / "b.json")
+
+
+def test_old_calibration_file_smoothing_reaches_the_retargeter(registry, tmp_path):
+    from unidex_core.retarget import RetargetConfig
+
+    with pytest.warns(UserWarning, match="assuming 30 fps"):
+        cal = load_calibration(_v1_file(tmp_path / "v1.json"))
+    cfg = RetargetConfig(hand=registry.hands.get("inspire"), side="right", **cal.ik)
+    assert cfg.smoothing_frames(30) == pytest.approx(3.0) and cfg.smoothing_frames(60) == pytest.approx(6.0)
+
+
 def test_session_resolves_through_retargeter_and_auto_lowers_residual(registry, h2o_root, tmp_path):
     s = _session(registry, h2o_root)
     r0 = s.mean_residual_mm()
@@ -86,6 +135,7 @@ def test_session_resolves_through_retargeter_and_auto_lowers_residual(registry, 
     p = s.save(tmp_path / "auto.json")
     cal = load_calibration(p, hand="inspire", side="right", source="h2o")
     assert cal.method == "auto" and cal.residual_after_mm < cal.residual_before_mm
+    assert cal.fps == pytest.approx(30.0)  # the clip's frame rate, for what ik settings mean in time
     assert cal.frames == ["subject1/h1/0/000:0-7"] or cal.frames[0].endswith(":0-7")
     verts, faces = s.robot_mesh(0)
     assert verts.shape[1] == 3 and faces.shape[1] == 3 and np.isfinite(verts).all()

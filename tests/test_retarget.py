@@ -218,7 +218,7 @@ def test_sequence_in_pieces_keeps_the_last_solution(example_spec):
 def test_smoothing_option_reduces_jitter_and_respects_limits(example_spec):
     from unidex_core.retarget import SequenceRetargeter
 
-    rt, rt_s = build(example_spec, smoothing=0.0), build(example_spec, smoothing=2.0)
+    rt, rt_s = build(example_spec, smoothing_s=0.0), build(example_spec, smoothing_s=2 / 30)
     _, _, noisy, T = smooth_problem(rt, n=100, noise_mm=3.0)
     plain, smooth = SequenceRetargeter(rt).process(noisy, T), SequenceRetargeter(rt_s).process(noisy, T)
     jitter = lambda q: np.abs(np.diff(q, axis=0)).mean()  # noqa: E731
@@ -226,6 +226,84 @@ def test_smoothing_option_reduces_jitter_and_respects_limits(example_spec):
     m = rt.model
     assert (smooth.q >= m.lower - 1e-12).all() and (smooth.q <= m.upper + 1e-12).all()
     assert np.abs(smooth.q - m.mimic.expand(m.mimic.reduce(smooth.q))).max() < 1e-9
+
+
+def _sampled_motion(rt, fps, seconds=2.0, hz=3.0):
+    """One joint motion (3 Hz, mid-range) sampled at ``fps``: timestamps, joints and exact fingertips."""
+    m = rt.model
+    t = np.arange(int(round(seconds * fps))) / fps
+    phase = np.linspace(0, 1.5, m.n_independent)
+    z = (m.lower_ind + m.upper_ind) / 2 + 0.3 * (m.upper_ind - m.lower_ind) * np.sin(
+        2 * np.pi * hz * t[:, None] + phase)
+    q = m.mimic.expand(z)
+    tips = m.fingertips(torch.as_tensor(q)).numpy()
+    return t, q, tips, np.broadcast_to(np.eye(4), (len(t), 4, 4)).copy()
+
+
+def test_smoothing_is_set_in_seconds_the_same_at_30_and_60_fps(example_spec):
+    """The same motion at 30 and 60 fps: the smoothed joints agree at the common timestamps (frame-based
+    smoothing, 2 frames at both rates, would smooth the 60 fps recording half as much in time)."""
+    from unidex_core.retarget import RetargetConfig, SequenceRetargeter
+    from unidex_core.retarget.config import DEFAULT_SMOOTHING_S
+
+    assert RetargetConfig(hand=example_spec, side="right").smoothing_s == DEFAULT_SMOOTHING_S == 2 / 30
+    # no pull toward the previous frame or the rest pose: the smoothing is all that acts in time
+    rt = build(example_spec, w_prev=0.0, w_rest=0.0, max_iters=60)
+    amp = 0.3 * (rt.model.upper_ind - rt.model.lower_ind)
+    got = {}
+    for fps in (30, 60):
+        t, q_true, tips, T = _sampled_motion(rt, fps)
+        by_fps = SequenceRetargeter(rt).process(tips, T, fps=fps).q
+        by_time = SequenceRetargeter(rt).process(tips, T, timestamps_s=t + 100.0).q  # any clock origin
+        np.testing.assert_allclose(by_time, by_fps, atol=1e-9)
+        got[fps] = (t, q_true, rt.model.mimic.reduce(by_fps))
+    t30, q30_true, z30 = got[30]
+    t60, _, z60 = got[60]
+    np.testing.assert_allclose(t60[::2], t30)
+    interior = (t30 > 0.25) & (t30 < t30[-1] - 0.25)
+    # compare on the joints the fingertips pin down: without smoothing the solve reproduces them at both
+    # rates (the example hand's middle finger has a second solution the solver lands in at some frames)
+    z30_true = rt.model.mimic.reduce(q30_true)
+    raw = build(example_spec, w_prev=0.0, w_rest=0.0, max_iters=60, smoothing_s=0.0)
+    tracked = np.ones(rt.model.n_independent, bool)
+    for fps in (30, 60):
+        t, q_true, tips, T = _sampled_motion(raw, fps)
+        z_raw = raw.model.mimic.reduce(SequenceRetargeter(raw).process(tips, T, fps=fps).q)
+        tracked &= (np.abs(z_raw - raw.model.mimic.reduce(q_true)).max(axis=0) / amp) < 0.02
+    assert tracked.sum() >= 3, tracked
+    # the smoothing acts: 3 Hz under a 2/30 s Gaussian keeps exp(-(2 pi 3 sigma)^2 / 2) = 45 % of the swing
+    mid = (rt.model.lower_ind + rt.model.upper_ind) / 2
+    gain = (np.abs(z30[interior] - mid).max(axis=0) / np.abs(z30_true[interior] - mid).max(axis=0))[tracked]
+    np.testing.assert_allclose(gain, 0.455, atol=0.02)
+    # and the same in time at both rates: within 2 % of the swing at every common timestamp
+    diff = (np.abs(z60[::2] - z30) / amp)[:, tracked]
+    assert diff[interior].max() < 0.02, diff[interior].max()
+    # near the end the 60 fps clip has samples 1/60 s further on than the 30 fps one: a little more apart
+    assert diff.max() < 0.1, diff.max()
+    # what frame-based smoothing did: 2 frames at 60 fps is half the time, a clearly different result
+    with pytest.warns(DeprecationWarning, match="smoothing_s"):
+        rt_frames = build(example_spec, w_prev=0.0, w_rest=0.0, max_iters=60, smoothing=2.0)
+    t, _, tips, T = _sampled_motion(rt_frames, 60)
+    z60_frames = rt.model.mimic.reduce(SequenceRetargeter(rt_frames).process(tips, T, fps=60).q)
+    assert (np.abs(z60_frames[::2] - z30) / amp)[:, tracked][interior].max() > 0.2
+
+
+def test_smoothing_follows_uneven_timestamps(example_spec):
+    """Frames with a gap: the kernel is in time, so it does not reach across the gap as frames would."""
+    from unidex_core.retarget import SequenceRetargeter
+    from unidex_core.retarget.sequence import gaussian_smooth, gaussian_smooth_time
+
+    x = np.r_[np.zeros(20), np.ones(20)][:, None]
+    t = np.r_[np.arange(20), 40 + np.arange(20)] / 30.0  # a 0.7 s gap between the two halves
+    even = gaussian_smooth(x, 2.0)
+    timed = gaussian_smooth_time(x, t, 2 / 30)
+    assert np.abs(even[17:23] - x[17:23]).max() > 0.1  # frame-based: blurred across the gap
+    np.testing.assert_allclose(timed, x, atol=1e-12)  # in time: 0.7 s is over 10 sigma
+    np.testing.assert_allclose(gaussian_smooth_time(x, np.arange(40) / 30.0, 2 / 30), even, atol=1e-12)
+    rt = build(example_spec)
+    _, _, tips, T = _sampled_motion(rt, 30, seconds=0.5)
+    with pytest.raises(InputError, match="strictly increasing"):
+        SequenceRetargeter(rt).process(tips, T, timestamps_s=np.zeros(len(tips)))
 
 
 # --- calibration -----------------------------------------------------------------------------------

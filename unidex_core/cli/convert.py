@@ -57,7 +57,7 @@ def print_summary(s) -> None:
 
 
 # RetargetConfig fields a calibration's "ik" may set (the rest name the hand, side, source, offset)
-_IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing"})
+_IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing_s"})  # smoothing (frames): read as _s
 
 
 @cli.command("convert")

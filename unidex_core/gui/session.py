@@ -48,6 +48,7 @@ class SessionFrames:
     T_world_hand: np.ndarray  # (F, 4, 4)
     valid: np.ndarray  # (F,)
     frames: list = field(default_factory=list)  # the source Frame objects (lazy images)
+    fps: float | None = None  # the clip's frame rate (stored in the calibration file)
 
 
 def load_session_frames(reader, root, side: str, clip_id: str | None = None, frames: str | None = None) -> SessionFrames:
@@ -61,7 +62,7 @@ def load_session_frames(reader, root, side: str, clip_id: str | None = None, fra
             continue
         fr = list(clip.frames())
         if any(f.hand(side).valid for f in fr):
-            chosen = (cid, fr)
+            chosen = (cid, fr, float(clip.fps or 0) or None)
             break
     if chosen is None:
         if clip_id is not None:
@@ -69,7 +70,7 @@ def load_session_frames(reader, root, side: str, clip_id: str | None = None, fra
 
             raise UnknownNameError("clip", clip_id, ids)
         raise InputError(f"{root}: no clip has a valid {side} hand")
-    cid, fr = chosen
+    cid, fr, fps = chosen
     rng = parse_frame_range(frames, len(fr))
     sel = [fr[i] for i in rng]
     kp = np.stack([f.hand(side).keypoints for f in sel])
@@ -77,7 +78,7 @@ def load_session_frames(reader, root, side: str, clip_id: str | None = None, fra
     valid = np.array([f.hand(side).valid for f in sel]) & np.isfinite(kp).all(axis=(1, 2))
     from unidex_core.sources.base import FINGERTIPS
 
-    return SessionFrames(cid, list(rng), kp[:, list(FINGERTIPS)], kp, T, valid, sel)
+    return SessionFrames(cid, list(rng), kp[:, list(FINGERTIPS)], kp, T, valid, sel, fps)
 
 
 class CalibrationSession:
@@ -193,7 +194,7 @@ class CalibrationSession:
 
         return Calibration(
             source=self.source, hand=self.spec.name, side=self.side, offset=self.offset, ik=dict(self.weights),
-            library_version=library_version or __version__,
+            fps=self.data.fps, library_version=library_version or __version__,
             frames=[f"{self.data.clip_id}:{self.data.indices[0]}-{self.data.indices[-1]}"],
             residual_before_mm=self.residual_initial_mm, residual_after_mm=self.mean_residual_mm(), method=self.method,
         )

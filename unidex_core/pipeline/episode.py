@@ -186,7 +186,8 @@ def retarget_clip(
         off = (offsets or {}).get(side) or spec.side(side).offset_for(source)
         extra = {**options.retarget, **((retarget_overrides or {}).get(side) or {})}
         cfg = RetargetConfig(hand=spec, side=side, source=source, offset=off, **extra)
-        res = SequenceRetargeter(cfg.build()).process(np.where(valid[:, None, None], tips, np.nan), T_wh)
+        res = SequenceRetargeter(cfg.build()).process(np.where(valid[:, None, None], tips, np.nan), T_wh,
+                                                      fps=float(clip.fps or 0) or None)  # smoothing in seconds
         ok = valid & np.asarray(res.valid, dtype=bool)
         if not ok.any():
             continue

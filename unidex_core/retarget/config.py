@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from unidex_core.specs import HandSpec, Offset
 
-__all__ = ["RetargetConfig"]
+__all__ = ["RetargetConfig", "DEFAULT_FPS", "DEFAULT_SMOOTHING_S"]
+
+DEFAULT_FPS = 30.0
+"""The frame rate assumed where a sequence's is not known (keypoints without timestamps, old files)."""
+DEFAULT_SMOOTHING_S = 2.0 / 30.0
+"""Default smoothing std in seconds: 2 frames at 30 fps, the frame-based default it replaces."""
 
 
 class RetargetConfig(BaseModel):
@@ -35,11 +41,35 @@ class RetargetConfig(BaseModel):
     """Converged when an accepted step lowers the cost by less than ``tol + rtol * cost`` (m^2), or the step
     is tiny (1e-10 rad)."""
     rtol: float = Field(1e-3, ge=0)
-    smoothing: float = Field(2.0, ge=0)
-    """Sequences: std (frames) of a Gaussian filter on the joint trajectory; 0 = off. The default removes
-    keypoint-tracking noise (joint jitter at the ground truth's level on 3 mm noise, benchmarks/retarget.py)."""
+    smoothing_s: float = Field(DEFAULT_SMOOTHING_S, ge=0)
+    """Sequences: std (seconds) of a Gaussian filter in time on the joint trajectory; 0 = off. The default
+    (2/30 s, 2 frames at 30 fps) removes keypoint-tracking noise (joint jitter at the ground truth's level
+    on 3 mm noise at 30 fps, benchmarks/retarget.py), and means the same in time at any frame rate."""
+    smoothing: float | None = Field(None, ge=0)
+    """Deprecated: the std in frames (the old setting). When given it wins over ``smoothing_s`` and keeps
+    its old meaning, ``smoothing / fps`` seconds at the rate of the frames processed; use ``smoothing_s``."""
     dtype: Literal["float64", "float32"] = "float64"
     device: str = "cpu"
+
+    @model_validator(mode="after")
+    def _deprecated_frames(self):
+        if self.smoothing is not None:
+            warnings.warn("RetargetConfig.smoothing (frames) is deprecated: set smoothing_s in seconds "
+                          f"(smoothing={self.smoothing:g} frames is {self.smoothing:g}/fps s; at 30 fps "
+                          f"{self.smoothing / DEFAULT_FPS:.4g} s)", DeprecationWarning, stacklevel=2)
+        return self
+
+    def smoothing_frames(self, fps: float) -> float:
+        """The smoothing std in frames at ``fps`` (``smoothing_s * fps``, or the deprecated ``smoothing``)."""
+        if self.smoothing is not None:
+            return float(self.smoothing)
+        if not fps or fps <= 0:
+            raise ValueError(f"smoothing needs a positive frame rate, got {fps!r}")
+        return float(round(self.smoothing_s * fps, 9))  # 2/30 s at 30 fps is exactly 2 frames
+
+    def smoothing_seconds(self, fps: float) -> float:
+        """The smoothing std in seconds for frames at ``fps`` (the deprecated ``smoothing`` / fps)."""
+        return float(self.smoothing) / fps if self.smoothing is not None else float(self.smoothing_s)
 
     def resolved_offset(self) -> Offset:
         return self.offset if self.offset is not None else self.hand.side(self.side).offset_for(self.source)

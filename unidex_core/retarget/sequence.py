@@ -6,19 +6,20 @@ import numpy as np
 
 from unidex_core.retarget.solver import Retargeter, RetargetResult
 
-__all__ = ["SequenceRetargeter", "gaussian_smooth"]
+__all__ = ["SequenceRetargeter", "gaussian_smooth", "gaussian_smooth_time"]
 
 
 def gaussian_smooth(x: np.ndarray, sigma: float, valid: np.ndarray | None = None) -> np.ndarray:
-    """Gaussian-filter ``(T, d)`` along time (std ``sigma`` frames), ignoring invalid frames.
+    """Gaussian-filter ``(T, d)`` along evenly spaced frames (std ``sigma`` frames), ignoring invalid frames.
 
     Edges are handled by renormalising the kernel over the frames that exist, so the result is a
-    convex combination of valid inputs (it stays inside any box the inputs are in).
+    convex combination of valid inputs (it stays inside any box the inputs are in). The kernel
+    reaches ``ceil(3 sigma)`` frames each side.
     """
     if sigma <= 0 or len(x) < 2:
         return x.copy()
     valid = np.isfinite(x).all(axis=1) if valid is None else valid
-    radius = int(np.ceil(3 * sigma))
+    radius = int(np.ceil(3 * sigma - 1e-9))
     t = np.arange(-radius, radius + 1)
     kern = np.exp(-0.5 * (t / sigma) ** 2)
     xv = np.where(valid[:, None], x, 0.0)
@@ -32,6 +33,51 @@ def gaussian_smooth(x: np.ndarray, sigma: float, valid: np.ndarray | None = None
     return out
 
 
+def _check_timestamps(t_s, n: int) -> np.ndarray:
+    from unidex_core.errors import InputError
+
+    t_s = np.asarray(t_s, dtype=np.float64)
+    if t_s.shape != (n,):
+        raise InputError(f"timestamps have shape {t_s.shape}, expected ({n},)")
+    if not np.isfinite(t_s).all() or (np.diff(t_s) <= 0).any():
+        raise InputError("timestamps must be finite and strictly increasing")
+    return t_s
+
+
+def gaussian_smooth_time(x: np.ndarray, t_s: np.ndarray, sigma_s: float,
+                         valid: np.ndarray | None = None) -> np.ndarray:
+    """Gaussian-filter ``(T, d)`` in time: std ``sigma_s`` seconds over the timestamps ``t_s`` ``(T,)``.
+
+    For frames that are not evenly spaced. Each output is the kernel-weighted mean of the valid
+    inputs within ``3 sigma_s`` of its timestamp (renormalised, as :func:`gaussian_smooth`, which it
+    equals on evenly spaced timestamps up to rounding).
+    """
+    n = len(x)
+    t_s = _check_timestamps(t_s, n)
+    if sigma_s <= 0 or n < 2:
+        return x.copy()
+    valid = np.isfinite(x).all(axis=1) if valid is None else valid
+    reach = 3 * sigma_s * (1 + 1e-9)
+    idx = np.arange(n)
+    lo = np.searchsorted(t_s, t_s - reach, side="left")
+    hi = np.searchsorted(t_s, t_s + reach, side="right") - 1
+    K = int(max((idx - lo).max(), (hi - idx).max()))
+    xv = np.where(valid[:, None], x, 0.0)
+    num = np.zeros_like(xv, dtype=np.float64)
+    den = np.zeros(n)
+    for k in range(-K, K + 1):
+        j = idx + k
+        inside = (j >= 0) & (j < n)
+        jj = np.clip(j, 0, n - 1)
+        d = t_s[jj] - t_s
+        w = np.where(inside & valid[jj] & (np.abs(d) <= reach), np.exp(-0.5 * (d / sigma_s) ** 2), 0.0)
+        num += w[:, None] * xv[jj]
+        den += w
+    out = num / np.maximum(den, 1e-12)[:, None]
+    out[~valid] = np.nan
+    return out
+
+
 class SequenceRetargeter:
     """Retarget whole sequences frame-coherently, batched.
 
@@ -40,7 +86,9 @@ class SequenceRetargeter:
     2. Every frame starts from the linear interpolation of its neighbouring keyframes' solutions.
     3. All frames are refined together for ``refine_iters`` iterations with the temporal term
        (``w_prev``) toward the starting solution of the frame before.
-    4. Optional Gaussian smoothing (``config.smoothing`` frames) of the joint trajectory.
+    4. Optional Gaussian smoothing in time (``config.smoothing_s`` seconds) of the joint trajectory,
+       at the frames' rate (``process(..., fps=)``, default 30) or over their timestamps
+       (``process(..., timestamps_s=)``), so its effect in time does not depend on the frame rate.
 
     No step loops over frames, so the cost is about ``max_iters / keyframe_stride + refine_iters``
     solver iterations per frame. The last solution is kept as :attr:`q_last`.
@@ -74,8 +122,15 @@ class SequenceRetargeter:
         init[vidx] = mm.expand(z)
         return init
 
-    def process(self, tips_world, T_world_hand, T_offset=None) -> RetargetResult:
-        """Retarget ``T`` consecutive frames: tips ``(T, m, 3)``, wrist poses ``(T, 4, 4)``."""
+    def process(self, tips_world, T_world_hand, T_offset=None, *, fps: float | None = None,
+                timestamps_s=None) -> RetargetResult:
+        """Retarget ``T`` consecutive frames: tips ``(T, m, 3)``, wrist poses ``(T, 4, 4)``.
+
+        The smoothing's time base: ``timestamps_s`` ``(T,)`` seconds when given (any spacing), else
+        evenly spaced frames at ``fps`` (default :data:`~unidex_core.retarget.config.DEFAULT_FPS`).
+        """
+        from unidex_core.retarget.config import DEFAULT_FPS
+
         rt = self.retargeter
         tips, T = rt.check_inputs(tips_world, T_world_hand)
         y = rt.targets_in_base(tips, T, T_offset)
@@ -93,9 +148,15 @@ class SequenceRetargeter:
             conv.append(r.converged)
         q = np.concatenate(qs) if qs else q1
         converged = np.concatenate(conv) if conv else np.zeros(0, bool)
-        if rt.config.smoothing > 0:
+        cfg = rt.config
+        if cfg.smoothing_s > 0 if cfg.smoothing is None else cfg.smoothing > 0:
             mm = rt.model.mimic
-            z = gaussian_smooth(mm.reduce(q), rt.config.smoothing, valid)
+            if timestamps_s is not None:
+                t_s = _check_timestamps(timestamps_s, n)
+                rate = 1.0 / float(np.median(np.diff(t_s))) if len(t_s) > 1 else DEFAULT_FPS
+                z = gaussian_smooth_time(mm.reduce(q), t_s, cfg.smoothing_seconds(rate), valid)
+            else:
+                z = gaussian_smooth(mm.reduce(q), cfg.smoothing_frames(float(fps or DEFAULT_FPS)), valid)
             q = mm.expand(z)
             q[~valid] = np.nan
         residual = self._residual(q, y, valid)
