@@ -1,0 +1,39 @@
+"""UniDex policy plugin: DP3, the 3D Diffusion Policy (Ze et al. 2024) on UniDex point clouds.
+
+Registration is cheap (no torch import): presets and parameter counts come from :mod:`.config`.
+"""
+
+from unidex_core import hookimpl
+from unidex_core.specs import PolicyPreset, PolicySpec
+
+from unidex_policies.dp3.config import PRESETS, REFERENCE_NATIVE_DIM, DP3Config, param_counts
+
+_DESCRIPTIONS = {
+    "tiny": "tests and the CPU: U-Net 32/64, 256 points, recipe short",
+    "paper": "the paper's DP3: U-Net 512/1024/2048, 512 points, 64-D point feature, horizon 32, AdamW 1e-4 (batch 32)",
+}
+
+
+def policy_spec() -> PolicySpec:
+    presets = []
+    for name in PRESETS:
+        cfg = DP3Config(preset=name)
+        presets.append(PolicyPreset(
+            name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
+            description=_DESCRIPTIONS.get(name, "") + f" (count for a {REFERENCE_NATIVE_DIM}-D native action)"))
+    return PolicySpec(
+        name="dp3",
+        display_name="DP3",
+        description="3D Diffusion Policy: compact point encoder + state MLP, conditional 1D U-Net, DDPM/DDIM "
+                    "(the hand's native joints and wrist; FAAS as an option)",
+        inputs=("pointcloud", "state"),
+        action_space="native",
+        presets=tuple(presets),
+        lerobot_type="unidex_dp3",
+        factory="unidex_policies.dp3.policy:FAMILY",
+    )
+
+
+@hookimpl
+def register_policies(register):
+    register(policy_spec())
