@@ -6,6 +6,7 @@ in-process modules.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import types
@@ -239,6 +240,16 @@ def test_listing_does_not_import_torch():
     heavy = [m for m in modules if m.split(".")[0] in ("torch", "pytorch_kinematics", "trimesh", "yourdfpy",
                                                        "matplotlib")]
     assert heavy == [], f"list-hands imported {heavy[:5]}"
+    # and it listed the hands: exactly the eight first-party ones, each from its own distribution (a
+    # listing with no plugin loaded, or one that failed to load, would pass the import check above)
+    from hands_support import FIRST_PARTY_DOF
+
+    listed = json.loads(proc.stdout)
+    assert sorted(h["name"] for h in listed) == sorted(FIRST_PARTY_DOF), proc.stdout[-2000:]
+    for h in listed:
+        assert h["distribution"] == f"unidex-hands-{h['name']}"
+        assert (h["joints"], h["active_dof"]) == FIRST_PARTY_DOF[h["name"]], h
+        assert sorted(h["sides"]) == ["left", "right"]
 
 
 def test_unknown_policy_message_is_plural_correct():
