@@ -51,7 +51,7 @@ def save_npz_atomic(path: str | Path, **arrays) -> None:
 @click.option("--source", default=None, help="Use this source's default dummy-base offset.")
 @click.option("--offset", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
               help="Dummy-base offset (m, rad), overrides --source.")
-@click.option("--calibrate", is_flag=True, help="Fit the offset on these frames first (automatic calibration).")
+@click.option("--calibrate", is_flag=True, help="Fit the offset on these frames first (MAP fit; --offset or the source default is the start and prior centre).")
 @click.option("--w-rest", type=float, default=None, help="Rest-pose weight.")
 @click.option("--w-prev", type=float, default=None, help="Temporal weight toward the previous frame.")
 @click.option("--smoothing", type=float, default=None, help="Gaussian smoothing std in frames (0 = off).")
@@ -80,7 +80,8 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
     rt = cfg.build()
     calib = None
     if calibrate:
-        calib = calibrate_offset(rt, tips, T)
+        # --offset (else the source's default) is the start and the centre of the prior
+        calib = calibrate_offset(rt, tips, T, initial=cfg.resolved_offset())
         cfg = cfg.model_copy(update={"offset": calib.offset})
         rt = cfg.build()
     res = SequenceRetargeter(rt).process(tips, T)
@@ -93,6 +94,8 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
         converged=res.converged,
         valid=res.valid,
         offset=np.array(used.as_vector()),
+        **({} if calib is None else {"offset_T": calib.T, "offset_uncertainty": calib.uncertainty,
+                                      "offset_initial": np.array(calib.initial.as_vector())}),
     )
     summary = {
         "hand": spec.name, "side": side, "frames": int(len(res.q)), "valid_frames": int(res.valid.sum()),
@@ -102,8 +105,7 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
         "offset": list(used.as_vector()), "out": str(out),
     }
     if calib is not None:
-        summary["calibration"] = {"before_mm": calib.residual_before_mm, "after_mm": calib.residual_after_mm,
-                                  "iterations": calib.iterations}
+        summary["calibration"] = calib.summary()
     if as_json:
         emit_json(summary)
         return
@@ -112,6 +114,11 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
                f"p95 {summary['residual_mm_p95']:.2f} mm" if res.valid.any() else
                f"{spec.name}/{side}: {summary['frames']} frames, none valid")
     if calib is not None:
+        cs = calib.summary()
+        u = cs["uncertainty"]
         click.echo(f"calibrated offset {np.round(used.as_vector(), 4).tolist()}: mean residual "
-                   f"{calib.residual_before_mm:.2f} -> {calib.residual_after_mm:.2f} mm")
+                   f"{calib.residual_before_mm:.2f} -> {calib.residual_after_mm:.2f} mm; moved "
+                   f"{cs['moved_mm']:.1f} mm / {cs['moved_deg']:.1f} deg")
+        click.echo("1-sigma: " + ", ".join(f"{a} {u[a]:.1f} {'mm' if a in 'xyz' else 'deg'}" for a in u)
+                   + (f"; undetermined (prior only): {' '.join(cs['undetermined'])}" if cs["undetermined"] else ""))
     click.echo(f"wrote {out}")
