@@ -298,7 +298,9 @@ def test_stats_episode_and_aggregate(tmp_path):
     assert stats[RESIDUAL]["min"][4] == np.nanmin(allx_res)
     assert len(stats[POINTCLOUD]["mean"]) == 6  # per channel, as LeRobot
     assert np.isnan(stats[RESIDUAL]["mean"][7])  # the absent left hand
-    assert stats[FAAS_MASK]["min"][0] is True and stats["index"]["max"] == [14]
+    # stats.json: float64 (lerobot 0.6's normaliser cannot subtract bools); episode rows keep bool
+    assert stats[FAAS_MASK]["min"][0] == 1.0 and isinstance(stats[FAAS_MASK]["min"][0], float)
+    assert stats["index"]["max"] == [14]
 
 
 # --- refusing an existing dataset / resume settings -------------------------------------------------------

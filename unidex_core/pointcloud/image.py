@@ -71,11 +71,17 @@ def shade_robot(rgb: np.ndarray, robot_mask: np.ndarray, robot_depth: np.ndarray
                 albedo=ROBOT_ALBEDO, ambient: float = 0.3, edge_m: float = 0.01) -> np.ndarray:
     """``rgb`` with the ``robot_mask`` pixels Lambert-shaded from ``robot_depth`` (head light)."""
     out = np.asarray(rgb).copy()
-    m = np.asarray(robot_mask, dtype=bool)
-    if not m.any():
+    full = np.asarray(robot_mask, dtype=bool)
+    if not full.any():
         return out
-    K = np.asarray(K, dtype=np.float64)
-    d = np.where(m & np.isfinite(robot_depth) & (robot_depth > 0), robot_depth, np.nan)
+    ys, xs = np.nonzero(full)
+    y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1  # the robot's bounding box only
+    m = full[y0:y1, x0:x1]
+    K = np.array(K, dtype=np.float64)
+    K[0, 2] -= x0
+    K[1, 2] -= y0
+    rd = np.asarray(robot_depth)[y0:y1, x0:x1]
+    d = np.where(m & np.isfinite(rd) & (rd > 0), rd, np.nan)
     n = _depth_normals(d, K, edge_m)
     h, w = d.shape
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
@@ -85,22 +91,37 @@ def shade_robot(rgb: np.ndarray, robot_mask: np.ndarray, robot_depth: np.ndarray
     lam = np.where(np.isfinite(lam), lam, 1.0)  # an isolated pixel without a normal: fully lit
     shade = ambient + (1.0 - ambient) * lam
     col = np.asarray(albedo, dtype=np.float64)[None, :] * shade[m][:, None]
-    out[m] = np.clip(np.rint(col), 0, 255).astype(np.uint8)
+    box = out[y0:y1, x0:x1]
+    box[m] = np.clip(np.rint(col), 0, 255).astype(np.uint8)
     return out
 
 
-def fill_removed(rgb: np.ndarray, removed: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
+def fill_removed(rgb: np.ndarray, removed: np.ndarray, exclude: np.ndarray | None = None,
+                 margin: int = 16) -> np.ndarray:
     """``rgb`` with the ``removed`` pixels set to the colour of the nearest pixel that is neither
-    removed nor in ``exclude`` (e.g. the robot's pixels)."""
-    m = np.asarray(removed, dtype=bool)
-    src_bad = m | (np.asarray(exclude, dtype=bool) if exclude is not None else False)
+    removed nor in ``exclude`` (e.g. the robot's pixels), searched within the removed pixels'
+    bounding box plus ``margin`` pixels (the exact nearest one unless a nearer pixel lies outside)."""
+    m_full = np.asarray(removed, dtype=bool)
+    bad_full = m_full | (np.asarray(exclude, dtype=bool) if exclude is not None else False)
     out = np.asarray(rgb).copy()
-    if not m.any() or src_bad.all():
+    if not m_full.any() or bad_full.all():
         return out
     from scipy.ndimage import distance_transform_edt
 
-    _, (iy, ix) = distance_transform_edt(src_bad, return_indices=True)
-    out[m] = np.asarray(rgb)[iy[m], ix[m]]
+    h, w = m_full.shape
+    ys, xs = np.nonzero(m_full)
+    pad = margin
+    while True:  # the removed pixels' bounding box plus a margin (widened until it holds a kept pixel)
+        y0, y1 = max(0, ys.min() - pad), min(h, ys.max() + 1 + pad)
+        x0, x1 = max(0, xs.min() - pad), min(w, xs.max() + 1 + pad)
+        bad = bad_full[y0:y1, x0:x1]
+        if not bad.all() or (y0, x0, y1, x1) == (0, 0, h, w):
+            break
+        pad *= 2
+    m = m_full[y0:y1, x0:x1]
+    _, (iy, ix) = distance_transform_edt(bad, return_indices=True)
+    box = out[y0:y1, x0:x1]
+    box[m] = np.asarray(rgb)[y0:y1, x0:x1][iy[m], ix[m]]
     return out
 
 
@@ -149,8 +170,10 @@ def to_square(rgb: np.ndarray, size: int) -> np.ndarray:
     crop = img[y0:y0 + side, x0:x0 + side]
     if side == size:
         return np.ascontiguousarray(crop)
-    A = _area_matrix(side, int(size)).astype(np.float32)
-    out = np.einsum("ij,jkc,lk->ilc", A, crop.astype(np.float32), A, optimize=True)
+    n = int(size)
+    A = _area_matrix(side, n).astype(np.float32)
+    rows = (A @ crop.astype(np.float32).reshape(side, -1)).reshape(n, side, 3)  # two plain GEMMs
+    out = (A @ np.ascontiguousarray(rows.transpose(1, 0, 2)).reshape(side, -1)).reshape(n, n, 3).transpose(1, 0, 2)
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
