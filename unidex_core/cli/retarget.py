@@ -29,6 +29,17 @@ def load_keypoints_npz(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return tips, T
 
 
+def load_timestamps_npz(path: str | Path, n: int) -> np.ndarray | None:
+    """The optional ``timestamps`` (N,) seconds of a keypoints npz (strictly increasing), else ``None``."""
+    data = np.load(path, allow_pickle=False)
+    if "timestamps" not in data.files:
+        return None
+    t = np.asarray(data["timestamps"], dtype=np.float64).reshape(-1)
+    if t.shape != (n,) or not np.isfinite(t).all() or (np.diff(t) <= 0).any():
+        raise InputError(f"{path}: field 'timestamps' must be ({n},) strictly increasing seconds, got shape {t.shape}")
+    return t
+
+
 def save_npz_atomic(path: str | Path, **arrays) -> None:
     """Write an npz next to ``path`` and rename it into place (never a half-written file)."""
     import io
@@ -54,10 +65,16 @@ def save_npz_atomic(path: str | Path, **arrays) -> None:
 @click.option("--calibrate", is_flag=True, help="Fit the offset on these frames first (MAP fit; --offset or the source default is the start and prior centre).")
 @click.option("--w-rest", type=float, default=None, help="Rest-pose weight.")
 @click.option("--w-prev", type=float, default=None, help="Temporal weight toward the previous frame.")
-@click.option("--smoothing", type=float, default=None, help="Gaussian smoothing std in frames (0 = off).")
+@click.option("--smoothing-s", "smoothing_s", type=float, default=None,
+              help="Gaussian smoothing std in seconds (default 2/30; 0 = off).")
+@click.option("--smoothing", type=float, default=None,
+              help="Deprecated: the smoothing std in frames, read as SIGMA / fps seconds; use --smoothing-s.")
+@click.option("--fps", type=float, default=None,
+              help="Frame rate of the keypoints when the file has no 'timestamps' (default 30).")
 @click.option("--iters", type=int, default=None, help="Solver iterations per pass.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_rest, w_prev, smoothing, iters, as_json):
+def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_rest, w_prev, smoothing_s, smoothing,
+                 fps, iters, as_json):
     """Retarget human fingertips to a robot hand (batched IK, limits inside the solve, exact mimic)."""
     from unidex_core.registry import get_registry
     from unidex_core.retarget import RetargetConfig, SequenceRetargeter, calibrate_offset
@@ -73,8 +90,20 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
 
             raise UnknownNameError("source", source, known)
     tips, T = load_keypoints_npz(keypoints)
-    overrides = {k: v for k, v in dict(w_rest=w_rest, w_prev=w_prev, smoothing=smoothing, max_iters=iters).items()
-                 if v is not None}
+    timestamps = load_timestamps_npz(keypoints, len(tips))
+    if timestamps is not None and fps is not None:
+        raise InputError(f"{keypoints} has 'timestamps': --fps is not needed (drop one)")
+    from unidex_core.retarget.config import DEFAULT_FPS
+
+    rate = fps or (1.0 / float(np.median(np.diff(timestamps))) if timestamps is not None and len(timestamps) > 1
+                   else DEFAULT_FPS)
+    if smoothing is not None:
+        click.echo(f"warning: --smoothing (frames) is deprecated: read as {smoothing:g}/{rate:g} fps = "
+                   f"{smoothing / rate:.4g} s; use --smoothing-s", err=True)
+        if smoothing_s is None:
+            smoothing_s = smoothing / rate
+    overrides = {k: v for k, v in dict(w_rest=w_rest, w_prev=w_prev, smoothing_s=smoothing_s,
+                                       max_iters=iters).items() if v is not None}
     cfg = RetargetConfig(hand=spec, side=side, source=source,
                          offset=Offset.from_vector(offset) if offset else None, **overrides)
     rt = cfg.build()
@@ -84,7 +113,7 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
         calib = calibrate_offset(rt, tips, T, initial=cfg.resolved_offset())
         cfg = cfg.model_copy(update={"offset": calib.offset})
         rt = cfg.build()
-    res = SequenceRetargeter(rt).process(tips, T)
+    res = SequenceRetargeter(rt).process(tips, T, fps=rate if timestamps is None else None, timestamps_s=timestamps)
     used = cfg.resolved_offset()
     save_npz_atomic(
         out,
