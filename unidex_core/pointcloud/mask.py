@@ -7,9 +7,10 @@ Three ways to get a mask, in the order :func:`human_hand_mask` tries them:
    weights cannot be fetched here);
 2. a **precomputed mask** the dataset ships (:func:`load_mask_file` reads it with a named rule);
 3. a **geometric mask** from the posed hand keypoints (:func:`hand_mask_from_keypoints`): every bone
-   is a tapered capsule of finger-like radius, the palm a filled polygon, both projected with the
-   pinhole model and grown by ``dilate_px``. Optionally gated by the measured depth, so that the
-   dilation does not eat background or foreground pixels far from the hand.
+   is a tapered capsule of finger-like radius, the palm a filled polygon (as wide as the wrist at
+   the wrist), both projected with the pinhole model and grown by ``dilate_px``. Optionally gated
+   by the measured depth, so that the dilation does not eat background or foreground pixels far
+   from the hand.
 
 Conventions: keypoints in the **OpenCV camera frame** (x right, y down, z forward), metres, the 21
 unified keypoints of :mod:`unidex_core.sources.base`; ``K`` ``(3, 3)``; ``size = (width, height)``;
@@ -42,6 +43,12 @@ Segmenter = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 PALM_KEYPOINTS: tuple[int, ...] = (0, 1, 2, 5, 9, 13, 17)
 """Keypoints whose projected convex hull is filled as the palm (wrist, thumb CMC/MCP, four MCPs)."""
+
+WRIST_HALF_WIDTH: float = 0.25
+"""The palm polygon also holds two points beside the wrist, ``J0 +- WRIST_HALF_WIDTH * (J5 - J17)``: the wrist
+is about as wide as the knuckles, not a point (with the palm rim they give a half-width of about
+``0.25 * 62 mm + palm_radius_m`` = 30 mm). Without them the palm narrows to the 15 mm rim around ``J0`` and a
+hand seen from the side kept 5-6 % of its pixels (tests/test_hand_mask_honest.py)."""
 
 _NEAR = 1e-3  # metres: capsule ends nearer than this are clipped to it
 
@@ -218,7 +225,9 @@ def hand_mask_from_keypoints(
             continue
         for p, c in BONES:
             _paint_capsule(out, hand[p], hand[c], K, radius_m, float(dilate_px), depth, depth_margin_m)
-        _paint_polygon(out, hand[list(PALM_KEYPOINTS)], K, palm_radius_m, float(dilate_px), depth, depth_margin_m)
+        lateral = WRIST_HALF_WIDTH * (hand[5] - hand[17])
+        palm = np.vstack([hand[list(PALM_KEYPOINTS)], hand[0] + lateral, hand[0] - lateral])
+        _paint_polygon(out, palm, K, palm_radius_m, float(dilate_px), depth, depth_margin_m)
     return out
 
 
