@@ -129,7 +129,7 @@ def test_pickles_cannot_run_code(tmp_path):
 
     p = tmp_path / "avp_recording.pkl"
     p.write_bytes(pickle.dumps([{"head": Evil()}]))
-    with pytest.raises(InputError, match="refusing to load builtins.print"):
+    with pytest.raises(InputError, match=r"avp_recording\.pkl: refused to load global 'builtins\.print': a Vision Pro"):
         vpm.load_vision_pro(p)
 
 

@@ -191,3 +191,25 @@ def test_unidex_inspect_on_taco_with_a_malicious_hand_pose_pickle(unidex_registr
     seqs = {s["id"]: s for s in json.loads(res.output)["sequences"]}
     assert seqs[sid]["hands"]["left"] == 3 and seqs[sid]["hands"]["right"] == 0
     assert not marker.exists()
+
+
+def test_unidex_cap_pickle_refuses_numpy_save(tmp_path):
+    """The Vision Pro recording reader shares the restricted unpickler: numpy.save is not an array constructor."""
+    import pickle
+
+    from unidex_core.errors import InputError
+    from unidex_sources.unidex_cap.vision_pro import _load_pickle
+
+    target = tmp_path / "written_by_payload.npy"
+
+    class Payload:
+        def __reduce__(self):
+            import numpy
+
+            return (numpy.save, (str(target), [1, 2, 3]))
+
+    bad = tmp_path / "recording.pkl"
+    bad.write_bytes(pickle.dumps({"samples": [Payload()]}))
+    with pytest.raises(InputError, match=r"recording\.pkl.*numpy.*save"):
+        _load_pickle(bad)
+    assert not target.exists()

@@ -323,7 +323,7 @@ def _pickle_error(path: Path, err: BaseException, what: str) -> InputError:
     return InputError(f"{path}: {what} ({type(err).__name__}: {err})")
 
 
-def read_param_pickle(path: str | os.PathLike, *, allow_torch: bool = False) -> Any:
+def read_param_pickle(path: str | os.PathLike, *, allow_torch: bool = False, what: str | None = None) -> Any:
     """Read a dataset's pickle of MANO parameters with a restricted unpickler.
 
     Only numpy arrays, plain containers and (with ``allow_torch``, e.g. TACO) plainly pickled torch
@@ -342,7 +342,10 @@ def read_param_pickle(path: str | os.PathLike, *, allow_torch: bool = False) -> 
     except OSError as err:
         raise InputError(f"{p}: cannot read ({err.strerror})") from err
     try:
-        return _ParamUnpickler(io.BytesIO(raw), allow_torch=allow_torch, path=p).load()
+        unpickler = _ParamUnpickler(io.BytesIO(raw), allow_torch=allow_torch, path=p)
+        if what:
+            unpickler._what = what  # named in the refusal message
+        return unpickler.load()
     except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, ValueError, TypeError,
             IndexError, KeyError, RuntimeError) as err:
         from unidex_core.errors import MissingDependencyError

@@ -22,7 +22,6 @@ Pickles are read with a restricted unpickler (numpy arrays and plain containers 
 
 from __future__ import annotations
 
-import io
 import json
 import pickle
 from dataclasses import dataclass, field
@@ -149,22 +148,6 @@ def keypoints_from_joints(joints) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # reading
 # --------------------------------------------------------------------------------------------
-class _SafeUnpickler(pickle.Unpickler):
-    """Numpy arrays, scalars and plain containers only (a recording must not run code)."""
-
-    _ALLOWED = {
-        ("builtins", "dict"), ("builtins", "list"), ("builtins", "tuple"), ("builtins", "float"),
-        ("builtins", "int"), ("builtins", "bool"), ("builtins", "str"), ("builtins", "complex"),
-        ("builtins", "slice"), ("builtins", "frozenset"), ("builtins", "set"), ("builtins", "bytearray"),
-        ("collections", "OrderedDict"), ("copyreg", "_reconstructor"), ("builtins", "object"),
-    }
-
-    def find_class(self, module, name):
-        if (module, name) in self._ALLOWED or module.split(".")[0] == "numpy":
-            return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"refusing to load {module}.{name} (only numpy arrays and plain containers)")
-
-
 def _rigid_ok(T: np.ndarray, tol: float = 1e-3) -> np.ndarray:
     """``(..., 4, 4)`` -> bool: finite, proper rotation."""
     T = np.asarray(T, dtype=np.float64)
@@ -249,14 +232,10 @@ def _columns_to_samples(data) -> list[dict]:
 
 
 def _load_pickle(path: Path) -> VisionProTrack:
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise InputError(f"{path}: cannot read ({err.strerror})") from err
-    try:
-        data = _SafeUnpickler(io.BytesIO(raw)).load()
-    except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError) as err:
-        raise InputError(f"{path}: not a pickle of avp_stream samples ({err})") from None
+    from unidex_core.sources.mano import read_param_pickle
+
+    # the one restricted unpickler (unidex_core.sources.mano): exact numpy constructors and plain containers
+    data = read_param_pickle(path, what="Vision Pro (avp_stream) recording")
     if isinstance(data, dict) and "head" in data and np.asarray(data["head"]).ndim >= 3:
         samples = _columns_to_samples(data)
     elif isinstance(data, dict) and isinstance(data.get("samples", data.get("recording")), list):
