@@ -7,7 +7,9 @@ throughput and peak memory for 1x and 10x data.
 - Parameters: ``param_counts`` of every preset (``paper`` is also built on the meta device and counted).
 - Chunk latency (UniDex-VLA ``tiny`` and ``small``, batch 1, 10 Euler steps, 2,048-point cloud): the
   KV-cached path (vlm + proprio prefilled once, each step runs the action expert only) against the
-  uncached path (the whole sequence every step), measured in the same run; the ratio is the speed-up.
+  uncached path (the whole sequence every step), measured in the same run. Two ratios: the whole chunk,
+  and "the 10 steps": both minus the observation encoding (Uni3D + text embedding), which both paths
+  run once.
 - Training: samples/s of ``unidex train --preset tiny`` (batch 8) and peak RSS (``VmHWM``) of the training
   process for a dataset of E episodes and one of 10 E episodes, each in a fresh subprocess.
 """
@@ -73,6 +75,20 @@ def latency(preset: str, repeats: int) -> dict:
             ts.append(time.perf_counter() - t)
         ts.sort()
         out["cached" if mode else "uncached"] = ts[len(ts) // 2]
+    # the observation encoding (Uni3D on the cloud, text embedding) runs once in both paths: time it alone,
+    # so the speed-up of "the 10 steps" (prefill + 10 action-expert steps vs 10 full passes) is reported too
+    m = pol.model
+    ids, mask = pol.tokenizer.encode(batch["prompts"])
+    with torch.no_grad():
+        m._prefix_embeds(batch["points"], ids, batch["state"])
+        ts = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            m._prefix_embeds(batch["points"], ids, batch["state"])
+            ts.append(time.perf_counter() - t)
+    ts.sort()
+    out["encode"] = ts[len(ts) // 2]
+    out["steps_speedup"] = (out["uncached"] - out["encode"]) / max(out["cached"] - out["encode"], 1e-9)
     noise = torch.randn(1, cfg.chunk_size, cfg.action_dim, generator=g)
     a = pol.predict_chunk(batch, use_kv_cache=True, noise=noise)
     b = pol.predict_chunk(batch, use_kv_cache=False, noise=noise)
@@ -125,7 +141,8 @@ def main() -> None:
     for preset in ("tiny", "small"):
         r = latency(preset, repeats)
         print(f"  {preset:6s} cached {r['cached'] * 1000:8.1f} ms   uncached {r['uncached'] * 1000:8.1f} ms   "
-              f"KV-cache speed-up {r['speedup']:.2f}x   max |cached - uncached| {r['max_diff']:.1e}")
+              f"(observation encoding {r['encode'] * 1000:6.1f} ms, shared)   KV-cache speed-up: chunk "
+              f"{r['speedup']:.2f}x, the 10 steps {r['steps_speedup']:.2f}x   max |cached - uncached| {r['max_diff']:.1e}")
     print("== training, unidex-vla tiny, batch 8")
     with tempfile.TemporaryDirectory() as d:
         rows = training(2, 10 if args.quick else 30, Path(d))
