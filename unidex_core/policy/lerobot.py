@@ -20,6 +20,7 @@ from unidex_core.policy.chunks import absolute_chunk
 from unidex_core.policy.schedule import lr_multiplier, resolve_steps
 
 __all__ = ["UniDexRecipeSchedulerConfig", "optimizer_preset", "scheduler_preset", "own_fields", "chunk_spec",
+           "UniDexLeRobotConfigMixin",
            "UniDexLeRobotMixin", "REQUIRED_FEATURES"]
 
 REQUIRED_FEATURES = ("observation.state", "observation.faas_mask", "observation.T_world_camera")
@@ -108,3 +109,47 @@ class UniDexLeRobotMixin:
 
     def get_optim_params(self):
         return [p for p in self.parameters() if p.requires_grad]
+
+
+class UniDexLeRobotConfigMixin:
+    """The LeRobot ``PreTrainedConfig`` methods every UniDex policy type shares (put it first in the bases).
+
+    The subclass sets ``unidex_config_class`` (the policy's own config dataclass, whose fields it inherits)
+    and ``requires_points``.
+    """
+
+    unidex_config_class: type
+    requires_points: bool = True
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None  # the current frame only: a window would drag every point cloud along (docs/policies.md)
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return chunk_spec(self).action_delta_indices()
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self):
+        return optimizer_preset(self)
+
+    def get_scheduler_preset(self):
+        return scheduler_preset(self)
+
+    def validate_features(self) -> None:
+        feats = dict(getattr(self, "input_features", None) or {})
+        need = (*REQUIRED_FEATURES, *(("observation.pointcloud",) if self.requires_points else ()))
+        missing = [k for k in need if k not in feats]
+        kind = getattr(self, "type", type(self).__name__)
+        if missing:
+            raise ValueError(f"{kind} needs the dataset features {missing} (a UniDex dataset from "
+                             "`unidex convert`" + (" with point clouds" if self.requires_points else "") + " has them)")
+        if "action" not in (getattr(self, "output_features", None) or {}):
+            raise ValueError(f"{kind} needs an 'action' feature")
+
+    def to_unidex(self):
+        """The policy's own config holding this config's field values."""
+        return own_fields(self, self.unidex_config_class)

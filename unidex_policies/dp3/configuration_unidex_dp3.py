@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import NormalizationMode
 
-from unidex_core.policy.lerobot import REQUIRED_FEATURES, chunk_spec, optimizer_preset, scheduler_preset
+from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
 
 from unidex_policies.dp3.config import DP3Config
 
@@ -21,7 +21,8 @@ __all__ = ["DP3LeRobotConfig"]
 
 @PreTrainedConfig.register_subclass("unidex_dp3")
 @dataclass
-class DP3LeRobotConfig(PreTrainedConfig, DP3Config):
+class DP3LeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, DP3Config):
+    unidex_config_class = DP3Config
     frame_stride: int = 1
     """Frames between chunk steps (LeRobot does not know the dataset's fps when it builds windows)."""
     n_action_steps: int = 16
@@ -35,35 +36,3 @@ class DP3LeRobotConfig(PreTrainedConfig, DP3Config):
     def __post_init__(self) -> None:
         PreTrainedConfig.__post_init__(self)
         DP3Config.__post_init__(self)
-
-    @property
-    def observation_delta_indices(self) -> None:
-        return None
-
-    @property
-    def action_delta_indices(self) -> list[int]:
-        return chunk_spec(self).action_delta_indices()
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None
-
-    def get_optimizer_preset(self):
-        return optimizer_preset(self)
-
-    def get_scheduler_preset(self):
-        return scheduler_preset(self)
-
-    def validate_features(self) -> None:
-        feats = dict(self.input_features or {})
-        missing = [k for k in (*REQUIRED_FEATURES, "observation.pointcloud") if k not in feats]
-        if missing:
-            raise ValueError(f"unidex_dp3 needs the dataset features {missing} (a UniDex dataset from "
-                             "`unidex convert` with point clouds has them)")
-        if "action" not in (self.output_features or {}):
-            raise ValueError("unidex_dp3 needs an 'action' feature")
-
-    def to_unidex(self) -> DP3Config:
-        from unidex_core.policy.lerobot import own_fields
-
-        return own_fields(self, DP3Config)

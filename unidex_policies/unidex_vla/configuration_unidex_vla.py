@@ -9,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lerobot.configs.policies import PreTrainedConfig
-from lerobot.configs.types import FeatureType, NormalizationMode
+from lerobot.configs.types import NormalizationMode
 
-from unidex_core.policy.lerobot import REQUIRED_FEATURES, chunk_spec, optimizer_preset, scheduler_preset
+from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
 
 from unidex_policies.unidex_vla.config import UniDexVLAConfig
 
@@ -20,7 +20,8 @@ __all__ = ["UniDexVLALeRobotConfig"]
 
 @PreTrainedConfig.register_subclass("unidex_vla")
 @dataclass
-class UniDexVLALeRobotConfig(PreTrainedConfig, UniDexVLAConfig):
+class UniDexVLALeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, UniDexVLAConfig):
+    unidex_config_class = UniDexVLAConfig
     frame_stride: int = 1
     """Frames between chunk steps (LeRobot does not know the dataset's fps when it builds windows)."""
     n_action_steps: int = 30
@@ -36,36 +37,3 @@ class UniDexVLALeRobotConfig(PreTrainedConfig, UniDexVLAConfig):
         UniDexVLAConfig.__post_init__(self)
         if self.betas is not None:
             self.betas = tuple(self.betas)
-
-    @property
-    def observation_delta_indices(self) -> None:
-        return None
-
-    @property
-    def action_delta_indices(self) -> list[int]:
-        return chunk_spec(self).action_delta_indices()
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None
-
-    def get_optimizer_preset(self):
-        return optimizer_preset(self)
-
-    def get_scheduler_preset(self):
-        return scheduler_preset(self)
-
-    def validate_features(self) -> None:
-        feats = dict(self.input_features or {})
-        missing = [k for k in (*REQUIRED_FEATURES, "observation.pointcloud") if k not in feats]
-        if missing:
-            raise ValueError(f"unidex_vla needs the dataset features {missing} (a UniDex dataset from "
-                             "`unidex convert` with point clouds has them)")
-        if "action" not in (self.output_features or {}):
-            raise ValueError("unidex_vla needs an 'action' feature")
-        _ = FeatureType
-
-    def to_unidex(self) -> UniDexVLAConfig:
-        from unidex_core.policy.lerobot import own_fields
-
-        return own_fields(self, UniDexVLAConfig)
