@@ -55,15 +55,8 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     - ``observation.images.<camera>_raw``: the source frame, cropped and resized the same way.
     """
     from unidex_core.pointcloud import align_frame, aligned_image, human_hand_mask, points_from_aligned, to_square
-    from unidex_core.registry import get_registry
 
-    if box is None:
-        box = options.pointcloud_box
-    if box is None:
-        try:
-            box = get_registry().sources.get(source).crop_box
-        except Exception:
-            box = None
+    box = _crop_box(box, options, source)
     with_pc = pointcloud and options.points > 0
     img_key, raw_key = image_keys(options)
     size = int(getattr(options, "image_size", 0) or 0)
@@ -103,15 +96,8 @@ def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable
                        box=None, stride: int = 1) -> Callable:
     """``(frame, robot) -> (N, 6) float32`` (xyz camera metres + rgb in [0, 1]) for conversion."""
     from unidex_core.pointcloud import human_hand_mask, scene_point_cloud
-    from unidex_core.registry import get_registry
 
-    if box is None:
-        box = options.pointcloud_box
-    if box is None:
-        try:
-            box = get_registry().sources.get(source).crop_box
-        except Exception:
-            box = None
+    box = _crop_box(box, options, source)
 
     def fn(frame, robot: dict) -> np.ndarray:
         depth = frame.depth() if frame.depth is not None else None
@@ -133,3 +119,17 @@ def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable
                                  start=0)
 
     return fn
+
+
+def _crop_box(box, options, source):
+    """The crop box: the one given, else the options', else the source's default (``None``: no crop)."""
+    from unidex_core.registry import get_registry
+
+    if box is None:
+        box = options.pointcloud_box
+    if box is None:
+        try:
+            box = get_registry().sources.get(source).crop_box
+        except Exception:
+            box = None
+    return box
