@@ -53,9 +53,9 @@ def ds(reg, tmp_path_factory) -> Path:
 
 
 def _cfg(preset="tiny", **kw):
-    from unidex_policies.dp3.policy import FAMILY, hand_from_metadata
+    from unidex_policies.dp3.policy import FAMILY
 
-    return hand_from_metadata(FAMILY.make_config(preset, **kw), [{"hands": [HAND], "sides": ["right"]}])
+    return FAMILY.configure_for_data(FAMILY.make_config(preset, **kw), [{"hands": [HAND], "sides": ["right"]}])
 
 
 # --- registration and parameter counts ----------------------------------------------------------------
@@ -166,7 +166,7 @@ def test_farthest_point_sampling_vs_numpy():
 # --- native <-> FAAS --------------------------------------------------------------------------------------
 def test_native_faas_round_trip_inspire_with_mimic(reg, norm):
     from unidex_core import faas
-    from unidex_policies.dp3.native import NativeActions, native_layout
+    from unidex_core.policy.native import NativeActions, native_layout
 
     spec = reg.hands.get(HAND)
     lay = native_layout(spec, ["right"], norm)

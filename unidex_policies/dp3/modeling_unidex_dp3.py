@@ -2,24 +2,16 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 from lerobot.policies.pretrained import PreTrainedPolicy
 
 from unidex_core.policy.lerobot import UniDexLeRobotMixin, chunk_spec
+from unidex_core.policy.native import lerobot_dataset_unidex_meta
 from unidex_core.policy.train import make_normalizer
 
 from unidex_policies.dp3.configuration_unidex_dp3 import DP3LeRobotConfig
-from unidex_policies.dp3.policy import FAMILY, hand_from_metadata
+from unidex_policies.dp3.policy import FAMILY
 
 __all__ = ["DP3LeRobotPolicy"]
-
-
-def _unidex_meta(dataset_meta) -> dict:
-    root = getattr(dataset_meta, "root", None)
-    path = Path(root) / "meta" / "unidex.json" if root is not None else None
-    return json.loads(path.read_text()) if path is not None and path.is_file() else {}
 
 
 class DP3LeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
@@ -31,7 +23,8 @@ class DP3LeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
         config.validate_features()
         if config.action_space == "native" and config.hand is None:
             # lerobot-train hands the dataset's metadata to the policy; the hand and sides go into config.json
-            hand_from_metadata(config, [_unidex_meta(dataset_meta)] if dataset_meta is not None else [])
+            FAMILY.configure_for_data(config, [lerobot_dataset_unidex_meta(dataset_meta)]
+                                      if dataset_meta is not None else [])
         own = config.to_unidex()
         self.inner = FAMILY.build(own, make_normalizer())
         config.sides, config.native_dim = own.sides, own.native_dim

@@ -1,5 +1,7 @@
 """The hand's own low-dimensional action vector <-> the normalised FAAS vector (SPEC §9: DP and DP3 output native joints).
 
+One owner for every policy that models a hand's native action space (``unidex_policies.dp``, ``unidex_policies.dp3``).
+
 Native layout, per side in ``sides`` (right before left): the side's 9-D wrist (the FAAS wrist dims as they are:
 in a chunk the wrist relative to the current one, in a state ``T_camera_wrist``), then the side's *independent*
 joints in URDF order (a mimic joint is not a degree of freedom: it is derived from its master when the vector
@@ -9,17 +11,30 @@ goes back to FAAS, exactly as ``FaasMap.decode_joints(enforce_mimic=True)`` does
 Everything is affine: FAAS slot ``s`` of joint ``j`` holds ``scale_j q_j + offset_j``, the FAAS normaliser maps a
 slot to ``2 (x - mid_s) / span_s``, and a mimic joint is ``mult q_master + off``. :func:`native_layout` composes
 these in float64 into per-dimension gathers and affine coefficients; :class:`NativeActions` applies them in torch.
+
+A policy config that uses this module has the fields ``action_space`` (``native`` or ``faas``), ``hand``,
+``sides`` and ``native_dim``; :func:`hand_from_metadata` fills the last three from the datasets'
+``meta/unidex.json``, :func:`build_native` makes the torch module (``None`` for ``faas``), and
+:func:`model_state` / :func:`model_targets` / :func:`model_chunk_to_faas` convert a prepared batch
+(:func:`unidex_core.policy.batch.prepare_batch`) to and from the modelled space.
+
+The layout and :func:`hand_from_metadata` are numpy-only; the torch parts exist when torch is installed.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from unidex_core import faas
+from unidex_core.errors import InputError
 
-__all__ = ["NativeLayout", "native_layout", "NativeActions"]
+__all__ = ["NativeLayout", "native_layout", "free_joints", "hand_from_metadata", "lerobot_dataset_unidex_meta",
+           "NativeActions", "build_native", "model_state", "model_targets", "hold_chunk", "model_chunk_to_faas"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +68,12 @@ def _root(j: int, mimic: dict[int, tuple[int, float, float]]) -> tuple[int, floa
         a, b = a * mult, a * off + b  # q_target = a (mult q_m + off) + b
         j = m
     return j, a, b
+
+
+def free_joints(spec, side: str) -> int:
+    """Independent (non-mimic) joints of ``spec``'s ``side``: its native joint width."""
+    fm = faas.faas_map(spec, side)
+    return len(fm.joint_names) - len(fm.mimic)
 
 
 def native_layout(spec, sides, normalizer: faas.Normalizer) -> NativeLayout:
@@ -110,6 +131,40 @@ def native_layout(spec, sides, normalizer: faas.Normalizer) -> NativeLayout:
                         arr(dsrc, np.int64), arr(dc), arr(dd))
 
 
+def hand_from_metadata(cfg, metas: list[dict], policy: str):
+    """Fill ``hand``/``sides``/``native_dim`` of a native-action config from datasets' ``meta/unidex.json``.
+
+    ``policy`` names the policy in the errors. A ``faas`` config is returned unchanged.
+    """
+    if cfg.action_space != "native":
+        return cfg
+    from unidex_core.registry import get_registry
+
+    hands = sorted({h for m in metas for h in (m.get("hands") or [])})
+    if cfg.hand is None:
+        if len(hands) != 1:
+            raise InputError(f"{policy} with action_space=native models one hand's joints, and the datasets hold "
+                             f"{hands or 'no recorded hand'}: pass --set hand=NAME or --set action_space=faas")
+        cfg.hand = hands[0]
+    elif hands and hands != [cfg.hand]:
+        raise InputError(f"{policy}: hand={cfg.hand!r} but the datasets hold {hands}")
+    spec = get_registry().hands.get(cfg.hand)
+    if cfg.sides is None:
+        meta_sides = {s for m in metas for s in (m.get("sides") or [])}
+        cfg.sides = tuple(s for s in faas.SIDE_ORDER if s in spec.sides and (not meta_sides or s in meta_sides))
+    cfg.native_dim = sum(9 + free_joints(spec, s) for s in cfg.sides)
+    return cfg
+
+
+def lerobot_dataset_unidex_meta(dataset_meta) -> dict:
+    """``meta/unidex.json`` of the dataset behind LeRobot's ``LeRobotDatasetMetadata`` (``{}`` when it has none)."""
+    from unidex_core.exchange.writer import UNIDEX_PATH
+
+    root = getattr(dataset_meta, "root", None)
+    path = Path(root) / UNIDEX_PATH if root is not None else None
+    return json.loads(path.read_text()) if path is not None and path.is_file() else {}
+
+
 try:
     import torch
 except ImportError:  # pragma: no cover - the layout itself is numpy
@@ -146,5 +201,66 @@ if torch is not None:
             out = base.clone()
             out[..., self.dst] = native[..., self.dec_src] * self.dec_c + self.dec_d
             return out
+
+    _IDENTITY9 = faas.pose9d_from_matrix(np.eye(4))
+
+    def build_native(cfg, normalizer: faas.Normalizer, policy: str) -> NativeActions | None:
+        """The native map of a config (``None`` for ``action_space=faas``); sets ``cfg.sides``/``cfg.native_dim``."""
+        if cfg.action_space != "native":
+            return None
+        if cfg.hand is None:
+            raise InputError(f"{policy} with action_space=native needs the dataset's hand: `unidex train` and "
+                             "lerobot-train fill it from the dataset; elsewhere pass hand=NAME "
+                             "(or action_space='faas')")
+        from unidex_core.registry import get_registry
+
+        spec = get_registry().hands.get(cfg.hand)
+        sides = cfg.sides or tuple(s for s in faas.SIDE_ORDER if s in spec.sides)
+        native = NativeActions(native_layout(spec, sides, normalizer))
+        if cfg.native_dim not in (None, native.dim):
+            raise ValueError(f"{policy}: native_dim {cfg.native_dim} != {native.dim} of {cfg.hand} {sides}")
+        cfg.sides, cfg.native_dim = tuple(native.layout.sides), native.dim
+        return native
+
+    def model_state(batch: dict[str, Any], native: NativeActions | None) -> torch.Tensor:
+        """``(B, D)`` the prepared batch's normalised state in the modelled space, absent slots zeroed.
+
+        ``D`` is the native width, or 82 (``native=None``).
+        """
+        state, smask = batch["state"], batch.get("state_mask")
+        smask = torch.ones_like(state, dtype=torch.bool) if smask is None else smask.to(state.device)
+        if native is not None:
+            state, smask = native.to_native(state), native.mask_to_native(smask)
+        return state * smask.to(state.dtype)
+
+    def model_targets(batch: dict[str, Any], native: NativeActions | None
+                      ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """``(B, H, D)`` target chunk and its ``(B, H, D)`` bool loss mask (``None``: unmasked) in the modelled space."""
+        actions, mask = batch["actions"], batch.get("action_mask")
+        if native is not None:
+            actions = native.to_native(actions)
+            mask = None if mask is None else native.mask_to_native(mask)
+        return actions, mask
+
+    def hold_chunk(batch: dict[str, Any], normalizer, horizon: int) -> torch.Tensor:
+        """``(B, H, 82)`` normalised relative chunk that holds the current pose (identity wrists, current joints).
+
+        ``normalizer``: the policy's :class:`~unidex_core.policy.batch.TorchNormalizer`.
+        """
+        raw = batch["state_raw"].clone()
+        ident = torch.as_tensor(_IDENTITY9, dtype=raw.dtype, device=raw.device)
+        for side in faas.SIDE_ORDER:
+            raw[:, faas.WRIST[side]] = ident
+        return normalizer.normalize(raw)[:, None].expand(-1, horizon, -1)
+
+    def model_chunk_to_faas(x: torch.Tensor, batch: dict[str, Any], native: NativeActions | None,
+                            normalizer) -> torch.Tensor:
+        """A sampled ``(B, H, D)`` chunk -> normalised relative FAAS ``(B, H, 82)``.
+
+        Native: the slots of sides (and joints) it does not model hold the current pose (:func:`hold_chunk`).
+        """
+        if native is None:
+            return x
+        return native.to_faas(x, hold_chunk(batch, normalizer, x.shape[1]))
 else:  # pragma: no cover
-    NativeActions = None
+    NativeActions = build_native = model_state = model_targets = hold_chunk = model_chunk_to_faas = None
