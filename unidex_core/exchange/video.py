@@ -31,7 +31,7 @@ import numpy as np
 from unidex_core.errors import InputError
 
 __all__ = ["VIDEO_PATH", "IMAGE_PREFIX", "VideoEncoder", "default_encoder", "video_info", "VideoStreamWriter",
-           "decode_video", "video_duration_s", "video_stats_sample"]
+           "decode_video", "VideoFrameReader", "video_duration_s", "video_stats_sample"]
 
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 IMAGE_PREFIX = "observation.images."
@@ -199,6 +199,46 @@ def decode_video(path: str | Path, start_s: float = 0.0, end_s: float | None = N
     if not out:
         return np.zeros((0, 0, 0, 3), np.uint8)
     return np.stack(out)
+
+
+class VideoFrameReader:
+    """Random access to single frames of one MP4 (the training windows' image reads).
+
+    ``frame(t_s)`` seeks to the key frame at or before ``t_s`` and decodes forward to the frame whose
+    timestamp is nearest ``t_s``, as lerobot's PyAV decoder does (``decode_video_frames_torchvision``:
+    seek backward, keep the closest frame, refuse one further than ``tolerance_s``). The container stays
+    open between calls; with lerobot's GOP of 2 a read decodes at most a few frames.
+    """
+
+    def __init__(self, path: str | Path, tolerance_s: float = 1e-4):
+        from unidex_core._optional import require
+
+        self._av = require("av", "reading video features")
+        self.path = Path(path)
+        self.tolerance_s = float(tolerance_s)
+        self._c = self._av.open(str(self.path))
+        self._stream = self._c.streams.video[0]
+
+    def frame(self, t_s: float, fps: float) -> np.ndarray:
+        """The frame nearest ``t_s`` seconds, ``(H, W, 3) uint8``; an error if none lies within half a frame
+        (plus ``tolerance_s``) of it."""
+        stream, tb = self._stream, self._stream.time_base
+        self._c.seek(max(0, int(t_s / tb)), stream=stream, backward=True, any_frame=False)
+        best, best_dt = None, None
+        for fr in self._c.decode(stream):
+            t = float(fr.pts * tb) if fr.pts is not None else 0.0
+            dt = abs(t - t_s)
+            if best_dt is None or dt < best_dt:
+                best, best_dt = fr, dt
+            if t > t_s + 1e-9:
+                break
+        if best is None or best_dt > 0.5 / fps + self.tolerance_s:
+            raise InputError(f"{self.path}: no frame within half a frame of {t_s:.4f} s "
+                             f"(nearest {'none' if best_dt is None else f'{best_dt:.4f} s away'})")
+        return best.to_ndarray(format="rgb24")
+
+    def close(self) -> None:
+        self._c.close()
 
 
 def video_duration_s(path: str | Path) -> float:

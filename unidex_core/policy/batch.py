@@ -5,13 +5,14 @@
 
     observation.state (B, 82) | observation.faas_mask (B, 82) bool | observation.T_world_camera (B, 9)
     observation.pointcloud (B, N, 6) (when the dataset has clouds) | action (B, H, 82) | action_is_pad (B, H)
-    task: list[str]
+    observation.images.<camera> (B, 3, H, W) float in [0, 1] (when the dataset has videos) | task: list[str]
 
 and :func:`prepare_batch` turns it into::
 
     state (B, 82) normalised | state_mask (B, 82) bool | actions (B, H, 82) normalised relative chunk
     action_mask (B, H, 82) bool (present slots, not padding) or None (official, unmasked loss)
     points (B, N, 6) | prompts list[str] | chunk_abs (B, H, 82) the absolute chunk in the current camera
+    images {camera: (B, 3, H, W) float in [0, 1]} (as stored: resizing and normalising are the policy's)
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ from unidex_core import faas
 from unidex_core.policy.chunks import chunk_in_current_camera, relative_chunk
 
 __all__ = ["ChunkSpec", "prepare_batch", "prepare_observation", "TorchNormalizer", "STATE", "ACTION", "MASK", "CAMERA", "POINTS",
-           "CHUNK_CAMERA"]
+           "IMAGES", "CHUNK_CAMERA"]
 
 STATE, ACTION, MASK = "observation.state", "action", "observation.faas_mask"
 CAMERA, POINTS = "observation.T_world_camera", "observation.pointcloud"
+IMAGES = "observation.images."
 CHUNK_CAMERA = "chunk.T_world_camera"
 
 
@@ -98,10 +100,18 @@ def prepare_batch(raw: dict, normalizer: TorchNormalizer, spec: ChunkSpec) -> di
         "state_raw": state,
         "prompts": _prompts(raw, len(state)),
     }
-    if POINTS in raw:
-        pts = raw[POINTS].float()
-        out["points"] = pts[:, -1] if pts.dim() == 4 else pts
+    _add_sensors(raw, out)
     return out
+
+
+def _add_sensors(raw: dict, out: dict[str, Any]) -> None:
+    """``points`` and ``images`` of a raw batch (an observation window's last step)."""
+    if POINTS in raw:
+        out["points"] = _squeeze_time(raw[POINTS].float(), 2)
+    images = {k[len(IMAGES):]: _squeeze_time(v.float(), 3) for k, v in raw.items()
+              if isinstance(k, str) and k.startswith(IMAGES) and not k.endswith("_is_pad")}
+    if images:
+        out["images"] = images
 
 
 def _prompts(raw: dict, n: int) -> list[str]:
@@ -119,7 +129,5 @@ def prepare_observation(raw: dict, normalizer: TorchNormalizer) -> dict[str, Any
         "state_mask": _squeeze_time(raw[MASK].bool(), 1) if MASK in raw else None,
         "prompts": _prompts(raw, len(state)),
     }
-    if POINTS in raw:
-        pts = raw[POINTS].float()
-        out["points"] = pts[:, -1] if pts.dim() == 4 else pts
+    _add_sensors(raw, out)
     return out

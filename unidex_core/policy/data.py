@@ -2,13 +2,15 @@
 
 :class:`WindowDataset` returns, for a global frame index, exactly what ``LeRobotDataset(root,
 delta_timestamps=...)`` returns for the same frame (tested against lerobot): the current observation
-(state, mask, camera pose, point cloud), ``action`` windowed at the chunk's delta indices with
+(state, mask, camera pose, point cloud, camera images), ``action`` windowed at the chunk's delta indices with
 ``action_is_pad`` (indices outside the episode are clamped to its first/last frame and flagged), and
 the task string. ``chunk.T_world_camera`` is added for the ``official`` chunk convention.
 
 Memory: the small per-frame columns (state, action, mask, camera pose: about 1 KB a frame) are held
 in memory; point clouds are read on demand one Parquet row group at a time through a small LRU cache,
-so peak memory does not grow with the number of episodes.
+so peak memory does not grow with the number of episodes. Camera images (``observation.images.<camera>``,
+LeRobot video features) are decoded a frame at a time on demand (:class:`~unidex_core.exchange.video.VideoFrameReader`,
+a few open files) and returned as LeRobotDataset returns them: float32 ``(3, H, W)`` in [0, 1].
 
 :class:`Mixture` samples frames from several datasets by weight (``--weight``) or by episode counts
 (``--episodes``), deterministically from ``(seed, step)`` alone, so a resumed run draws the same batches.
@@ -70,10 +72,10 @@ class DatasetView:
         self.fps = float(self.ds.fps)
         self.has_points = POINTS in self.ds.features
         self.tasks = self.ds.tasks
-        cols = {k: [] for k in (*_SMALL, "episode_index", "index", "task_index")}
+        cols = {k: [] for k in (*_SMALL, "episode_index", "index", "task_index", "timestamp")}
         self._files: dict[int, tuple[Path, np.ndarray, np.ndarray]] = {}
         for e in range(self.ds.num_episodes):
-            ep = self.ds.episode(e, columns=[*_SMALL, "index", "task_index"])
+            ep = self.ds.episode(e, columns=[*_SMALL, "index", "task_index", "timestamp"])
             for k in cols:
                 if k == "episode_index":
                     cols[k].append(np.full(len(ep[STATE]), e, dtype=np.int64))
@@ -90,6 +92,8 @@ class DatasetView:
         self._rg_cache: OrderedDict = OrderedDict()
         self._cache_size = int(cache_row_groups)
         self._pq: dict[Path, Any] = {}
+        self.video_keys = list(self.ds.video_keys)
+        self._videos: OrderedDict = OrderedDict()
 
     @property
     def num_episodes(self) -> int:
@@ -139,6 +143,27 @@ class DatasetView:
         return np.array(self._rg_cache[key][row - starts[rg]], dtype=np.float32)
 
 
+    # -- camera images, one frame at a time ----------------------------------------------------------
+    def image(self, index: int, key: str) -> np.ndarray:
+        """``(3, H, W)`` float32 in [0, 1]: video feature ``key`` at global frame ``index`` (LeRobot's layout)."""
+        from unidex_core.exchange.video import VideoFrameReader
+
+        if key not in self.video_keys:
+            raise InputError(f"{self.root / 'meta/info.json'}: no video feature '{key}' "
+                             f"(video features: {self.video_keys or 'none; convert with --images'})")
+        e = self.episode_of(index)
+        path = self.ds.video_file(e, key)
+        reader = self._videos.get(path)
+        if reader is None:
+            reader = self._videos[path] = VideoFrameReader(path)
+            while len(self._videos) > max(2, 2 * len(self.video_keys)):
+                self._videos.popitem(last=False)[1].close()
+        self._videos.move_to_end(path)
+        t = float(self.ds.episodes[e][f"videos/{key}/from_timestamp"]) + float(self.cols["timestamp"][index])
+        rgb = reader.frame(t, self.fps)
+        return np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32) / np.float32(255)
+
+
 @dataclass
 class WindowDataset:
     """Windows of one dataset with LeRobot's ``delta_timestamps`` semantics (module docstring)."""
@@ -146,6 +171,7 @@ class WindowDataset:
     view: DatasetView
     chunk: ChunkSpec
     with_points: bool = True
+    with_images: bool = False
 
     def __len__(self) -> int:
         return self.view.num_frames
@@ -176,6 +202,9 @@ class WindowDataset:
             item[CHUNK_CAMERA] = c[CAMERA][qc].astype(np.float32)
         if self.with_points and v.has_points:
             item[POINTS] = v.pointcloud(index)
+        if self.with_images:
+            for key in v.video_keys:
+                item[key] = v.image(index, key)
         return item
 
 

@@ -94,7 +94,7 @@ def evaluate(opts: EvalOptions) -> dict[str, Any]:
     from unidex_core.policy.batch import ChunkSpec, TorchNormalizer, prepare_batch
     from unidex_core.policy.chunks import absolute_chunk
     from unidex_core.policy.data import DatasetView, WindowDataset, collate, stride_for
-    from unidex_core.policy.train import load_run_policy
+    from unidex_core.policy.train import load_run_policy, window_sensors
     from unidex_core.registry import get_registry
 
     family, cfg, model, norm, info, ckpt = load_run_policy(opts.run, opts.checkpoint)
@@ -114,7 +114,7 @@ def evaluate(opts: EvalOptions) -> dict[str, Any]:
         which = f"held-out episodes {episodes}"
     chunk = ChunkSpec(cfg.chunk_size, stride_for(view.fps, cfg.target_fps, str(view.root)), cfg.chunk_frame,
                       cfg.mask_loss)
-    windows = WindowDataset(view, chunk)
+    windows = WindowDataset(view, chunk, **window_sensors(info.get("policy") or family.name))
     reg = get_registry()
     registered = set(reg.hands.names())
     ep_hand = _episode_hands(view, registered)

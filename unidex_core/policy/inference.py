@@ -52,8 +52,9 @@ class Runner:
     def predict(self, observation: dict[str, Any], hands: list[str] | None = None,
                 prev_chunk: np.ndarray | None = None, delay: int = 0, execution_horizon: int | None = None,
                 **options: Any) -> Prediction:
-        """One chunk for one observation: ``state`` (82,), ``pointcloud`` (N, 6) and/or ``image``, ``prompt``,
-        optional ``mask`` (82,) (present sides; default: sides whose wrist is not the identity).
+        """One chunk for one observation: ``state`` (82,), ``pointcloud`` (N, 6) and/or ``images``
+        (``{camera: (H, W, 3) uint8}`` or ``(3, H, W)`` float in [0, 1]; camera ``ego`` for converted datasets),
+        ``prompt``, optional ``mask`` (82,) (present sides; default: sides whose wrist is not the identity).
 
         ``prev_chunk`` (H, 82): the previous absolute chunk re-indexed to this chunk's steps, for real-time chunking.
         """
@@ -69,8 +70,8 @@ class Runner:
         if observation.get("pointcloud") is not None:
             pc = np.asarray(observation["pointcloud"], dtype=np.float32)
             raw["observation.pointcloud"] = torch.as_tensor(pc[None], device=self.device)
-        if observation.get("image") is not None:
-            raw["observation.image"] = torch.as_tensor(np.asarray(observation["image"])[None], device=self.device)
+        for cam, img in (observation.get("images") or {}).items():
+            raw[f"observation.images.{cam}"] = torch.as_tensor(_chw_float(img)[None], device=self.device)
         obs = prepare_observation(raw, self.norm)
         if prev_chunk is not None:
             prev = torch.as_tensor(np.asarray(prev_chunk, np.float32)[None], device=self.device)
@@ -92,6 +93,18 @@ class Runner:
             joints[name] = {s: q for s, (q, _T) in dec.items()}
         wrists = {s: faas.matrix_from_pose9d(absolute[:, faas.WRIST[s]]) for s in present}
         return Prediction(absolute, rel_raw[0].double().cpu().numpy(), wrists, joints)
+
+
+def _chw_float(img: Any) -> np.ndarray:
+    """An image as ``(3, H, W)`` float32 in [0, 1] (LeRobot's layout): ``(H, W, 3)`` uint8 is converted."""
+    a = np.asarray(img)
+    if a.dtype == np.uint8:
+        a = a.astype(np.float32) / np.float32(255)
+    if a.ndim == 3 and a.shape[-1] == 3 and a.shape[0] != 3:
+        a = a.transpose(2, 0, 1)
+    if a.ndim != 3 or a.shape[0] != 3:
+        raise ValueError(f"image of shape {a.shape}: expected (H, W, 3) uint8 or (3, H, W) float")
+    return np.ascontiguousarray(a, dtype=np.float32)
 
 
 def load_runner(run: str | Path, checkpoint: str | Path | None = None, device: str | None = None,

@@ -114,12 +114,13 @@ class UniDexLeRobotMixin:
 class UniDexLeRobotConfigMixin:
     """The LeRobot ``PreTrainedConfig`` methods every UniDex policy type shares (put it first in the bases).
 
-    The subclass sets ``unidex_config_class`` (the policy's own config dataclass, whose fields it inherits)
-    and ``requires_points``.
+    The subclass sets ``unidex_config_class`` (the policy's own config dataclass, whose fields it inherits),
+    ``requires_points`` and ``requires_images`` (at least one ``observation.images.<camera>`` video feature).
     """
 
     unidex_config_class: type
     requires_points: bool = True
+    requires_images: bool = False
 
     @property
     def observation_delta_indices(self) -> None:
@@ -144,9 +145,13 @@ class UniDexLeRobotConfigMixin:
         need = (*REQUIRED_FEATURES, *(("observation.pointcloud",) if self.requires_points else ()))
         missing = [k for k in need if k not in feats]
         kind = getattr(self, "type", type(self).__name__)
+        if self.requires_images and not any(k.startswith("observation.images.") for k in feats):
+            missing.append("observation.images.<camera>")
         if missing:
+            extra = [w for w, need_it in ((" with point clouds", self.requires_points),
+                                          (" with --images", self.requires_images)) if need_it]
             raise ValueError(f"{kind} needs the dataset features {missing} (a UniDex dataset from "
-                             "`unidex convert`" + (" with point clouds" if self.requires_points else "") + " has them)")
+                             "`unidex convert`" + " and".join(extra) + " has them)")
         if "action" not in (getattr(self, "output_features", None) or {}):
             raise ValueError(f"{kind} needs an 'action' feature")
 

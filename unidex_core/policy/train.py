@@ -67,6 +67,14 @@ def _family(name: str):
     return get_registry().policies.get(name).load()
 
 
+def window_sensors(policy: str) -> dict[str, bool]:
+    """Which sensors a policy's windows decode (``WindowDataset`` keyword arguments), from its spec's ``inputs``."""
+    from unidex_core.registry import get_registry
+
+    inputs = set(get_registry().policies.get(policy).inputs)
+    return {"with_points": "pointcloud" in inputs, "with_images": "image" in inputs}
+
+
 def _data_frames(opts: TrainOptions, views, seed: int) -> tuple[list, list, list[dict]]:
     from unidex_core.policy.data import split_episodes
 
@@ -145,7 +153,13 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     train_eps, held_eps, split_notes = _data_frames(opts, views, opts.seed)
     chunks = [ChunkSpec(cfg.chunk_size, stride_for(v.fps, cfg.target_fps, str(v.root)), cfg.chunk_frame,
                         cfg.mask_loss) for v in views]
-    windows = [WindowDataset(v, c) for v, c in zip(views, chunks)]
+    sensors = window_sensors(opts.policy)
+    if sensors["with_images"]:
+        for v in views:
+            if not v.video_keys:
+                raise InputError(f"{v.root}: policy '{opts.policy}' needs camera images and the dataset has no "
+                                 "video feature (convert with --images)")
+    windows = [WindowDataset(v, c, **sensors) for v, c in zip(views, chunks)]
     mix = Mixture(windows, [v.frames_of(e) for v, e in zip(views, train_eps)], list(opts.weights), opts.seed)
 
     torch.manual_seed(opts.seed)

@@ -80,17 +80,48 @@ def episode_arrays(spec, n: int, seed: int, points: int = 64, moving_camera: boo
     }
 
 
+def state_image(state: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``(T, H, W, 3) uint8`` frames that show the state: a disc at the wrist's image position (a pinhole view of
+    ``T_camera_wrist``'s translation) whose radius and colour follow the first two joint slots, on a fixed
+    gradient. An image policy can read the state back from it, so it can learn from these frames."""
+    h, w = size
+    t = state[:, faas.WRIST["right"]][:, :3]
+    j = state[:, faas.JOINTS["right"]][:, :2]
+    z = np.maximum(t[:, 2], 0.1)
+    u = (0.5 + 0.6 * t[:, 0] / z) * w
+    v = (0.5 + 0.6 * t[:, 1] / z) * h
+    rad = (0.12 + 0.06 * np.tanh(j[:, 0])) * min(h, w)
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    base = np.stack([xx / w * 120 + 40, yy / h * 120 + 40, np.full_like(xx, 90.0)], axis=-1)
+    out = np.empty((len(state), h, w, 3), np.uint8)
+    for k in range(len(state)):
+        inside = ((xx - u[k]) ** 2 + (yy - v[k]) ** 2) <= rad[k] ** 2
+        img = base.copy()
+        img[inside] = [230.0, 128 + 100 * np.tanh(j[k, 1]), 40.0]
+        out[k] = np.clip(img, 0, 255).astype(np.uint8)
+    return out
+
+
 def write_policy_dataset(root: Path, spec, lengths=(40, 35), points: int = 64, fps: int = 30, seed: int = 0,
-                         tasks=None, moving_camera: bool = True) -> Path:
-    """A finalized UniDex dataset of ``len(lengths)`` episodes for ``spec`` (right hand) at ``root``."""
+                         tasks=None, moving_camera: bool = True, image_size: tuple[int, int] | None = None) -> Path:
+    """A finalized UniDex dataset of ``len(lengths)`` episodes for ``spec`` (right hand) at ``root``;
+    ``image_size=(H, W)`` adds the video feature ``observation.images.ego`` (:func:`state_image` frames)."""
+    from unidex_core.exchange.features import video_feature
+
     tasks = tasks or [f"Use {spec.name.capitalize()} hands to grab the mug."] * len(lengths)
-    w = DatasetWriter(root, fps=fps, features=faas_features(pointcloud_points=points, camera_pose=True),
+    features = faas_features(pointcloud_points=points, camera_pose=True)
+    if image_size is not None:
+        features.append(video_feature("observation.images.ego", int(image_size[0]), int(image_size[1]), fps))
+    w = DatasetWriter(root, fps=fps, features=features,
                       robot_type=spec.name, info_extra={"hands": [spec.name], "source": "tests", "sides": ["right"],
                                                         "frames": {"state": "camera", "action": "world"},
                                                         "data": "human"})
     for e, (n, task) in enumerate(zip(lengths, tasks)):
         with w.begin_episode(f"clip{e}/{spec.name}") as rec:
-            rec.add_frames(episode_arrays(spec, n, seed + e, points, moving_camera))
+            arrays = episode_arrays(spec, n, seed + e, points, moving_camera)
+            if image_size is not None:
+                arrays["observation.images.ego"] = state_image(arrays["observation.state"], tuple(image_size))
+            rec.add_frames(arrays)
             rec.commit(task)
     w.finalize()
     return root
