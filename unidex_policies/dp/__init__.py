@@ -1,0 +1,43 @@
+"""UniDex policy plugin: DP, Diffusion Policy (Chi et al. 2023) as LeRobot implements it, on UniDex images.
+
+An adapter: the network is LeRobot's own ``DiffusionModel``; the plugin feeds it UniDex batches and maps the hand's
+native action space to and from FAAS. Registration is cheap (no torch import): presets and parameter counts come
+from :mod:`.config`.
+"""
+
+from unidex_core import hookimpl
+from unidex_core.specs import PolicyPreset, PolicySpec
+
+from unidex_policies.dp.config import PRESETS, REFERENCE_NATIVE_DIM, DPConfig, param_counts
+
+_DESCRIPTIONS = {
+    "tiny": "tests and the CPU: ResNet-18 on 96x96 images, U-Net 64/128, recipe short",
+    "paper": "the paper's DP: ResNet-18 (random init, GroupNorm) on 224x224, U-Net 512/1024/2048, horizon 32, "
+             "AdamW 1e-4 (batch 32)",
+}
+
+
+def policy_spec() -> PolicySpec:
+    presets = []
+    for name in PRESETS:
+        cfg = DPConfig(preset=name)
+        presets.append(PolicyPreset(
+            name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
+            description=_DESCRIPTIONS.get(name, "") + f" (count for a {REFERENCE_NATIVE_DIM}-D native action, "
+                                                      "one camera)"))
+    return PolicySpec(
+        name="dp",
+        display_name="DP",
+        description="Diffusion Policy (LeRobot's DiffusionModel): ResNet + spatial-softmax image encoder and state, "
+                    "conditional 1D U-Net, DDPM (the hand's native joints and wrist; FAAS as an option)",
+        inputs=("image", "state"),
+        action_space="native",
+        presets=tuple(presets),
+        lerobot_type="unidex_dp",
+        factory="unidex_policies.dp.policy:FAMILY",
+    )
+
+
+@hookimpl
+def register_policies(register):
+    register(policy_spec())

@@ -1,0 +1,287 @@
+"""DP configuration: Diffusion Policy (Chi et al. 2023) as LeRobot implements it, with named presets and recipes.
+
+Pure Python (no torch): ``unidex list-policies`` reads presets and parameter counts from here.
+
+The model is LeRobot's own ``DiffusionModel`` (``lerobot.policies.diffusion``), built from a ``DiffusionConfig``
+that :func:`unidex_policies.dp.model.diffusion_config` derives from these fields; nothing of the network is
+re-implemented. Fields left ``None`` take the value of the chosen ``preset`` in :meth:`DPConfig.__post_init__`; a
+value given explicitly always wins.
+
+- vision (one encoder per camera in ``cameras``, LeRobot's ``DiffusionRgbEncoder``): the ``(3, H, W)`` image in
+  [0, 1] is normalised per channel (``image_normalization``: ImageNet mean/std, or ``none``), resized to
+  ``image_size`` inside the encoder (so the model does not depend on the dataset's image size), optionally
+  cropped (``crop_ratio`` < 1: random crop in training, centre crop in eval), through a torchvision
+  ``vision_backbone`` (ResNet-18; random init: ``pretrained_backbone_weights`` is always ``None``, nothing is
+  downloaded) with GroupNorm in place of BatchNorm (``use_group_norm``, the DP paper's choice when training from
+  scratch), a spatial softmax with ``spatial_softmax_num_keypoints`` keypoints and a Linear + ReLU;
+- the state (native or FAAS, absent slots zeroed) and the image features, concatenated, condition LeRobot's
+  conditional 1D U-Net (``down_dims``, ``kernel_size``, ``n_groups``, FiLM with scale modulation,
+  ``diffusion_step_embed_dim``);
+- ``noise_scheduler_type`` DDPM (or DDIM) with ``num_train_timesteps`` steps; sampling with
+  ``num_inference_steps`` steps (``None`` = ``num_train_timesteps``, LeRobot's default); ``prediction_type``
+  ``epsilon`` (DP) or ``sample``.
+
+Action space: ``native`` (the default; the paper's DP outputs the robot's own joint vector) models, per side the
+dataset holds, the 9-D relative wrist and the hand's independent joints, normalised by the hand's joint limits
+(:mod:`unidex_core.policy.native`); ``faas`` models the 82-D FAAS chunk. ``hand``/``sides`` name the dataset's hand;
+``unidex train`` and ``lerobot-train`` fill them from the dataset's metadata (``meta/unidex.json``).
+
+``n_obs_steps``: the paper's state horizon is 4, but the framework's batch is the current frame
+(``prepare_batch``; ``unidex train`` windows no observation history, and LeRobot would window every
+``observation.*`` key, the images included, with one delta list), so only ``n_obs_steps = 1`` is accepted
+(docs/policies.md, DP). The loss is the MSE over the entries of the chunk that the slot mask keeps (present
+slots, not padding): LeRobot's ``do_mask_loss_for_padding`` masks padding only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["DPConfig", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "BACKBONES", "IMAGENET_MEAN", "IMAGENET_STD",
+           "param_counts", "preset_names", "action_dim"]
+
+# Recipes. ``paper``: Diffusion Policy's optimiser as LeRobot's DiffusionConfig presets it (lr 1e-4, betas
+# 0.95/0.999, eps 1e-8, weight decay 1e-6; AdamW here, as the UniDex paper) and its schedule (500 warm-up steps, cosine
+# to 0 over the run); ``posttrain`` is the same (the UniDex paper post-trains DP with it). ``short``: short CPU runs
+# (AdamW 1e-3, warm-up 5 %, cosine to 0.05 x).
+RECIPES: dict[str, dict[str, Any]] = {
+    "paper": dict(lr=1e-4, betas=(0.95, 0.999), eps=1e-8, weight_decay=1e-6, warmup_steps=500,
+                  decay_steps=1.0, decay_lr_ratio=0.0, schedule="cosine"),
+    "short": dict(lr=1e-3, betas=(0.9, 0.95), eps=1e-8, weight_decay=1e-6, warmup_steps=0.05,
+                  decay_steps=1.0, decay_lr_ratio=0.05, schedule="cosine"),
+}
+RECIPES["posttrain"] = dict(RECIPES["paper"])
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # the paper's DP: LeRobot's ResNet-18 encoder and U-Net 512/1024/2048 (its defaults), 224 x 224 images (the
+    # datasets' default size), horizon 32, lr 1e-4 (batch 32)
+    "paper": dict(image_size=(224, 224), down_dims=(512, 1024, 2048), diffusion_step_embed_dim=128, chunk_size=32,
+                  recipe="paper"),
+    # tests and the CPU: 96 x 96 images, a small U-Net
+    "tiny": dict(image_size=(96, 96), down_dims=(64, 128), diffusion_step_embed_dim=64, chunk_size=32,
+                 recipe="short"),
+}
+
+REFERENCE_NATIVE_DIM = 30
+"""Native action width the listed parameter counts assume before a dataset fixes it: a two-sided hand with six
+independent joints per side (Inspire, the demo dataset): 2 x (9 + 6). The counts of a run are in its config."""
+
+BACKBONES: dict[str, tuple[int, ...]] = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}
+"""torchvision's basic-block ResNets (blocks per stage); their 512-channel feature map feeds the spatial softmax."""
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def preset_names() -> list[str]:
+    return list(PRESETS)
+
+
+@dataclass
+class DPConfig:
+    """All DP settings. ``None`` = the preset's value (see the module docstring)."""
+
+    preset: str = "tiny"
+
+    # --- action space
+    action_space: str = "native"
+    """``native``: per side the 9-D relative wrist + the hand's independent joints; ``faas``: the 82-D chunk."""
+    hand: str | None = None
+    """The dataset's hand (native action space); filled from the dataset by ``unidex train``/``lerobot-train``."""
+    sides: tuple[str, ...] | None = None
+    """The sides the dataset holds (native); default: from the dataset, else all the hand's sides."""
+    native_dim: int | None = None
+    """Width of the native action vector (set with ``hand``/``sides``)."""
+
+    # --- vision (LeRobot's DiffusionRgbEncoder, one per camera)
+    cameras: tuple[str, ...] = ("ego",)
+    """Cameras read from ``observation.images.<camera>`` (``ego``: the frame after visual alignment)."""
+    image_size: tuple[int, int] | None = None
+    """``(H, W)`` the encoder resizes every image to (LeRobot's ``resize_shape``)."""
+    crop_ratio: float = 1.0
+    """< 1: crop ``image_size x crop_ratio`` (random in training, from torch's global generator; centre in eval)."""
+    image_normalization: str = "imagenet"
+    """``imagenet`` (per-channel mean/std, what a ResNet expects) or ``none`` (the [0, 1] pixels as they are)."""
+    vision_backbone: str = "resnet18"
+    use_group_norm: bool = True
+    spatial_softmax_num_keypoints: int = 32
+    n_obs_steps: int = 1
+
+    # --- U-Net (LeRobot's DiffusionConditionalUnet1d)
+    down_dims: tuple[int, ...] | None = None
+    kernel_size: int = 5
+    n_groups: int = 8
+    diffusion_step_embed_dim: int | None = None
+    use_film_scale_modulation: bool = True
+
+    # --- diffusion (LeRobot's noise scheduler: diffusers' DDPM/DDIM)
+    noise_scheduler_type: str = "DDPM"
+    num_train_timesteps: int = 100
+    num_inference_steps: int | None = None
+    beta_schedule: str = "squaredcos_cap_v2"
+    beta_start: float = 1e-4
+    beta_end: float = 0.02
+    prediction_type: str = "epsilon"
+    clip_sample: bool = True
+    clip_sample_range: float = 1.0
+
+    chunk_size: int | None = None
+
+    # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
+    recipe: str | None = None
+    lr: float | None = None
+    betas: tuple[float, float] | None = None
+    eps: float | None = None
+    weight_decay: float | None = None
+    warmup_steps: float | None = None
+    decay_steps: float | None = None
+    decay_lr_ratio: float | None = None
+    schedule: str | None = None
+    grad_clip_norm: float = 1.0
+
+    # --- data
+    target_fps: float | None = None
+    chunk_frame: str = "camera"
+    mask_loss: bool = True
+
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"dp: unknown preset '{self.preset}'; valid presets: {', '.join(PRESETS)}")
+        self.apply_preset()
+
+    def apply_preset(self) -> None:
+        for k, v in PRESETS[self.preset].items():
+            if getattr(self, k, None) is None:
+                setattr(self, k, v)
+        if self.recipe not in RECIPES:
+            raise ValueError(f"dp: unknown recipe '{self.recipe}'; valid recipes: {', '.join(RECIPES)}")
+        for k, v in RECIPES[self.recipe].items():
+            if getattr(self, k) is None:
+                setattr(self, k, v)
+        for k in _TUPLES:
+            if getattr(self, k) is not None:
+                setattr(self, k, tuple(getattr(self, k)))
+        levels = len(self.down_dims)
+        checks = [
+            (self.action_space in ("native", "faas"), f"action_space '{self.action_space}' is not one of: native, faas"),
+            (self.vision_backbone in BACKBONES,
+             f"vision_backbone '{self.vision_backbone}' is not one of: {', '.join(BACKBONES)}"),
+            (self.image_normalization in ("imagenet", "none"),
+             f"image_normalization '{self.image_normalization}' is not one of: imagenet, none"),
+            (len(self.cameras) >= 1, "cameras must name at least one camera"),
+            (len(self.image_size) == 2 and all(int(d) > 0 for d in self.image_size),
+             f"image_size {self.image_size} must be (H, W) > 0"),
+            (0 < self.crop_ratio <= 1, f"crop_ratio {self.crop_ratio} must be in (0, 1]"),
+            (self.noise_scheduler_type in ("DDPM", "DDIM"),
+             f"noise_scheduler_type '{self.noise_scheduler_type}' is not one of: DDPM, DDIM"),
+            (self.prediction_type in ("epsilon", "sample"),
+             f"prediction_type '{self.prediction_type}' is not one of: epsilon, sample"),
+            (self.chunk_frame in ("camera", "official"), f"chunk_frame '{self.chunk_frame}' is not one of: camera, official"),
+            (self.n_obs_steps == 1, "n_obs_steps must be 1: the framework's batch holds the current frame only "
+                                    "(docs/policies.md, DP)"),
+            # LeRobot's DiffusionConfig asks for a multiple of 2^len(down_dims)
+            (self.chunk_size % (2 ** levels) == 0,
+             f"chunk_size {self.chunk_size} must be a multiple of 2^{levels} (LeRobot's DiffusionConfig with "
+             f"{levels} U-Net levels)"),
+            (all(d % self.n_groups == 0 for d in self.down_dims), f"down_dims {self.down_dims} must be multiples of "
+                                                                   f"n_groups {self.n_groups}"),
+            (self.num_inference_steps is None or 1 <= self.num_inference_steps <= self.num_train_timesteps,
+             "need 1 <= num_inference_steps <= num_train_timesteps"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(f"dp: {msg}")
+        self.image_size = tuple(int(d) for d in self.image_size)
+
+    @property
+    def action_dim(self) -> int:
+        return action_dim(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        for k in _TUPLES:
+            d[k] = list(d[k]) if d[k] is not None else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DPConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"dp config: unknown fields {unknown}; valid: {sorted(names)}")
+        return cls(**d)
+
+
+_TUPLES = ("cameras", "image_size", "down_dims", "betas", "sides")
+
+
+def action_dim(c: DPConfig) -> int:
+    """Width of the modelled action vector (82 for FAAS; the native width, or the reference before a dataset)."""
+    if c.action_space == "faas":
+        return 82
+    return int(c.native_dim or REFERENCE_NATIVE_DIM)
+
+
+# --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------
+def _linear(i: int, o: int) -> int:
+    return i * o + o
+
+
+def _conv_block(i: int, o: int, k: int) -> int:  # Conv1d + GroupNorm
+    return i * o * k + o + 2 * o
+
+
+def _res_block(i: int, o: int, cond: int, c: DPConfig) -> int:
+    k = c.kernel_size
+    film = _linear(cond, 2 * o if c.use_film_scale_modulation else o)
+    return _conv_block(i, o, k) + film + _conv_block(o, o, k) + (i * o + o if i != o else 0)
+
+
+def _resnet_backbone(blocks: tuple[int, ...]) -> int:
+    """torchvision's basic-block ResNet without its pooling and classifier (convs have no bias; a norm layer,
+    BatchNorm or GroupNorm, has 2 x channels): the 7x7 stem, then per stage ``n`` blocks of two 3x3 convs,
+    the first block of stages 2-4 with a strided 1x1 projection."""
+    n = 3 * 64 * 49 + 2 * 64
+    c_in = 64
+    for stage, n_blocks in enumerate(blocks):
+        c = 64 * 2 ** stage
+        for b in range(n_blocks):
+            i = c_in if b == 0 else c
+            n += i * c * 9 + 2 * c + c * c * 9 + 2 * c
+            if b == 0 and i != c:
+                n += i * c + 2 * c
+        c_in = c
+    return n
+
+
+def param_counts(c: DPConfig) -> dict[str, int]:
+    """Parameters of each part of the model built from ``c`` (one RGB encoder per camera).
+
+    RGB encoder (LeRobot's ``DiffusionRgbEncoder``): the ResNet backbone, the spatial softmax's 1x1 conv from 512
+    channels to K keypoints, a Linear ``2K -> 2K``. U-Net (LeRobot's ``DiffusionConditionalUnet1d``): a
+    diffusion-step MLP ``E -> 4E -> E``; per level two FiLM residual blocks (Conv1d + GroupNorm twice, a FiLM
+    Linear from ``E + cond`` to ``2 x`` channels, a 1x1 residual conv where the width changes) and a stride-2 conv
+    (not after the last level); two middle blocks; per upper level two blocks on the skip-concatenated input and a
+    transposed conv; a final conv block and a 1x1 conv to the action width. ``cond`` = state width + 2K per camera.
+    """
+    k = c.spatial_softmax_num_keypoints
+    enc = _resnet_backbone(BACKBONES[c.vision_backbone]) + _linear(512, k) + _linear(2 * k, 2 * k)
+    a, e = action_dim(c), c.diffusion_step_embed_dim
+    cond = e + c.n_obs_steps * (a + len(c.cameras) * 2 * k)
+    dims = list(c.down_dims)
+    in_out = [(a, dims[0])] + list(zip(dims[:-1], dims[1:]))
+    unet = _linear(e, 4 * e) + _linear(4 * e, e)
+    for ind, (i, o) in enumerate(in_out):
+        unet += _res_block(i, o, cond, c) + _res_block(o, o, cond, c)
+        if ind < len(in_out) - 1:
+            unet += o * o * 3 + o
+    unet += 2 * _res_block(dims[-1], dims[-1], cond, c)
+    for o, i in reversed(in_out[1:]):
+        unet += _res_block(2 * i, o, cond, c) + _res_block(o, o, cond, c) + o * o * 4 + o
+    unet += _conv_block(dims[0], dims[0], c.kernel_size) + _linear(dims[0], a)
+    rgb = len(c.cameras) * enc
+    return {"rgb_encoder": rgb, "unet": unet, "total": rgb + unet}
