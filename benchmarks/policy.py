@@ -12,6 +12,12 @@ throughput and peak memory for 1x and 10x data.
   run once.
 - Training: samples/s of ``unidex train --preset tiny`` (batch 8) and peak RSS (``VmHWM``) of the training
   process for a dataset of E episodes and one of 10 E episodes, each in a fresh subprocess.
+- Every registered policy (UniDex-VLA, DP, DP3, π0, ...), ``tiny`` preset, on one ``unidex demo --images``
+  dataset (Inspire, 224x224 egocentric video, 2,000-point clouds): chunk latency at batch 1 (default sampling
+  steps, a real prepared batch) and training samples/s (batch 8, a fresh subprocess each).
+- Video cost per frame on that dataset: bytes per frame of the AV1 video against the point-cloud column, and the
+  time to decode one random frame (:class:`~unidex_core.exchange.video.VideoFrameReader`) against reading one
+  frame's cloud.
 """
 
 from __future__ import annotations
@@ -97,11 +103,11 @@ def latency(preset: str, repeats: int) -> dict:
     return out
 
 
-def _child_train(data: str, steps: int, out: str) -> None:
+def _child_train(data: str, steps: int, out: str, policy: str = "unidex-vla") -> None:
     from unidex_core.policy.train import TrainOptions, train
 
     t = time.perf_counter()
-    train(TrainOptions(policy="unidex-vla", datasets=[data], out=out, steps=steps, batch_size=8,
+    train(TrainOptions(policy=policy, datasets=[data], out=out, steps=steps, batch_size=8,
                        save_every=10_000, progress=False))
     dt = time.perf_counter() - t
     print(json.dumps({"seconds": dt, "samples_per_s": steps * 8 / dt, "vmhwm_kb": _vmhwm_kb()}))
@@ -124,13 +130,84 @@ def training(episodes: int, steps: int, tmp: Path) -> list[dict]:
     return rows
 
 
+def demo_dataset(tmp: Path) -> Path:
+    """``unidex demo --images`` (Inspire, 90 frames, 2,000 points): the dataset every policy row uses."""
+    out = tmp / "demo"
+    subprocess.run([sys.executable, "-c", "from unidex_core.cli import main; main()", "demo", "--hand", "inspire",
+                    "--frames", "90", "--points", "2000", "--images", "--output", str(out)],
+                   check=True, capture_output=True, text=True)
+    return out / "dataset"
+
+
+def _median_s(fn, repeats: int) -> float:
+    fn()  # warm-up
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return sorted(ts)[len(ts) // 2]
+
+
+def policy_latency(name: str, data: Path, repeats: int) -> float:
+    """Seconds for one chunk at batch 1 (the policy's default sampling steps) on the demo dataset's frame 30."""
+    import torch
+
+    from unidex_core.policy.batch import ChunkSpec, TorchNormalizer, prepare_observation
+    from unidex_core.policy.data import DatasetView, WindowDataset, collate, stride_for
+    from unidex_core.policy.train import make_normalizer, window_sensors
+    from unidex_core.registry import get_registry
+
+    torch.manual_seed(0)
+    family = get_registry().policies.get(name).load()
+    view = DatasetView(data)
+    cfg = family.make_config("tiny")
+    if hasattr(family, "configure_for_data"):
+        cfg = family.configure_for_data(cfg, [dict(view.ds.unidex or {})])
+    norm = make_normalizer()
+    model = family.build(cfg, norm).eval()
+    chunk = ChunkSpec(cfg.chunk_size, stride_for(view.fps, cfg.target_fps, "demo"), cfg.chunk_frame, cfg.mask_loss)
+    raw = collate([WindowDataset(view, chunk, **window_sensors(name))[30]])
+    obs = prepare_observation(raw, TorchNormalizer(norm))
+    g = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        return _median_s(lambda: model.predict_chunk(obs, generator=g), repeats)
+
+
+def video_cost(data: Path, repeats: int) -> dict:
+    import numpy as np
+
+    from unidex_core.policy.data import DatasetView
+
+    view = DatasetView(data)
+    video_bytes = sum(f.stat().st_size for f in (data / "videos").rglob("*.mp4"))
+    parquet_bytes = sum(f.stat().st_size for f in (data / "data").rglob("*.parquet"))
+    key = view.video_keys[0]
+    rng = np.random.default_rng(0)
+    idx = iter(rng.integers(0, view.num_frames, size=10 * repeats + 10).tolist())
+    t_img = _median_s(lambda: view.image(next(idx), key), 5 * repeats)
+    def cloud_uncached():
+        view._rg_cache.clear()  # a random frame of a large dataset misses the row-group cache
+        return view.pointcloud(next(idx))
+
+    t_pc = _median_s(cloud_uncached, 5 * repeats)
+    h, w = view.ds.video_features[key].shape[:2]
+    return {"frames": view.num_frames, "size": f"{w}x{h}", "video_bytes_per_frame": video_bytes / view.num_frames,
+            "data_bytes_per_frame": parquet_bytes / view.num_frames, "decode_ms": t_img * 1000,
+            "cloud_ms": t_pc * 1000}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--child-train", nargs=3)
+    ap.add_argument("--child-train", nargs="+")
+    ap.add_argument("--only-policies", action="store_true", help="just the every-policy rows and the video cost")
     args = ap.parse_args()
     if args.child_train:
-        _child_train(args.child_train[0], int(args.child_train[1]), args.child_train[2])
+        _child_train(args.child_train[0], int(args.child_train[1]), args.child_train[2], *args.child_train[3:])
+        return
+    if args.only_policies:
+        every_policy(3 if args.quick else 7, 10 if args.quick else 30)
         return
     repeats = 3 if args.quick else 7
     print("== parameters (UniDex-VLA)")
@@ -150,6 +227,31 @@ def main() -> None:
         print(f"  {r['data']:32s} {r['samples_per_s']:6.1f} samples/s   peak RSS {r['vmhwm_kb'] / 1024:7.1f} MB")
     print(f"  peak RSS 10x / 1x: {rows[1]['vmhwm_kb'] / rows[0]['vmhwm_kb']:.3f}")
     print(f"  (torch threads {os.environ.get('OMP_NUM_THREADS', 'default')}, {os.cpu_count()} CPUs)")
+    every_policy(repeats, 10 if args.quick else 30)
+
+
+def every_policy(repeats: int, steps: int) -> None:
+    from unidex_core.registry import get_registry
+
+    names = get_registry().policies.names()
+    with tempfile.TemporaryDirectory() as d:
+        data = demo_dataset(Path(d))
+        v = video_cost(data, repeats)
+        print(f"== video cost per frame (unidex demo --images: {v['frames']} frames, {v['size']})")
+        print(f"  video {v['video_bytes_per_frame'] / 1024:7.1f} KiB/frame   data parquet (state, action, 2,000-point "
+              f"cloud, ...) {v['data_bytes_per_frame'] / 1024:7.1f} KiB/frame   ratio "
+              f"{v['video_bytes_per_frame'] / v['data_bytes_per_frame']:.2f}")
+        print(f"  decode one random frame {v['decode_ms']:6.2f} ms   read one frame's cloud (row group not cached) {v['cloud_ms']:6.2f} ms   "
+              f"ratio {v['decode_ms'] / max(v['cloud_ms'], 1e-9):.2f}")
+        print(f"== every policy, tiny preset, on that dataset (chunk: batch 1, median of {repeats}; training: batch 8, "
+              f"{steps} steps)")
+        for name in names:
+            lat = policy_latency(name, data, repeats)
+            proc = subprocess.run([sys.executable, __file__, "--child-train", str(data), str(steps),
+                                   str(Path(d) / f"run-{name}"), name], capture_output=True, text=True, check=True)
+            res = json.loads(proc.stdout.strip().splitlines()[-1])
+            print(f"  {name:12s} chunk {lat * 1000:8.1f} ms   training {res['samples_per_s']:6.1f} samples/s   "
+                  f"peak RSS {res['vmhwm_kb'] / 1024:7.1f} MB")
 
 
 if __name__ == "__main__":

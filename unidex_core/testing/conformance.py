@@ -167,7 +167,7 @@ def _policy_batch(hand: str, batch_size: int, horizon: int, points: int) -> dict
     from unidex_core.policy.batch import ChunkSpec, TorchNormalizer, prepare_batch
     from unidex_core.policy.train import make_normalizer
     from unidex_core.registry import get_hand
-    from unidex_core.testing.policy_data import episode_arrays
+    from unidex_core.testing.policy_data import episode_arrays, state_image
 
     ep = episode_arrays(get_hand(hand), batch_size + horizon, seed=0, points=points)
     idx = np.arange(batch_size)
@@ -176,4 +176,7 @@ def _policy_batch(hand: str, batch_size: int, horizon: int, points: int) -> dict
     raw["action"] = torch.as_tensor(np.stack([ep["action"][i:i + horizon] for i in idx]))
     raw["action_is_pad"] = torch.zeros(batch_size, horizon, dtype=torch.bool)
     raw["task"] = [f"Use {hand.capitalize()} hands to grab the mug."] * batch_size
+    # the camera image of image policies: (B, 3, 64, 64) in [0, 1], as WindowDataset decodes it
+    raw["observation.images.ego"] = torch.as_tensor(
+        state_image(ep["observation.state"][idx], (64, 64))).permute(0, 3, 1, 2).float() / 255.0
     return prepare_batch(raw, TorchNormalizer(make_normalizer()), ChunkSpec(horizon))
