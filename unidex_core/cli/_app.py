@@ -105,3 +105,4 @@ from unidex_core.cli import convert as _convert  # noqa: E402,F401
 from unidex_core.cli import urdf as _urdf  # noqa: E402,F401
 from unidex_core.cli import calibrate as _calibrate  # noqa: E402,F401
 from unidex_core.cli import policy as _policy  # noqa: E402,F401
+from unidex_core.cli import robot as _robot  # noqa: E402,F401

@@ -96,10 +96,12 @@ def _check_frames(views) -> None:
     frames = set()
     for v in views:
         u = v.ds.unidex or {}
-        frames.add(json.dumps(u.get("frames", {}).get("action", "world")) + "|" + str(u.get("robot_frame", "")))
+        f = u.get("frames", {})  # the state's reference frame (camera, or a robot's base) and the action's
+        frames.add(json.dumps([f.get("state", "camera"), f.get("action", "world")]) + "|" + str(u.get("robot_frame", "")))
     if len(frames) > 1:
         raise InputError("the datasets' reference frames differ (" + "; ".join(sorted(frames)) +
-                         "): mixing them would mix wrists in different frames")
+                         "): mixing them would mix wrists in different frames (a robot dataset imported without "
+                         "--extrinsics is in the robot base frame: re-import it with --extrinsics T_base_camera)")
 
 
 def train(opts: TrainOptions) -> dict[str, Any]:
