@@ -190,6 +190,8 @@ def train(opts: TrainOptions) -> dict[str, Any]:
                  "grad_accum": opts.grad_accum, "world_size": acc.num_processes}
     run_info = {"policy": opts.policy, "preset": cfg.preset, "lerobot_type": getattr(family, "lerobot_type", None),
                 "config": cfg.to_dict(), "data": data_spec, "steps": opts.steps, "unidex_version": __version__,
+                "parameters": sum(p.numel() for p in raw_model.parameters()),
+                "trainable_parameters": sum(p.numel() for p in raw_model.parameters() if p.requires_grad),
                 "recipe": {"lr": cfg.lr, "betas": list(cfg.betas), "eps": cfg.eps, "weight_decay": cfg.weight_decay,
                            "warmup_steps": warm, "decay_steps": decay, "decay_lr_ratio": cfg.decay_lr_ratio,
                            "schedule": cfg.schedule, "grad_clip_norm": cfg.grad_clip_norm}}
