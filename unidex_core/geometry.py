@@ -2,12 +2,18 @@
 
 Conventions: ``T_a_b`` is the 4x4 pose of frame b in frame a (it maps points in b to points in a).
 Roll-pitch-yaw is the URDF fixed-axis convention ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
-Batch dimensions come first: ``(..., 4, 4)``.
+Axis-angle is a rotation vector ``w = angle * unit_axis`` (radians, right-handed: positive angles turn
+counter-clockwise looking down the axis), as scipy's ``Rotation.from_rotvec``. Quaternions are unit
+Hamilton quaternions; their component order is always named by the caller (``order="wxyz"``, scalar
+first, or ``order="xyzw"``, scalar last as scipy's ``Rotation.from_quat``).
+Rotations act on column vectors (``p_a = R_a_b @ p_b``). Batch dimensions come first: ``(..., 4, 4)``.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from unidex_core.errors import InputError
 
 __all__ = [
     "rotation_from_rpy",
@@ -18,6 +24,10 @@ __all__ = [
     "invert_transform",
     "transform_points",
     "rotation_angle",
+    "skew",
+    "rotation_about_axis",
+    "rotation_from_axis_angle",
+    "rotation_from_quaternion",
 ]
 
 
@@ -95,3 +105,66 @@ def rotation_angle(R_a, R_b) -> np.ndarray:
     R = np.einsum("...ji,...jk->...ik", np.asarray(R_a, float), np.asarray(R_b, float))
     c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
     return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def skew(v) -> np.ndarray:
+    """``(..., 3)`` -> ``(..., 3, 3)`` cross-product matrices: ``skew(v) @ u == np.cross(v, u)``."""
+    v = np.asarray(v, dtype=np.float64)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    zero = np.zeros_like(x)
+    return np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(v.shape[:-1] + (3, 3))
+
+
+def rotation_about_axis(axis, angle) -> np.ndarray:
+    """Rodrigues: rotations by ``angle`` (radians) about unit ``axis``.
+
+    Args:
+        axis: ``(..., 3)`` unit axes (used as given, not normalised here).
+        angle: ``(...)`` angles; broadcast against ``axis.shape[:-1]``.
+
+    Returns:
+        ``(..., 3, 3)`` = ``I + sin(angle) K + (1 - cos(angle)) K @ K`` with ``K = skew(axis)``.
+    """
+    K = skew(axis)
+    K2 = K @ K  # at the axes' own shape: one product per axis, however many angles share it
+    th = np.asarray(angle, dtype=np.float64)[..., None, None]
+    return np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * K2
+
+
+def rotation_from_axis_angle(rotvec) -> np.ndarray:
+    """``(..., 3)`` rotation vectors (axis * angle, radians) -> ``(..., 3, 3)`` rotation matrices.
+
+    Below an angle of 1e-12 rad the first-order ``I + skew(rotvec)`` is returned (exact to float64 there).
+    """
+    w = np.asarray(rotvec, dtype=np.float64)
+    theta = np.linalg.norm(w, axis=-1, keepdims=True)
+    small = theta < 1e-12
+    R = rotation_about_axis(w / np.where(small, 1.0, theta), theta[..., 0])
+    return np.where(small[..., None], np.eye(3) + skew(w), R)
+
+
+def rotation_from_quaternion(q, *, order: str) -> np.ndarray:
+    """``(..., 4)`` quaternions -> ``(..., 3, 3)`` rotation matrices.
+
+    Args:
+        q: quaternions in the component ``order``; normalised here (any non-zero scale).
+        order: ``"wxyz"`` (scalar first) or ``"xyzw"`` (scalar last); no default, so every caller says which.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    if order == "xyzw":
+        q = q[..., [3, 0, 1, 2]]
+    elif order != "wxyz":
+        raise InputError(f"quaternion order '{order}' is not valid; valid: wxyz, xyzw")
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - z * w)
+    R[..., 0, 2] = 2 * (x * z + y * w)
+    R[..., 1, 0] = 2 * (x * y + z * w)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - x * w)
+    R[..., 2, 0] = 2 * (x * z - y * w)
+    R[..., 2, 1] = 2 * (y * z + x * w)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R

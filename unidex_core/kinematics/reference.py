@@ -10,19 +10,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from unidex_core.geometry import make_transform, transform_from_xyz_rpy
+from unidex_core.geometry import make_transform, rotation_about_axis, transform_from_xyz_rpy
 from unidex_core.urdf_info import UrdfInfo
 
 __all__ = ["fk_numpy", "link_poses_numpy"]
-
-
-def _axis_angle(axis, angle) -> np.ndarray:
-    """``(3,)`` unit axis, ``(B,)`` angles -> ``(B, 3, 3)`` (Rodrigues)."""
-    a = np.asarray(axis, float)
-    a = a / np.linalg.norm(a)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    th = np.asarray(angle, float)[:, None, None]
-    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
 
 
 def link_poses_numpy(info: UrdfInfo, q: Mapping[str, np.ndarray], batch: int) -> dict[str, np.ndarray]:
@@ -46,7 +37,8 @@ def link_poses_numpy(info: UrdfInfo, q: Mapping[str, np.ndarray], batch: int) ->
             if j.movable:
                 v = vals.get(j.name, np.zeros(batch))
                 if j.type in ("revolute", "continuous"):
-                    M = make_transform(_axis_angle(j.axis, v))
+                    ax = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+                    M = make_transform(rotation_about_axis(ax, v))
                 else:
                     ax = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
                     M = make_transform(None, v[:, None] * ax)

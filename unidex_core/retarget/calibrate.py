@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from unidex_core.geometry import make_transform, rotation_angle, rpy_from_rotation
+from unidex_core.geometry import make_transform, rotation_angle, rotation_from_axis_angle, rpy_from_rotation, skew
 from unidex_core.retarget.solver import Retargeter
 from unidex_core.specs import Offset
 
@@ -95,21 +95,8 @@ class CalibrationResult:
         }
 
 
-def _skew(v):
-    v = np.asarray(v, float)
-    O = np.zeros(v.shape[:-1] + (3, 3))
-    O[..., 0, 1], O[..., 0, 2], O[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    O[..., 1, 0], O[..., 2, 0], O[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return O
-
-
-def so3_exp(w) -> np.ndarray:
-    w = np.asarray(w, float)
-    th = np.linalg.norm(w)
-    K = _skew(w)
-    if th < 1e-12:
-        return np.eye(3) + K
-    return np.eye(3) + np.sin(th) / th * K + (1 - np.cos(th)) / th**2 * K @ K
+so3_exp = rotation_from_axis_angle
+"""The exponential map of SO(3): ``(..., 3)`` rotation vectors -> ``(..., 3, 3)`` (:mod:`unidex_core.geometry`)."""
 
 
 def so3_log(R) -> np.ndarray:
@@ -124,7 +111,7 @@ def so3_jr_inv(phi) -> np.ndarray:
     """``(..., 3)`` -> ``(..., 3, 3)`` inverse right Jacobian: ``log(R exp(d)) ~ phi + Jr^-1(phi) d``."""
     phi = np.asarray(phi, float)
     th = np.linalg.norm(phi, axis=-1)[..., None, None]
-    K = _skew(phi)
+    K = skew(phi)
     small = th < 1e-6
     ths = np.where(small, 1.0, th)
     coef = np.where(small, 1 / 12, (1 / ths**2) - (1 + np.cos(ths)) / (2 * ths * np.sin(ths)))
@@ -216,7 +203,7 @@ def calibrate_offset(
         Jq = (sw[..., None] * s_n * np.einsum("ij,fnjk->fnik", R, J) @ A).reshape(F, 3 * m, -1)  # (F, 3m, k)
         Jx = np.empty((F, m, 3, 6))
         Jx[..., :3] = s_n * np.eye(3)
-        Jx[..., 3:] = -s_n * np.einsum("ij,fnjk->fnik", R, _skew(p))
+        Jx[..., 3:] = -s_n * np.einsum("ij,fnjk->fnik", R, skew(p))
         Jx = (sw[..., None] * Jx).reshape(F, 3 * m, 6)
         # prior on the offset (tangent residuals) and the palm term: small dense blocks
         phi = so3_log(R0.T @ R)

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.geometry import rotation_from_axis_angle
 from unidex_core.sources.base import reorder_keypoints
 
 __all__ = [
@@ -512,24 +513,9 @@ def load_mano_model(side: str, mano_dir: str | os.PathLike | None = None) -> Man
 # forward kinematics
 
 
-def axis_angle_to_matrix(aa) -> np.ndarray:
-    """Rodrigues: ``(..., 3)`` axis-angle (radians) -> ``(..., 3, 3)`` rotation matrices."""
-    aa = np.asarray(aa, dtype=np.float64)
-    theta = np.linalg.norm(aa, axis=-1, keepdims=True)
-    small = theta < 1e-12
-    axis = aa / np.where(small, 1.0, theta)
-    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = np.zeros_like(x)
-    K = np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(aa.shape[:-1] + (3, 3))
-    s, c = np.sin(theta)[..., None], np.cos(theta)[..., None]
-    R = np.eye(3) + s * K + (1.0 - c) * (K @ K)
-    return np.where(small[..., None], np.eye(3) + _skew(aa), R)  # first order near zero
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    zero = np.zeros_like(x)
-    return np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(v.shape[:-1] + (3, 3))
+axis_angle_to_matrix = rotation_from_axis_angle
+"""Rodrigues ``(..., 3)`` axis-angle (radians) -> ``(..., 3, 3)``: :func:`unidex_core.geometry.rotation_from_axis_angle`
+(the name MANO code knows it by)."""
 
 
 @dataclass(frozen=True)
@@ -624,7 +610,7 @@ class ManoLayer:
             np.asarray(trans, dtype=np.float64), batch + (3,)).reshape(n, 3)
 
         full = np.concatenate([P[:, :3], self.finger_pose(P[:, 3:])], axis=1)  # (n, 48)
-        R = axis_angle_to_matrix(full.reshape(n, 16, 3))  # (n, 16, 3, 3)
+        R = rotation_from_axis_angle(full.reshape(n, 16, 3))  # (n, 16, 3, 3)
 
         J = self._J_template + np.einsum("jcb,nb->njc", self._J_shapedirs, b)  # (n, 16, 3)
         G = np.zeros((n, 16, 4, 4))

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from unidex_core.errors import InputError
-from unidex_core.geometry import make_transform
+from unidex_core.geometry import make_transform, rotation_from_quaternion
 from unidex_core.sources.base import (
     BaseSourceReader,
     Clip,
@@ -75,21 +75,8 @@ _IMAGE_EXT = (".jpg", ".jpeg", ".png")
 
 
 def rotation_from_quat_wxyz(q) -> np.ndarray:
-    """``(..., 4)`` quaternions (w, x, y, z; normalised here) -> ``(..., 3, 3)`` rotations."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - z * w)
-    R[..., 0, 2] = 2 * (x * z + y * w)
-    R[..., 1, 0] = 2 * (x * y + z * w)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - x * w)
-    R[..., 2, 0] = 2 * (x * z - y * w)
-    R[..., 2, 1] = 2 * (y * z + x * w)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
+    """``(..., 4)`` quaternions (w, x, y, z: HOT3D's order; normalised) -> ``(..., 3, 3)`` rotations."""
+    return rotation_from_quaternion(q, order="wxyz")
 
 
 @dataclass

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.geometry import rotation_about_axis
 
 __all__ = [
     "NUM_JOINTS",
@@ -152,24 +153,12 @@ def load_profile(path: str | Path) -> UmeTrackProfile:
     return profile_from_dict(data, str(p))
 
 
-def _axis_angle(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """``(J, 3)`` unit axes and ``(..., J)`` angles -> ``(..., J, 3, 3)`` rotations (Rodrigues)."""
-    k = np.broadcast_to(axes, angles.shape + (3,))
-    c, s = np.cos(angles)[..., None, None], np.sin(angles)[..., None, None]
-    K = np.zeros(angles.shape + (3, 3))
-    K[..., 0, 1], K[..., 0, 2] = -k[..., 2], k[..., 1]
-    K[..., 1, 0], K[..., 1, 2] = k[..., 2], -k[..., 0]
-    K[..., 2, 0], K[..., 2, 1] = -k[..., 1], k[..., 0]
-    outer = k[..., :, None] * k[..., None, :]
-    return c * np.eye(3) + s * K + (1.0 - c) * outer
-
-
 def joint_transforms(profile: UmeTrackProfile, joint_angles) -> np.ndarray:
     """``(..., 22)`` angles -> ``(..., 22, 4, 4)`` posed-from-rest transforms ``G_j`` in the wrist frame."""
     q = np.asarray(joint_angles, dtype=np.float64)
     if q.shape[-1] != NUM_JOINTS:
         raise InputError(f"UmeTrack joint_angles must have {NUM_JOINTS} values, got {q.shape[-1]}")
-    R = _axis_angle(profile.joint_rotation_axes, q)
+    R = rotation_about_axis(profile.joint_rotation_axes, q)  # (J, 3) unit axes, (..., J) angles
     rest = profile.joint_rest_positions
     L = np.zeros(q.shape + (4, 4))
     L[..., :3, :3] = R

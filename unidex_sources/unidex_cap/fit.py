@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.geometry import rotation_from_axis_angle
 
 __all__ = ["HAND_CAPSULES", "capsules", "FitResult", "fit_rig_transform", "surface_residuals", "residual_mm",
            "free_space_fraction"]
@@ -146,15 +147,6 @@ class FitResult:
     """``(gate m, robust cost)`` per iteration."""
 
 
-def _rodrigues(w: np.ndarray) -> np.ndarray:
-    th = float(np.linalg.norm(w))
-    if th < 1e-12:
-        return np.eye(3)
-    k = w / th
-    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * Kx + (1 - np.cos(th)) * Kx @ Kx
-
-
 def _axis_samples(A, B, r, step: float = 0.005):
     """Points every ``step`` along each capsule axis, with their radii."""
     pts, rad = [], []
@@ -240,7 +232,7 @@ def _gn_stage(T, clouds, models, gate, iters, max_points, rng, history):
         H = (J * w[:, None]).T @ J
         g = (J * w[:, None]).T @ e
         xi = np.linalg.solve(H + 1e-9 * np.trace(H) * np.eye(6) + 1e-12 * np.eye(6), -g)
-        R = _rodrigues(xi[:3])
+        R = rotation_from_axis_angle(xi[:3])
         step = np.eye(4)
         step[:3, :3] = R
         step[:3, 3] = pivot + xi[3:] - R @ pivot
