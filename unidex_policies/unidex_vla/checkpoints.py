@@ -79,12 +79,15 @@ def _tensors_of(obj, f: Path, what: str) -> dict:
     raise CheckpointError(f"{what}: {f} holds no tensor dictionary (keys 'state_dict', 'model', 'module' or tensors)")
 
 
-def strict_load(module, state: Mapping, what: str, path: str, ignore: Mapping[str, str] | None = None) -> LoadReport:
+def strict_load(module, state: Mapping, what: str, path: str, ignore: Mapping[str, str] | None = None,
+                keep: tuple[str, ...] = ()) -> LoadReport:
     """Copy ``state`` into ``module`` strictly.
 
     Args:
         state: checkpoint key -> tensor, already renamed to the module's key names.
         ignore: key prefix -> reason; checkpoint keys under such a prefix are reported as ignored, not unexpected.
+        keep: prefixes of the module's own keys that the checkpoint may lack (they keep their values; the
+            caller reports why).
 
     Raises:
         CheckpointError: naming the missing, unexpected and wrong-shape keys (nothing is copied then).
@@ -107,7 +110,7 @@ def strict_load(module, state: Mapping, what: str, path: str, ignore: Mapping[st
         else:
             use[k] = v
     missing = sorted(k for k in own if k not in use and k not in {w.split(":")[0] for w in wrong}
-                     and not _is_buffer_ok(module, k))
+                     and not _is_buffer_ok(module, k) and not k.startswith(tuple(keep)))
     if missing or unexpected or wrong:
         parts = []
         for name, keys in (("missing", missing), ("unexpected", sorted(unexpected)), ("wrong shape", wrong)):

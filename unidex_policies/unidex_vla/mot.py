@@ -193,14 +193,23 @@ def block_attention_mask(vlm_valid: torch.Tensor, num_proprio: int, num_actions:
 class MixtureOfTransformers(nn.Module):
     """vlm + proprio + action mixtures with joint attention (see the module docstring)."""
 
-    def __init__(self, cfg) -> None:
+    def __init__(self, cfg, mixtures: Sequence[str] = MIXTURES) -> None:
+        """``mixtures``: the subset of :data:`MIXTURES` to build (pi0 has no proprio mixture: its state token
+        runs through the action expert's weights, as the first token of the ``action`` input)."""
         super().__init__()
+        unknown = [n for n in mixtures if n not in MIXTURES]
+        if unknown:
+            raise ValueError(f"mixture of transformers: unknown mixtures {unknown}; valid: {', '.join(MIXTURES)}")
         self.cfg = cfg
+        self.names = tuple(n for n in MIXTURES if n in mixtures)
         self.n_layers = cfg.n_layers
         self.softcap = cfg.attn_logit_softcap
-        self.vlm = Mixture(cfg.vlm_width, cfg.vlm_mlp, cfg, cfg.rope_theta_vlm, vocab_size=cfg.vocab_size)
-        self.proprio = Mixture(cfg.expert_width, cfg.expert_mlp, cfg, cfg.rope_theta_expert, final_norm=True)
-        self.action = Mixture(cfg.expert_width, cfg.expert_mlp, cfg, cfg.rope_theta_expert, final_norm=True)
+        if "vlm" in self.names:
+            self.vlm = Mixture(cfg.vlm_width, cfg.vlm_mlp, cfg, cfg.rope_theta_vlm, vocab_size=cfg.vocab_size)
+        for n in ("proprio", "action"):
+            if n in self.names:
+                setattr(self, n, Mixture(cfg.expert_width, cfg.expert_mlp, cfg, cfg.rope_theta_expert,
+                                         final_norm=True))
 
     def mixture(self, name: str) -> Mixture:
         return getattr(self, name)
@@ -270,7 +279,7 @@ class MixtureOfTransformers(nn.Module):
         post-attention parts of the other mixtures, their final norms): candidates for freezing under DDP."""
         last = self.n_layers - 1
         names = []
-        for n in MIXTURES:
+        for n in self.names:
             if n in outputs:
                 continue
             pre = f"{n}.layers.{last}."

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .checkpoints import CheckpointError, LoadReport, strict_load
 
-__all__ = ["load_paligemma_weights", "classify_paligemma_key", "LANGUAGE_PREFIXES", "IGNORED"]
+__all__ = ["load_paligemma_weights", "classify_paligemma_key", "safetensors_files", "LANGUAGE_PREFIXES", "IGNORED"]
 
 WHAT = "PaliGemma weights"
 LANGUAGE_PREFIXES = ("language_model.model.", "model.language_model.")
@@ -51,25 +51,27 @@ def classify_paligemma_key(key: str) -> tuple[str, str | None]:
     return "unexpected", key
 
 
-def _files(path: Path) -> list[Path]:
+def safetensors_files(path: Path, what: str = WHAT) -> list[Path]:
+    """The safetensors files of ``path``: the file itself, the shards of ``model.safetensors.index.json``, or
+    every ``*.safetensors`` of the folder. ``what`` names the weights in messages."""
     if path.is_file():
         return [path]
     if not path.is_dir():
-        raise CheckpointError(f"{WHAT}: {path} does not exist (weights are only read from local paths)")
+        raise CheckpointError(f"{what}: {path} does not exist (weights are only read from local paths)")
     index = path / "model.safetensors.index.json"
     if index.is_file():
         try:
             weight_map = json.loads(index.read_text())["weight_map"]
         except (OSError, ValueError, KeyError, TypeError) as err:
-            raise CheckpointError(f"{WHAT}: cannot read {index}: {err}") from err
+            raise CheckpointError(f"{what}: cannot read {index}: {err}") from err
         files = [path / f for f in sorted(set(weight_map.values()))]
         absent = [str(f) for f in files if not f.is_file()]
         if absent:
-            raise CheckpointError(f"{WHAT}: shards listed in {index} are missing: {', '.join(absent)}")
+            raise CheckpointError(f"{what}: shards listed in {index} are missing: {', '.join(absent)}")
         return files
     files = sorted(path.glob("*.safetensors"))
     if not files:
-        raise CheckpointError(f"{WHAT}: no *.safetensors file in folder {path}")
+        raise CheckpointError(f"{what}: no *.safetensors file in folder {path}")
     return files
 
 
@@ -87,7 +89,7 @@ def load_paligemma_weights(vlm, path) -> LoadReport:
 
     path = Path(path)
     state, ignored = {}, {}
-    for f in _files(path):
+    for f in safetensors_files(path):
         try:
             with safe_open(str(f), framework="pt") as fh:
                 for key in fh.keys():

@@ -33,7 +33,8 @@ class TokenizerError(ValueError):
 
 def resolve_tokenizer_path(cfg: UniDexVLAConfig) -> Path | None:
     """The ``tokenizer.model`` the config names (``None`` = the shipped tiny one)."""
-    for field, value in (("tokenizer_path", cfg.tokenizer_path), ("paligemma_path", cfg.paligemma_path)):
+    for field, value in (("tokenizer_path", cfg.tokenizer_path),
+                         ("paligemma_path", getattr(cfg, "paligemma_path", None))):
         if not value:
             continue
         p = Path(value).expanduser()
@@ -46,6 +47,11 @@ def resolve_tokenizer_path(cfg: UniDexVLAConfig) -> Path | None:
                                  "(expected a sentencepiece tokenizer.model or a folder holding one)")
         return p
     return None
+
+
+def _owner(cfg) -> str:
+    """The policy a config belongs to, for messages (``policy_name``; UniDex-VLA's config has none)."""
+    return getattr(cfg, "policy_name", "unidex-vla")
 
 
 class PromptTokenizer:
@@ -62,7 +68,13 @@ class PromptTokenizer:
         except Exception as err:  # noqa: BLE001 - sentencepiece raises RuntimeError/OSError variants
             raise TokenizerError(f"unidex-vla tokenizer: {source} is not a sentencepiece model ({err})") from err
         n = self.sp.get_piece_size()
-        if n != cfg.image_token_id or cfg.vocab_size < cfg.image_token_id + 1:
+        image_token_id = getattr(cfg, "image_token_id", None)
+        if image_token_id is None:  # no placeholder token (pi0 embeds the images directly): pieces = vocabulary
+            if n != cfg.vocab_size:
+                raise TokenizerError(
+                    f"{_owner(cfg)} tokenizer: {source} has a vocabulary of {n} pieces, but the config (preset "
+                    f"'{cfg.preset}') has vocab_size {cfg.vocab_size}; they must be equal")
+        elif n != image_token_id or cfg.vocab_size < image_token_id + 1:
             raise TokenizerError(
                 f"unidex-vla tokenizer: {source} has a vocabulary of {n} pieces, but the config (preset "
                 f"'{cfg.preset}') has image_token_id {cfg.image_token_id} and vocab_size {cfg.vocab_size}; "
