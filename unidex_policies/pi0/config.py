@@ -1,0 +1,231 @@
+"""π0 configuration: the dimensions and hyper-parameters of π0 (Black et al. 2024) on UniDex's FAAS data.
+
+Pure Python (no torch): ``unidex list-policies`` reads presets and parameter counts from here.
+
+Fields left ``None`` take the value of the chosen ``preset`` in :meth:`Pi0Config.__post_init__`; a value given
+explicitly always wins (``lerobot-train --policy.type=unidex_pi0 --policy.preset=tiny --policy.n_layers=4``).
+
+The model (:mod:`.model`) is UniDex-VLA's mixture of transformers (:mod:`unidex_policies.unidex_vla.mot`) with
+π0's two weight sets -- the PaliGemma ``vlm`` (Gemma-2B in ``paper``) over ``[image tokens | text tokens]`` and
+the ``action`` expert (Gemma-300M) over ``[state token | action tokens]`` -- joint attention with π0's block
+mask, RoPE with θ = 10,000 for both, no logit soft-cap (Gemma 1). The image tokens come from a SigLIP vision
+tower (transformers' ``SiglipVisionModel``, ``vision_*``; ``paper`` = So400m/14 at 224, intermediate 4304 as
+lerobot builds it) and a linear projector to the vlm width. π0's own flow matching (lerobot
+``policies/pi0/modeling_pi0.py`` + ``policies/common/flow_matching.py``):
+
+- ``t = 1`` is noise, ``t = 0`` the action: ``x_t = t noise + (1 - t) a``, target ``u = noise - a``;
+- training ``t = Beta(time_beta_alpha, time_beta_beta) * time_scale + time_offset`` (1.5, 1, 0.999, 0.001);
+- inference: forward Euler from ``t = 1`` to 0 in ``num_inference_steps`` (10) steps of ``dt = -1/N``;
+- time embedding: sine-cosine with periods from ``time_min_period`` (4e-3) to ``time_max_period`` (4.0), fused
+  with the action embedding by ``action_time_mlp_in``/``_out`` (SiLU), the state by ``state_proj``.
+
+Action space: FAAS (82-D chunks), as UniDex-VLA; π0_base was pre-trained on 32-D padded robot vectors, so
+its ``state_proj``/``action_in_proj``/``action_out_proj`` only load when ``state_dim``/``action_dim`` are 32
+(:mod:`.checkpoints`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from unidex_policies.unidex_vla.config import _gemma_layer, _linear
+
+__all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts", "preset_names"]
+
+# Recipes. ``posttrain``: the paper post-trains π0 with AdamW at 2.5e-5 (batch 8); betas, eps, weight decay and
+# the gradient clip are openpi's / lerobot's PI0Config defaults (0.9/0.95, 1e-8, 0.01, 1.0), the schedule constant.
+# ``short``: short CPU runs (AdamW 1e-3, warm-up 5 %, cosine to 0.05 x).
+RECIPES: dict[str, dict[str, Any]] = {
+    "posttrain": dict(lr=2.5e-5, betas=(0.9, 0.95), eps=1e-8, weight_decay=0.01, warmup_steps=0,
+                      decay_steps=0, decay_lr_ratio=1.0, schedule="constant"),
+    "short": dict(lr=1e-3, betas=(0.9, 0.95), eps=1e-8, weight_decay=1e-10, warmup_steps=0.05,
+                  decay_steps=1.0, decay_lr_ratio=0.05, schedule="cosine"),
+}
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # tests and the CPU: 32x32 images (patch 8 -> 16 tokens), 2-layer 64-wide mixtures, the shipped tokenizer
+    "tiny": dict(
+        image_size=32, patch_size=8, vision_width=64, vision_mlp=128, vision_layers=2, vision_heads=2,
+        resize_antialias=True,
+        vlm_width=64, vlm_mlp=128, vocab_size=1024, n_layers=2, n_heads=2, n_kv_heads=1, head_dim=32,
+        expert_width=64, expert_mlp=128, max_text_tokens=24, recipe="short",
+    ),
+    # π0 as lerobot/openpi build it: SigLIP So400m/14 at 224 (intermediate 4304), PaliGemma's Gemma-2B vlm,
+    # a Gemma-300M action expert (width 1024, MLP 4096), 48 prompt tokens; the paper's post-training recipe
+    "paper": dict(
+        image_size=224, patch_size=14, vision_width=1152, vision_mlp=4304, vision_layers=27, vision_heads=16,
+        resize_antialias=False,
+        vlm_width=2048, vlm_mlp=16384, vocab_size=257152, n_layers=18, n_heads=8, n_kv_heads=1, head_dim=256,
+        expert_width=1024, expert_mlp=4096, max_text_tokens=48, recipe="posttrain",
+    ),
+}
+
+
+def preset_names() -> list[str]:
+    return list(PRESETS)
+
+
+@dataclass
+class Pi0Config:
+    """All π0 settings. ``None`` = the preset's value (see the module docstring)."""
+
+    preset: str = "tiny"
+
+    # --- SigLIP vision tower (transformers' SiglipVisionModel, no pooling head, as PaliGemma's)
+    cameras: tuple[str, ...] = ("ego",)
+    """Cameras of the prefix, in order (``observation.images.<camera>``); each gives (image/patch)^2 tokens."""
+    image_size: int | None = None
+    """Square input resolution: images are resized keeping their aspect ratio and centre-padded with black."""
+    patch_size: int | None = None
+    vision_width: int | None = None
+    vision_mlp: int | None = None
+    vision_layers: int | None = None
+    vision_heads: int | None = None
+    vision_layer_norm_eps: float = 1e-6
+    resize_antialias: bool | None = None
+    """Antialiased resize (tiny: the 224 px frames become 32 px); π0/openpi resize bilinear without it."""
+
+    # --- backbone: the mixture of transformers (vlm + action expert)
+    vlm_width: int | None = None
+    vlm_mlp: int | None = None
+    vocab_size: int | None = None
+    n_layers: int | None = None
+    n_heads: int | None = None
+    n_kv_heads: int | None = None
+    head_dim: int | None = None
+    expert_width: int | None = None
+    expert_mlp: int | None = None
+    max_text_tokens: int | None = None
+    """Prompt tokens after the image tokens (``<bos>`` + prompt + ``"\\n"``, right-padded; π0: 48)."""
+    rope_theta_vlm: float = 10_000.0
+    rope_theta_expert: float = 10_000.0
+    attn_logit_softcap: float | None = None
+    rms_norm_eps: float = 1e-6
+
+    # --- action / state (FAAS)
+    action_dim: int = 82
+    state_dim: int = 82
+    chunk_size: int = 30
+    n_obs_steps: int = 1
+
+    # --- π0 flow matching
+    num_inference_steps: int = 10
+    time_beta_alpha: float = 1.5
+    time_beta_beta: float = 1.0
+    time_scale: float = 0.999
+    time_offset: float = 0.001
+    time_min_period: float = 4e-3
+    time_max_period: float = 4.0
+
+    # --- weights and tokenizer: local paths only (nothing is downloaded)
+    tokenizer_path: str | None = None
+    """PaliGemma's sentencepiece ``tokenizer.model`` (or a folder holding one); ``None`` = the tiny tokenizer
+    shipped with UniDex-VLA (1024 pieces, so only for vocab_size 1024)."""
+    pi0_checkpoint: str | None = None
+    """π0 weights as lerobot stores them (``lerobot/pi0_base``: a folder with ``model.safetensors``, or the file)."""
+
+    # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
+    recipe: str | None = None
+    lr: float | None = None
+    betas: tuple[float, float] | None = None
+    eps: float | None = None
+    weight_decay: float | None = None
+    warmup_steps: float | None = None
+    decay_steps: float | None = None
+    decay_lr_ratio: float | None = None
+    schedule: str | None = None
+    grad_clip_norm: float = 1.0
+
+    # --- data
+    target_fps: float | None = None
+    chunk_frame: str = "camera"
+    mask_loss: bool = True
+    """Mask absent hands and unused slots out of the loss (π0's loss is a plain mean)."""
+
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    policy_name = "pi0"  # class attribute (not a field): names the policy in the shared tokenizer's messages
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"pi0: unknown preset '{self.preset}'; valid presets: {', '.join(PRESETS)}")
+        self.apply_preset()
+
+    def apply_preset(self) -> None:
+        for k, v in PRESETS[self.preset].items():
+            if getattr(self, k, None) is None:
+                setattr(self, k, v)
+        if self.recipe not in RECIPES:
+            raise ValueError(f"pi0: unknown recipe '{self.recipe}'; valid recipes: {', '.join(RECIPES)}")
+        for k, v in RECIPES[self.recipe].items():
+            if getattr(self, k) is None:
+                setattr(self, k, v)
+        for k in ("betas", "cameras"):
+            if getattr(self, k) is not None:
+                setattr(self, k, tuple(getattr(self, k)))
+        checks = [
+            (self.chunk_frame in ("camera", "official"), f"chunk_frame '{self.chunk_frame}' is not one of: camera, official"),
+            (self.n_heads % self.n_kv_heads == 0, "n_heads must be a multiple of n_kv_heads"),
+            (self.image_size % self.patch_size == 0, f"image_size {self.image_size} must be a multiple of "
+                                                     f"patch_size {self.patch_size}"),
+            (self.expert_width % 2 == 0, "expert_width must be even (sine-cosine time embedding)"),
+            (len(self.cameras) >= 1, "cameras must name at least one camera"),
+            (self.n_obs_steps == 1, "n_obs_steps must be 1 (the framework's batch holds the current frame only)"),
+            (self.num_inference_steps >= 1, "num_inference_steps must be >= 1"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(f"pi0: {msg}")
+
+    @property
+    def num_image_tokens(self) -> int:
+        """Image tokens of one camera: ``(image_size / patch_size)^2`` (paper: 256)."""
+        return (self.image_size // self.patch_size) ** 2
+
+    @property
+    def prefix_len(self) -> int:
+        return len(self.cameras) * self.num_image_tokens + self.max_text_tokens
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        for k in ("betas", "cameras"):
+            d[k] = list(d[k]) if d[k] is not None else None
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Pi0Config:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"pi0 config: unknown fields {unknown}; valid: {sorted(names)}")
+        return cls(**d)
+
+
+# --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------
+def _siglip_layer(w: int, m: int) -> int:
+    return 2 * w + 4 * _linear(w, w) + 2 * w + _linear(w, m) + _linear(m, w)  # ln1, q/k/v/out, ln2, fc1, fc2
+
+
+def param_counts(c: Pi0Config) -> dict[str, int]:
+    """Parameters of each part of the model built from ``c``.
+
+    SigLIP = patch convolution (with bias) + position embedding (one per patch) + ``vision_layers`` encoder layers
+    (two LayerNorms, q/k/v/out with biases, fc1/fc2) + the post-LayerNorm (no pooling head); projector =
+    Linear(vision_width -> vlm_width); vlm = token embedding + ``n_layers`` Gemma layers (no final norm: its
+    outputs are never read); action expert = ``n_layers`` Gemma layers + a final RMSNorm; heads = ``state_proj``,
+    ``action_in_proj``, ``action_time_mlp_in`` (2w -> w), ``action_time_mlp_out``, ``action_out_proj``.
+    """
+    w_v, p = c.vision_width, c.patch_size
+    vision = (3 * p * p * w_v + w_v + c.num_image_tokens * w_v + c.vision_layers * _siglip_layer(w_v, c.vision_mlp)
+              + 2 * w_v)
+    projector = _linear(w_v, c.vlm_width)
+    vlm = c.vocab_size * c.vlm_width + c.n_layers * _gemma_layer(c.vlm_width, c.vlm_mlp, c)
+    expert = c.n_layers * _gemma_layer(c.expert_width, c.expert_mlp, c) + c.expert_width
+    w = c.expert_width
+    heads = (_linear(c.state_dim, w) + _linear(c.action_dim, w) + _linear(2 * w, w) + _linear(w, w)
+             + _linear(w, c.action_dim))
+    out = {"vision": vision, "projector": projector, "vlm": vlm, "action_expert": expert, "heads": heads}
+    out["total"] = vision + projector + vlm + expert + heads
+    return out
