@@ -264,3 +264,55 @@ def test_cotrain_human_and_robot_then_eval_on_robot(pair, tmp_path):
     res = _cli("eval", "--run", str(run), "--dataset", str(robot), "--json", "--max-windows", "4")
     assert res.exit_code == 0, res.output
     assert np.isfinite(json.loads(res.output)["fingertip_error_mm"])
+
+
+@pytest.mark.parametrize("kind", ["rotvec", "quat_xyzw", "quat_wxyz", "rpy"])
+def test_pose_rotations_match_scipy(kind):
+    from unidex_core.robot.lerobot_input import pose_matrices
+
+    rng = np.random.default_rng(3)
+    rot = Rotation.from_rotvec(rng.normal(size=(6, 3)))
+    pos = rng.normal(size=(6, 3))
+    cols = {"rotvec": rot.as_rotvec(), "quat_xyzw": rot.as_quat(), "quat_wxyz": rot.as_quat()[:, [3, 0, 1, 2]],
+            "rpy": rot.as_euler("xyz")}[kind]  # scipy 'xyz' (extrinsic) = Rz(yaw) Ry(pitch) Rx(roll)
+    T = pose_matrices(pos, cols, kind)
+    np.testing.assert_allclose(T[:, :3, :3], rot.as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(T[:, :3, 3], pos, atol=0)
+
+
+def test_pose_in_its_own_feature_names_as_dict_all_joints_and_resume(installed, tmp_path):
+    """Names in lerobot's dict style, every URDF joint recorded (mimic included), the pose in another feature."""
+    from unidex_core import faas
+    from unidex_core.exchange import DatasetWriter, FeatureSpec, load_dataset
+
+    spec = installed.hands.get(HAND)
+    joints = list(faas.faas_map(spec, "left").joint_names)
+    n = 9
+    rng = np.random.default_rng(0)
+    q = rng.uniform(0.1, 0.5, size=(n, len(joints)))
+    pose = np.concatenate([rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * 0.3], axis=1)
+    src = tmp_path / "src"
+    w = DatasetWriter(src, fps=10, robot_type="arm", features=[
+        FeatureSpec("observation.state", "float32", (len(joints),), {"motors": joints}),
+        FeatureSpec("observation.ee", "float32", (6,), ["ee_x", "ee_y", "ee_z", "ee_rx", "ee_ry", "ee_rz"])])
+    with w.begin_episode("e0") as rec:
+        rec.add_frames({"observation.state": q, "observation.ee": pose})
+        rec.commit("wipe")
+    w.finalize()
+    out = tmp_path / "out"
+    res = _cli("import-robot", "--hand", HAND, "--side", "left", "--input", str(src), "--output", str(out), "--json")
+    assert res.exit_code == 0, res.output
+    ds = load_dataset(out)
+    st = ds.episode(0)["observation.state"].astype(np.float64)
+    fm = faas.faas_map(spec, "left")
+    np.testing.assert_allclose(st[:, 50 + fm.slots], q.astype(np.float32) * fm.scale + fm.offset, atol=2e-6)
+    R = Rotation.from_rotvec(pose[:, 3:].astype(np.float32)).as_matrix()
+    np.testing.assert_allclose(st[:, 9:12], R[:, :, 0], atol=2e-6)
+    np.testing.assert_allclose(st[:, 15:18], pose[:, :3], atol=2e-6)
+    assert ds.unidex["robot"]["pose"] == {"feature": "observation.ee", "position": ["ee_x", "ee_y", "ee_z"],
+                                          "rotvec": ["ee_rx", "ee_ry", "ee_rz"]}
+    res = _cli("import-robot", "--hand", HAND, "--side", "left", "--input", str(src), "--output", str(out), "--json",
+               "--resume")
+    assert res.exit_code == 0 and json.loads(res.output)["skipped_existing"] == 1
+    res = _cli("import-robot", "--hand", HAND, "--side", "left", "--input", str(src), "--output", str(out))
+    assert res.exit_code != 0 and "--resume" in res.output and "--overwrite" in res.output
