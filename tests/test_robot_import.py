@@ -247,7 +247,7 @@ def test_cotrain_human_and_robot_then_eval_on_robot(pair, tmp_path):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     res = _cli("train", "--policy", "dp3", "--preset", "tiny", "--dataset", str(robot), "--dataset", str(human),
                "--episodes", "2", "--episodes", "1", "--steps", "3", "--batch-size", "2", "--out", str(run),
-               "--no-progress")
+               "--set", "target_fps=5", "--no-progress")
     assert res.exit_code == 0, res.output
     info = json.loads((run / "run.json").read_text())
     sets = info["data"]["datasets"]
@@ -255,6 +255,7 @@ def test_cotrain_human_and_robot_then_eval_on_robot(pair, tmp_path):
     assert len(sets[0]["train_episodes"]) == 2 and len(sets[1]["train_episodes"]) == 1
     assert sets[0]["held_out_episodes"] and not set(sets[0]["train_episodes"]) & set(sets[0]["held_out_episodes"])
     assert info["data"]["episodes_per_dataset"] == [2, 1]
+    assert [c["stride"] for c in info["data"]["chunks"]] == [3, 3]  # the official 15 -> 5 fps stride
     # eval without --dataset: the first dataset's held-out episodes, i.e. the robot's
     res = _cli("eval", "--run", str(run), "--json", "--max-windows", "4")
     assert res.exit_code == 0, res.output
