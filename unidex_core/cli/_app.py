@@ -106,4 +106,5 @@ from unidex_core.cli import urdf as _urdf  # noqa: E402,F401
 from unidex_core.cli import calibrate as _calibrate  # noqa: E402,F401
 from unidex_core.cli import policy as _policy  # noqa: E402,F401
 from unidex_core.cli import robot as _robot  # noqa: E402,F401
+from unidex_core.cli import view as _view  # noqa: E402,F401
 from unidex_core.cli import augment as _augment  # noqa: E402,F401
