@@ -1,10 +1,10 @@
 """``unidex convert --report``: a small self-contained HTML report of a converted dataset.
 
 Per hand: a fingertip-residual histogram, one preview point-cloud picture (the middle frame of the
-hand's first episode, seen from the camera) and the episode table; PNG images embedded as base64, so
-the file travels alone. Memory stays bounded on large datasets: residuals are folded into a fixed
-histogram episode by episode (only that column is read), one point cloud is read per hand, and
-the table lists the first :data:`MAX_ROWS` episodes per hand.
+hand's first episode, seen from the camera) and the episode table, each row with the ``unidex view``
+line that opens it; PNG images embedded as base64, so the file travels alone. Memory stays bounded on
+large datasets: residuals are folded into a fixed histogram episode by episode (only that column is
+read), one point cloud is read per hand, and the table lists the first :data:`MAX_ROWS` episodes per hand.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_report", "MAX_ROWS"]
+__all__ = ["write_report", "view_command", "MAX_ROWS"]
 
 MAX_ROWS = 200
 """Episode rows per hand in the report's table."""
@@ -48,6 +48,13 @@ def _middle_cloud(ds, index: int, name: str) -> np.ndarray:
     raise IndexError(f"frame {target} not in {ds.data_file(index)}")  # pragma: no cover - consistent files
 
 
+def view_command(root: str | Path, episode: int) -> str:
+    """The shell line that opens ``episode`` of the dataset at ``root`` in the viewer (``unidex view``)."""
+    import shlex
+
+    return f"unidex view {shlex.quote(str(Path(root).resolve()))} --episode {int(episode)}"
+
+
 def write_report(dataset_root: str | Path, out: str | Path) -> Path:
     """Write the HTML report of the dataset at ``dataset_root`` to ``out``."""
     from unidex_core._optional import require
@@ -76,7 +83,7 @@ def write_report(dataset_root: str | Path, out: str | Path) -> Path:
         h["episodes"] += 1
         h["frames"] += lengths[i]
         if len(h["rows"]) < MAX_ROWS:
-            h["rows"].append((key, lengths[i], ds.episode_task(i)))
+            h["rows"].append((key, lengths[i], ds.episode_task(i), i))
     parts = [f"<h1>UniDex conversion report</h1><p>{html.escape(str(root))}: source "
              f"<b>{html.escape(str(meta.get('source')))}</b>, hands {html.escape(', '.join(meta.get('hands', [])))}, "
              f"{ds.num_episodes} episodes, {ds.num_frames} frames at {ds.fps} fps, library "
@@ -107,12 +114,13 @@ def write_report(dataset_root: str | Path, out: str | Path) -> Path:
         parts.append(f"<h2>{html.escape(hand)}</h2><p>{h['episodes']} episodes, {h['frames']} frames</p>"
                      f"<img src='data:image/png;base64,{_png(fig)}'/>")
         plt.close(fig)
-        rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{n}</td><td>{html.escape(t)}</td></tr>"
-                       for k, n, t in h["rows"])
+        rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{n}</td><td>{html.escape(t)}</td>"
+                       f"<td><code style='user-select:all'>{html.escape(view_command(root, i))}</code></td></tr>"
+                       for k, n, t, i in h["rows"])
         more = (f"<p>... and {h['episodes'] - len(h['rows'])} more episodes</p>"
                 if h["episodes"] > len(h["rows"]) else "")
-        parts.append(f"<table border=1 cellpadding=3><tr><th>episode</th><th>frames</th><th>task</th></tr>{rows}"
-                     f"</table>{more}")
+        parts.append(f"<table border=1 cellpadding=3><tr><th>episode</th><th>frames</th><th>task</th>"
+                     f"<th>view it</th></tr>{rows}</table>{more}")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("<!doctype html><meta charset=utf-8><title>UniDex report</title>" + "".join(parts), encoding="utf-8")
