@@ -22,9 +22,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING, Iterable, Mapping
+from typing import TYPE_CHECKING, Iterable, Literal, Mapping
 
 import numpy as np
+
 
 if TYPE_CHECKING:
     from unidex_core.specs import HandSpec
@@ -68,7 +69,8 @@ EXTRA_SLOTS: tuple[int, ...] = (25, 26)
 RESERVED_SLOTS: tuple[int, ...] = tuple(range(27, 32))
 WRIST: dict[str, slice] = {"right": slice(0, 9), "left": slice(9, 18)}
 JOINTS: dict[str, slice] = {"right": slice(18, 50), "left": slice(50, 82)}
-SIDE_ORDER = ("right", "left")
+SIDE_ORDER: tuple[Literal["right"], Literal["left"]] = ("right", "left")
+"""The hand sides in FAAS order (right first): the official 82-D layout. Every side loop and list of sides uses it."""
 UNSEEN_POSE9 = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
 """The 9D pose of a missing hand: identity rotation, zero translation."""
 

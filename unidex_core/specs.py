@@ -18,7 +18,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from unidex_core.errors import SpecError
-from unidex_core.faas import EXTRA_SLOTS, FINGERS, RESERVED_SLOTS, SLOTS_PER_HAND, finger_of_slot
+from unidex_core.faas import EXTRA_SLOTS, FINGERS, RESERVED_SLOTS, SIDE_ORDER, SLOTS_PER_HAND, finger_of_slot
 from unidex_core.urdf_info import UrdfInfo, read_urdf_info
 
 if sys.version_info >= (3, 11):
@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 Side = Literal["left", "right"]
-SIDES: tuple[Side, Side] = ("right", "left")  # FAAS order: right first
+SIDES: tuple[Side, Side] = SIDE_ORDER  # the FAAS order (right first), owned by unidex_core.faas
 _ID = re.compile(r"^[a-z][a-z0-9_-]*$")
 
 

@@ -41,6 +41,7 @@ import os
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
+from unidex_core.faas import SIDE_ORDER
 
 __all__ = [
     "KEYPOINT_NAMES",
@@ -102,7 +103,8 @@ KEYPOINT_PARENTS: tuple[int, ...] = (-1, 0, 1, 2, 3, 0, 5, 6, 7, 0, 9, 10, 11, 0
 """Parent of each keypoint in the hand tree (-1 for the wrist)."""
 BONES: tuple[tuple[int, int], ...] = tuple((p, c) for c, p in enumerate(KEYPOINT_PARENTS) if p >= 0)
 """The 20 ``(parent, child)`` bones."""
-HAND_SIDES: tuple[str, str] = ("left", "right")
+HAND_SIDES: tuple[str, str] = SIDE_ORDER
+"""The hand sides a source may carry: the FAAS order (:data:`unidex_core.faas.SIDE_ORDER`, right first)."""
 
 CAMERA_FRAME = "source camera (OpenCV)"
 """What ``Frame.T_world_camera`` is for most sources: the pose of the camera the images come from."""
@@ -188,7 +190,7 @@ class Frame:
             raise InputError(f"Frame.K must have shape (3, 3), got {self.K.shape}")
         bad = [s for s in self.hands if s not in HAND_SIDES]
         if bad:
-            raise InputError(f"Frame.hands has unknown side(s) {bad}; valid: left, right")
+            raise InputError(f"Frame.hands has unknown side(s) {bad}; valid: {', '.join(sorted(HAND_SIDES))}")
 
     @property
     def modalities(self) -> tuple[str, ...]:

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.faas import SIDE_ORDER
 
 __all__ = [
     "VP_JOINT_NAMES",
@@ -70,7 +71,7 @@ YUP2ZUP = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
 HEAD_ROTATION = np.array([[1.0, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]])
 """``Rx(-90 deg)``, right-multiplied onto the head pose by avp_stream's ``rotate_head``."""
 
-SIDES = ("left", "right")
+SIDES = SIDE_ORDER  # the hand sides, in the library's (FAAS) order
 
 
 def avp_from_arkit(T_arkit) -> np.ndarray:
