@@ -59,7 +59,7 @@ class AugmentOptions:
     """Half-width of the table band (RANSAC inliers; points above it are object candidates)."""
     hand_tolerance_m: float = 0.004
     """Cloud points within this distance of the posed hand's surface are the hand's own points."""
-    cluster_radius_m: float = 0.02
+    cluster_radius_m: float = 0.03
     min_cluster_points: int = 10
     render_pitch_m: float = 0.0015
     """Pixel footprint of the re-rendering camera at the hand's nearest depth."""

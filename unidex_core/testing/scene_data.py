@@ -156,7 +156,7 @@ def write_scene_dataset(root: Path, spec, episodes: int = 2, frames: int = 12, p
     if object_mask is not None and pointcloud:
         from unidex_core.augment.scene import OBJECT_MASK
 
-        feats.append(FeatureSpec(OBJECT_MASK, "bool", (points,), ["point"]))
+        feats.append(FeatureSpec(OBJECT_MASK, "bool", (points,)))
     w = DatasetWriter(root, fps=fps, features=feats, robot_type=spec.name,
                       info_extra={"hands": [spec.name], "sides": ["right"], "source": "tests",
                                   "frames": {"state": "camera", "action": "world",
