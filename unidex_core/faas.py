@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Iterable, Literal, Mapping
 
 import numpy as np
 
+from unidex_core.kinematics.mimic import MimicMap
 
 if TYPE_CHECKING:
     from unidex_core.specs import HandSpec
@@ -160,7 +161,7 @@ class FaasMap:
     Attributes:
         joint_names: actuated joints in URDF order (the order of ``q``), shape ``(n,)``.
         slots, scale, offset: per joint, ``slot_value = scale * q + offset``; shapes ``(n,)``.
-        mimic: ``(joint index, master index, multiplier, offset)`` per mimic joint.
+        mimic_map: the side's :class:`~unidex_core.kinematics.mimic.MimicMap` (the URDF's mimic relations).
     """
 
     hand: str
@@ -169,7 +170,12 @@ class FaasMap:
     slots: np.ndarray
     scale: np.ndarray
     offset: np.ndarray
-    mimic: tuple[tuple[int, int, float, float], ...]
+    mimic_map: MimicMap
+
+    @property
+    def mimic(self) -> tuple[tuple[int, int, float, float], ...]:
+        """``(joint index, master index, multiplier, offset)`` per mimic joint (:attr:`MimicMap.relations`)."""
+        return self.mimic_map.relations
 
     def encode_joints(self, q) -> np.ndarray:
         """``(..., n)`` joint values -> ``(..., 32)`` slot values (unused slots 0)."""
@@ -191,10 +197,7 @@ class FaasMap:
         """
         s = np.asarray(slots, dtype=np.float64)
         q = (s[..., self.slots] - self.offset) / self.scale
-        if enforce_mimic:
-            for j, m, mult, off in self.mimic:
-                q[..., j] = mult * q[..., m] + off
-        return q
+        return self.mimic_map.enforce(q) if enforce_mimic else q
 
     @property
     def mask(self) -> np.ndarray:
@@ -209,8 +212,6 @@ def _faas_map_cached(spec: HandSpec, side: str) -> FaasMap:
     hs = spec.side(side)
     info = spec.urdf_info(side)  # type: ignore[arg-type]
     names = info.actuated_joints
-    index = {n: i for i, n in enumerate(names)}
-    mimic = tuple((index[j], index[m.master], m.multiplier, m.offset) for j, m in info.mimic.items())
     return FaasMap(
         hand=spec.name,
         side=side,
@@ -218,7 +219,7 @@ def _faas_map_cached(spec: HandSpec, side: str) -> FaasMap:
         slots=np.array([hs.faas[n].slot for n in names], dtype=np.int64),
         scale=np.array([hs.faas[n].scale for n in names]),
         offset=np.array([hs.faas[n].offset for n in names]),
-        mimic=mimic,
+        mimic_map=MimicMap.from_urdf_info(info),
     )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -15,11 +16,17 @@ __all__ = ["MimicMap"]
 class MimicMap:
     """``q_full = A @ q_ind + b``: the affine map from independent to actuated joints.
 
+    The one owner of applying the URDF's ``<mimic>`` relations, ``q[slave] = multiplier * q[master] + offset``
+    (:meth:`enforce` on actuated values, :meth:`expand` from independent ones); masters are never mimic
+    joints themselves (:func:`~unidex_core.urdf_info.read_urdf_info` refuses chains).
+
     Attributes:
         actuated: names of all actuated joints (URDF order), ``(n,)``.
         independent: names of the independent joints (URDF order), ``(m,)``.
         A: ``(n, m)``; b: ``(n,)``.
         independent_index: position of each independent joint in ``actuated``, ``(m,)``.
+        relations: ``(slave, master, multiplier, offset)`` per mimic joint (URDF order), indices into
+            ``actuated``.
     """
 
     actuated: tuple[str, ...]
@@ -27,6 +34,7 @@ class MimicMap:
     A: np.ndarray
     b: np.ndarray
     independent_index: np.ndarray
+    relations: tuple[tuple[int, int, float, float], ...] = ()
 
     @classmethod
     def from_urdf_info(cls, info: UrdfInfo) -> MimicMap:
@@ -42,11 +50,30 @@ class MimicMap:
                 b[i] = m.offset
             else:
                 A[i, ind_pos[name]] = 1.0
-        return cls(act, ind, A, b, np.array([act.index(n) for n in ind], dtype=np.int64))
+        relations = tuple((i, act.index(mimic[n].master), mimic[n].multiplier, mimic[n].offset)
+                          for i, n in enumerate(act) if n in mimic)
+        return cls(act, ind, A, b, np.array([act.index(n) for n in ind], dtype=np.int64), relations)
+
+    @cached_property
+    def _relation_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        r = self.relations
+        return (np.array([x[0] for x in r], dtype=np.int64), np.array([x[1] for x in r], dtype=np.int64),
+                np.array([x[2] for x in r], dtype=np.float64), np.array([x[3] for x in r], dtype=np.float64))
+
+    def enforce(self, q_full) -> np.ndarray:
+        """``(..., n)`` actuated values -> a copy in which every mimic joint is recomputed from its master
+        (``multiplier * q[master] + offset``); the independent joints are kept as given."""
+        q = np.array(q_full, dtype=np.float64)
+        slave, master, mult, off = self._relation_arrays
+        q[..., slave] = mult * q[..., master] + off
+        return q
 
     def expand(self, q_ind) -> np.ndarray:
         """``(..., m)`` independent -> ``(..., n)`` actuated values (mimic constraints exact)."""
-        return np.asarray(q_ind, dtype=np.float64) @ self.A.T + self.b
+        q_ind = np.asarray(q_ind, dtype=np.float64)
+        q = np.zeros(q_ind.shape[:-1] + (len(self.actuated),))
+        q[..., self.independent_index] = q_ind
+        return self.enforce(q)
 
     def reduce(self, q_full) -> np.ndarray:
         """``(..., n)`` actuated -> ``(..., m)`` independent values (reads the masters)."""

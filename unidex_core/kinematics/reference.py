@@ -11,6 +11,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from unidex_core.geometry import make_transform, rotation_about_axis, transform_from_xyz_rpy
+from unidex_core.kinematics.mimic import MimicMap
 from unidex_core.urdf_info import UrdfInfo
 
 __all__ = ["fk_numpy", "link_poses_numpy"]
@@ -22,9 +23,10 @@ def link_poses_numpy(info: UrdfInfo, q: Mapping[str, np.ndarray], batch: int) ->
     Joints missing from ``q`` are at 0; mimic joints missing from ``q`` follow their master.
     """
     vals = {k: np.broadcast_to(np.asarray(v, float), (batch,)) for k, v in q.items()}
-    for j in info.joints:
-        if j.mimic is not None and j.name not in vals:
-            vals[j.name] = j.mimic.multiplier * vals.get(j.mimic.master, np.zeros(batch)) + j.mimic.offset
+    mm = MimicMap.from_urdf_info(info)
+    q_full = mm.enforce(np.stack([vals.get(n, np.zeros(batch)) for n in mm.actuated], axis=-1))  # (B, n)
+    for i, _, _, _ in mm.relations:
+        vals.setdefault(mm.actuated[i], q_full[:, i])
     by_parent: dict[str, list] = {}
     for j in info.joints:
         by_parent.setdefault(j.parent, []).append(j)

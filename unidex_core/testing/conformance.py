@@ -29,9 +29,7 @@ def random_configurations(spec: HandSpec, side: str, n: int, seed: int = 0) -> n
         mlo, mhi = max(lo[m], a), min(hi[m], b)
         if mlo <= mhi:
             q[:, m] = np.clip(q[:, m], mlo, mhi)
-    for j, m, mult, off in fm.mimic:
-        q[:, j] = mult * q[:, m] + off
-    return q
+    return fm.mimic_map.enforce(q)
 
 
 def check_hand(spec: HandSpec, n_samples: int = 64, kinematics: bool = False) -> dict:
@@ -61,8 +59,9 @@ def check_hand(spec: HandSpec, n_samples: int = 64, kinematics: bool = False) ->
                 problems.append(f"{side}: joint {name} has non-finite limits")
         q = random_configurations(spec, side, n_samples)
         fm = faas.faas_map(spec, side)
-        for j, m, mult, off in fm.mimic:
-            if not np.allclose(q[:, j], mult * q[:, m] + off):
+        follow = fm.mimic_map.enforce(q)
+        for j, m, _, _ in fm.mimic:
+            if not np.allclose(q[:, j], follow[:, j]):
                 problems.append(f"{side}: mimic joint {fm.joint_names[j]} does not follow {fm.joint_names[m]}")
         rng = np.random.default_rng(1)
         from unidex_core.geometry import make_transform
