@@ -121,7 +121,8 @@ def test_lerobot_recording_maps_into_faas_and_lerobot_reads_it(installed, refere
     assert ds.episode_task(0) == "lift the cube"
     table = json.loads((reference_dir / "unidex-official" / "hand_utils.json").read_text())
     jm = table["joint_map"]["Inspire"]
-    scale, offset = table["retarget_joint_map_scale"]["Inspire"]["right"], table["retarget_joint_map_offset"]["Inspire"]["right"]
+    scale = table["retarget_joint_map_scale"]["Inspire"]["right"]
+    offset = table["retarget_joint_map_offset"]["Inspire"]["right"]
     mimic = _mimic_from_urdf(installed.hands.get(HAND).urdf_path("right"))
     T_cb = np.linalg.inv(T_BC)
     for e, (q, pos, quat, img) in enumerate(truth):

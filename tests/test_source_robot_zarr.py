@@ -194,4 +194,5 @@ def test_bad_stores_get_clear_errors(installed, tmp_path):
     r = write_retarget_zarr(tmp_path / "r.zarr", spec)
     del zarr.open_group(str(r.path), mode="r+")["data/right_joint_poses"]
     _, res = _import(tmp_path, "inspire", "right", r.path, "d")
-    assert res.exit_code != 0 and "not an official post-training zarr" in res.output and "right_joint_poses" in res.output
+    assert res.exit_code != 0 and "not an official post-training zarr" in res.output
+    assert "right_joint_poses" in res.output

@@ -97,7 +97,8 @@ def _check_frames(views) -> None:
     for v in views:
         u = v.ds.unidex or {}
         f = u.get("frames", {})  # the state's reference frame (camera, or a robot's base) and the action's
-        frames.add(json.dumps([f.get("state", "camera"), f.get("action", "world")]) + "|" + str(u.get("robot_frame", "")))
+        frames.add(json.dumps([f.get("state", "camera"), f.get("action", "world")]) + "|"
+                   + str(u.get("robot_frame", "")))
     if len(frames) > 1:
         raise InputError("the datasets' reference frames differ (" + "; ".join(sorted(frames)) +
                          "): mixing them would mix wrists in different frames (a robot dataset imported without "

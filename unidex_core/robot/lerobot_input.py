@@ -139,7 +139,8 @@ def read_lerobot_robot(path: str | Path, spec, side: str, rmap: RobotMap | None 
         "images": {cams[k]: k for k in videos},
         "source_robot_type": ds.info.get("robot_type"),
     }
-    columns = list(dict.fromkeys([rmap.state_feature, pose_feat] + (["observation.pointcloud"] if cloud_points else [])))
+    columns = list(dict.fromkeys([rmap.state_feature, pose_feat]
+                                 + (["observation.pointcloud"] if cloud_points else [])))
 
     def episodes():
         for e in range(ds.num_episodes):

@@ -45,7 +45,7 @@ __all__ = ["CV_TO_CAM", "VARIANTS", "TELEOP_KEYS", "RETARGET_KEYS", "OFFICIAL_JO
            "official_joint_order", "official_wrist", "open_zarr", "detect_variant", "read_official_zarr"]
 
 CV_TO_CAM = np.diag([1.0, -1.0, -1.0, 1.0])
-"""The official loader's flip applied on the left of the recorded wrist pose (and our way back: its inverse is itself)."""
+"""The official loader's flip, applied on the left of the recorded wrist pose (its own inverse: our way back)."""
 
 DEFAULT_FPS = 15
 VARIANTS = ("teleop", "retarget")
