@@ -19,7 +19,7 @@ value given explicitly always wins.
   ``diffusion_step_embed_dim``);
 - ``noise_scheduler_type`` DDPM (or DDIM) with ``num_train_timesteps`` steps; sampling with
   ``num_inference_steps`` steps (``None`` = ``num_train_timesteps``, LeRobot's default); ``prediction_type``
-  ``epsilon`` (DP) or ``sample``.
+  ``epsilon`` (DP, ``paper``) or ``sample`` (``tiny``).
 
 Action space: ``native`` (the default; the paper's DP outputs the robot's own joint vector) models, per side the
 dataset holds, the 9-D relative wrist and the hand's independent joints, normalised by the hand's joint limits
@@ -58,10 +58,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     # the paper's DP: LeRobot's ResNet-18 encoder and U-Net 512/1024/2048 (its defaults), 224 x 224 images (the
     # datasets' default size), horizon 32, lr 1e-4 (batch 32)
     "paper": dict(image_size=(224, 224), down_dims=(512, 1024, 2048), diffusion_step_embed_dim=128, chunk_size=32,
-                  recipe="paper"),
-    # tests and the CPU: 96 x 96 images, a small U-Net
+                  prediction_type="epsilon", recipe="paper"),
+    # tests and the CPU: 96 x 96 images, a small U-Net; the denoiser predicts the clean chunk (``sample``, as DP3):
+    # with ``epsilon`` the loss of a 300-step CPU run does not fall (measured: 1.14 -> 0.98 in 100 steps on one batch)
     "tiny": dict(image_size=(96, 96), down_dims=(64, 128), diffusion_step_embed_dim=64, chunk_size=32,
-                 recipe="short"),
+                 prediction_type="sample", recipe="short"),
 }
 
 REFERENCE_NATIVE_DIM = 30
@@ -123,7 +124,8 @@ class DPConfig:
     beta_schedule: str = "squaredcos_cap_v2"
     beta_start: float = 1e-4
     beta_end: float = 0.02
-    prediction_type: str = "epsilon"
+    prediction_type: str | None = None
+    """``epsilon`` (the paper's DP and LeRobot's default) or ``sample`` (``tiny``: learns within a few hundred steps)."""
     clip_sample: bool = True
     clip_sample_range: float = 1.0
 
