@@ -227,6 +227,14 @@ class HandSpec(_Frozen):
             raise UnknownNameError("side", side, self.sides, context=f"of hand '{self.name}'")
         return self.sides[side]  # type: ignore[index]
 
+    def resolve_offset(self, side: str, source: str | None = None, override: Offset | None = None) -> Offset:
+        """The dummy-base offset ``T_offset`` that applies to ``side`` for data from ``source``.
+
+        The one rule, in order: ``override`` (the user's ``--offset``, a calibration file, a GUI session)
+        when given; else the side's ``retarget`` entry for ``source``; else its ``default`` entry.
+        """
+        return override if override is not None else self.side(side).offset_for(source)
+
     def urdf_info(self, side: Side) -> UrdfInfo:
         return read_urdf_info(self.urdf_path(side))
 

@@ -87,8 +87,8 @@ class CalibrationSession:
     def __init__(self, spec: HandSpec, side: str, source: str, data: SessionFrames,
                  offset: Offset | None = None, weights: dict[str, float] | None = None):
         self.spec, self.side, self.source, self.data = spec, side, source, data
-        self.default_offset = spec.side(side).offset_for(source)
-        self.offset = offset or self.default_offset
+        self.default_offset = spec.resolve_offset(side, source)
+        self.offset = spec.resolve_offset(side, source, offset)
         self.weights = {"w_rest": 1e-6, "w_prev": 4e-5, **(weights or {})}
         self.initial_offset = self.offset
         self.method = "manual"

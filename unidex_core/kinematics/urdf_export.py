@@ -78,7 +78,7 @@ def export_urdf(spec: HandSpec, side: str, source: str | None = None, known_sour
                  and el.get("name") in (DUMMY_BASE_LINK, DUMMY_BASE_JOINT)]
         if clash:
             raise SpecError(str(path), f"already has an element named {clash[0]!r}; cannot add the dummy base")
-        off = hs.offset_for(source)
+        off = spec.resolve_offset(side, source)
         declared = source if source in hs.retarget else "default"
         header += f"; dummy base offset of source '{source}' (entry '{declared}')"
         link = ET.Element("link", name=DUMMY_BASE_LINK)

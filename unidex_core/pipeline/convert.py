@@ -503,7 +503,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "calibration": {h: {s: o.as_vector() for s, o in d.items()} for h, d in cfg.calibrations.items()},
         "calibration_ik": cfg.calibration_ik,
         "calibration_files": cfg.calibration_files,
-        "default_offsets": {sp.name: {s: sp.side(s).offset_for(cfg.source).as_vector() for s in sp.sides}
+        "default_offsets": {sp.name: {s: sp.resolve_offset(s, cfg.source).as_vector() for s in sp.sides}
                             for sp in specs},
         "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth,
                        "frame": plan.reference_frame},

@@ -183,7 +183,7 @@ def retarget_clip(
         tips, T_wh, valid = _hand_arrays(frames, side)
         if not valid.any():
             continue
-        off = (offsets or {}).get(side) or spec.side(side).offset_for(source)
+        off = spec.resolve_offset(side, source, (offsets or {}).get(side))
         extra = {**options.retarget, **((retarget_overrides or {}).get(side) or {})}
         cfg = RetargetConfig(hand=spec, side=side, source=source, offset=off, **extra)
         res = SequenceRetargeter(cfg.build()).process(np.where(valid[:, None, None], tips, np.nan), T_wh,

@@ -72,10 +72,12 @@ class RetargetConfig(BaseModel):
         return float(self.smoothing) / fps if self.smoothing is not None else float(self.smoothing_s)
 
     def resolved_offset(self) -> Offset:
-        return self.offset if self.offset is not None else self.hand.side(self.side).offset_for(self.source)
+        """The offset used: ``offset``, else the hand's for ``source`` (:meth:`HandSpec.resolve_offset`)."""
+        return self.hand.resolve_offset(self.side, self.source, self.offset)
 
     def build(self):
         """The stateless batched :class:`~unidex_core.retarget.solver.Retargeter`."""
         from unidex_core.retarget.solver import Retargeter
 
         return Retargeter(self)
+
