@@ -56,10 +56,6 @@ def print_summary(s) -> None:
         click.echo(f"  problem: {p}")
 
 
-# RetargetConfig fields a calibration's "ik" may set (the rest name the hand, side, source, offset)
-_IK_FIELDS = frozenset({"w_rest", "w_prev", "max_iters", "tol", "smoothing_s"})  # smoothing (frames): read as _s
-
-
 @cli.command("convert")
 @click.option("--source", required=True, help="Registered source (unidex list-sources).")
 @click.option("--hand", "hands", required=True, multiple=True,
@@ -110,11 +106,13 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, ima
     ik: dict = {}
     files: dict = {}
 
+    from unidex_core.retarget.config import IK_FIELDS  # what a calibration's "ik" may set (smoothing: read as _s)
+
     def use(cal, path) -> None:
-        bad = sorted(set(cal.ik) - _IK_FIELDS)
+        bad = sorted(set(cal.ik) - set(IK_FIELDS))
         if bad:
             raise SpecError(str(path), f"field 'ik' has unknown weight(s) {bad}; "
-                                       f"valid: {', '.join(sorted(_IK_FIELDS))}")
+                                       f"valid: {', '.join(sorted(IK_FIELDS))}")
         calibs.setdefault(cal.hand, {})[cal.side] = cal.offset
         ik.setdefault(cal.hand, {}).pop(cal.side, None)
         if cal.ik:

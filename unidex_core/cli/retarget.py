@@ -53,6 +53,15 @@ def save_npz_atomic(path: str | Path, **arrays) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _weight_options(f):
+    """One ``--w-...`` option per IK weight of RetargetConfig (:data:`~unidex_core.retarget.config.WEIGHT_FIELDS`)."""
+    from unidex_core.retarget.config import WEIGHT_FIELDS, field_help
+
+    for name in reversed(WEIGHT_FIELDS):  # click lists the last-applied first
+        f = click.option(f"--{name.replace('_', '-')}", name, type=float, default=None, help=field_help(name))(f)
+    return f
+
+
 @cli.command("retarget")
 @click.option("--hand", "hand_name", required=True, help="Registered hand (see unidex list-hands).")
 @click.option("--side", type=click.Choice(["left", "right"]), required=True)
@@ -63,8 +72,7 @@ def save_npz_atomic(path: str | Path, **arrays) -> None:
 @click.option("--offset", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
               help="Dummy-base offset (m, rad), overrides --source.")
 @click.option("--calibrate", is_flag=True, help="Fit the offset on these frames first (MAP fit; --offset or the source default is the start and prior centre).")
-@click.option("--w-rest", type=float, default=None, help="Rest-pose weight.")
-@click.option("--w-prev", type=float, default=None, help="Temporal weight toward the previous frame.")
+@_weight_options
 @click.option("--smoothing-s", "smoothing_s", type=float, default=None,
               help="Gaussian smoothing std in seconds (default 2/30; 0 = off).")
 @click.option("--smoothing", type=float, default=None,
@@ -73,8 +81,8 @@ def save_npz_atomic(path: str | Path, **arrays) -> None:
               help="Frame rate of the keypoints when the file has no 'timestamps' (default 30).")
 @click.option("--iters", type=int, default=None, help="Solver iterations per pass.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_rest, w_prev, smoothing_s, smoothing,
-                 fps, iters, as_json):
+def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, smoothing_s, smoothing, fps, iters, as_json,
+                 **weights):
     """Retarget human fingertips to a robot hand (batched IK, limits inside the solve, exact mimic)."""
     from unidex_core.registry import get_registry
     from unidex_core.retarget import RetargetConfig, SequenceRetargeter, calibrate_offset
@@ -102,8 +110,7 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, w_r
                    f"{smoothing / rate:.4g} s; use --smoothing-s", err=True)
         if smoothing_s is None:
             smoothing_s = smoothing / rate
-    overrides = {k: v for k, v in dict(w_rest=w_rest, w_prev=w_prev, smoothing_s=smoothing_s,
-                                       max_iters=iters).items() if v is not None}
+    overrides = {k: v for k, v in dict(**weights, smoothing_s=smoothing_s, max_iters=iters).items() if v is not None}
     cfg = RetargetConfig(hand=spec, side=side, source=source,
                          offset=Offset.from_vector(offset) if offset else None, **overrides)
     rt = cfg.build()

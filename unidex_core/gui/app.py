@@ -15,6 +15,7 @@ import numpy as np
 
 from unidex_core.gui.session import CalibrationSession
 from unidex_core.gui.sliders import PoseSliderApp
+from unidex_core.retarget.config import WEIGHT_FIELDS
 from unidex_core.specs import Offset
 
 __all__ = ["CalibrationApp"]
@@ -53,11 +54,14 @@ class CalibrationApp(PoseSliderApp):
 
     def add_controls(self, gui) -> None:
         s = self.session
+        self.weight_sliders = {}
         with gui.add_folder("IK weights (log10)"):
-            self.w_rest = gui.add_slider("log10 w_rest", -10.0, -2.0, 0.1, math.log10(max(s.weights["w_rest"], 1e-10)))
-            self.w_prev = gui.add_slider("log10 w_prev", -10.0, -2.0, 0.1, math.log10(max(s.weights["w_prev"], 1e-10)))
-        self.w_rest.on_update(lambda _e: self._on_weights())
-        self.w_prev.on_update(lambda _e: self._on_weights())
+            for name in WEIGHT_FIELDS:
+                self.weight_sliders[name] = gui.add_slider(f"log10 {name}", -10.0, -2.0, 0.1,
+                                                           math.log10(max(s.weights[name], 1e-10)))
+                setattr(self, name, self.weight_sliders[name])  # also app.w_rest, app.w_prev, ...
+        for slider in self.weight_sliders.values():
+            slider.on_update(lambda _e: self._on_weights())
 
     # -- the pose slider hooks ----------------------------------------------------------------------
     def apply_pose(self, pose) -> None:
@@ -75,8 +79,8 @@ class CalibrationApp(PoseSliderApp):
 
     def _on_weights(self):
         with self._lock:
-            self.session.set_weight("w_rest", 10 ** self.w_rest.value)
-            self.session.set_weight("w_prev", 10 ** self.w_prev.value)
+            for name, slider in self.weight_sliders.items():
+                self.session.set_weight(name, 10 ** slider.value)
             self.redraw()
 
     # -- drawing ----------------------------------------------------------------------------------

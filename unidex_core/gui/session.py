@@ -13,6 +13,7 @@ import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import transform_points
+from unidex_core.retarget.config import WEIGHT_FIELDS, RetargetConfig
 from unidex_core.specs import HandSpec, Offset
 
 __all__ = ["CalibrationSession", "parse_frame_range", "load_session_frames"]
@@ -89,7 +90,7 @@ class CalibrationSession:
         self.spec, self.side, self.source, self.data = spec, side, source, data
         self.default_offset = spec.resolve_offset(side, source)
         self.offset = spec.resolve_offset(side, source, offset)
-        self.weights = {"w_rest": 1e-6, "w_prev": 4e-5, **(weights or {})}
+        self.weights = {**{n: RetargetConfig.model_fields[n].default for n in WEIGHT_FIELDS}, **(weights or {})}
         self.initial_offset = self.offset
         self.method = "manual"
         self._result = None
@@ -97,8 +98,6 @@ class CalibrationSession:
 
     # -- solving ---------------------------------------------------------------------------------
     def retargeter(self):
-        from unidex_core.retarget import RetargetConfig
-
         return RetargetConfig(hand=self.spec, side=self.side, source=self.source, offset=self.offset,
                               **self.weights).build()
 
@@ -107,8 +106,8 @@ class CalibrationSession:
         self._result = None
 
     def set_weight(self, name: str, value: float) -> None:
-        if name not in ("w_rest", "w_prev"):
-            raise InputError(f"unknown IK weight '{name}'; valid: w_rest, w_prev")
+        if name not in WEIGHT_FIELDS:
+            raise InputError(f"unknown IK weight '{name}'; valid: {', '.join(WEIGHT_FIELDS)}")
         self.weights[name] = float(value)
         self._result = None
 

@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from unidex_core.specs import HandSpec, Offset
 
-__all__ = ["RetargetConfig", "DEFAULT_FPS", "DEFAULT_SMOOTHING_S"]
+__all__ = ["RetargetConfig", "DEFAULT_FPS", "DEFAULT_SMOOTHING_S", "IK_FIELDS", "WEIGHT_FIELDS", "field_help"]
 
 DEFAULT_FPS = 30.0
 """The frame rate assumed where a sequence's is not known (keypoints without timestamps, old files)."""
@@ -32,16 +32,19 @@ class RetargetConfig(BaseModel):
     """Source id whose default dummy-base offset is used when ``offset`` is not given."""
     offset: Offset | None = None
     """Dummy-base offset ``T_offset`` (xyz m, rpy rad); default: the hand's per-source default."""
-    w_rest: float = Field(1e-6, ge=0)
+    # json_schema_extra "ik": what a calibration's "ik" table may set ("weight": also a GUI slider and a CLI
+    # option --w-...; "help": that option's help). IK_FIELDS / WEIGHT_FIELDS below are read from these marks.
+    w_rest: float = Field(1e-6, ge=0, json_schema_extra={"ik": "weight", "help": "Rest-pose weight."})
     """Weight pulling the independent joints toward the rest pose."""
-    w_prev: float = Field(4e-5, ge=0)
+    w_prev: float = Field(4e-5, ge=0, json_schema_extra={"ik": "weight",
+                                                          "help": "Temporal weight toward the previous frame."})
     """Weight pulling toward the previous frame's solution (sequences only)."""
-    max_iters: int = Field(20, ge=1, le=500)
-    tol: float = Field(1e-9, gt=0)
+    max_iters: int = Field(20, ge=1, le=500, json_schema_extra={"ik": "setting"})
+    tol: float = Field(1e-9, gt=0, json_schema_extra={"ik": "setting"})
     """Converged when an accepted step lowers the cost by less than ``tol + rtol * cost`` (m^2), or the step
     is tiny (1e-10 rad)."""
     rtol: float = Field(1e-3, ge=0)
-    smoothing_s: float = Field(DEFAULT_SMOOTHING_S, ge=0)
+    smoothing_s: float = Field(DEFAULT_SMOOTHING_S, ge=0, json_schema_extra={"ik": "setting"})
     """Sequences: std (seconds) of a Gaussian filter in time on the joint trajectory; 0 = off. The default
     (2/30 s, 2 frames at 30 fps) removes keypoint-tracking noise (joint jitter at the ground truth's level
     on 3 mm noise at 30 fps, benchmarks/retarget.py), and means the same in time at any frame rate."""
@@ -81,3 +84,20 @@ class RetargetConfig(BaseModel):
 
         return Retargeter(self)
 
+
+def _ik_kind(name: str) -> str | None:
+    extra = RetargetConfig.model_fields[name].json_schema_extra
+    return extra.get("ik") if isinstance(extra, dict) else None  # type: ignore[return-value]
+
+
+IK_FIELDS: tuple[str, ...] = tuple(n for n in RetargetConfig.model_fields if _ik_kind(n))
+"""The RetargetConfig fields a calibration's ``ik`` table may set (``w_rest``, ``w_prev``, ``max_iters``, ``tol``,
+``smoothing_s``): the fields marked ``"ik"``, so a new one needs one edit."""
+WEIGHT_FIELDS: tuple[str, ...] = tuple(n for n in IK_FIELDS if _ik_kind(n) == "weight")
+"""The IK weights (``w_rest``, ``w_prev``): a log10 slider each in the calibration GUI, ``--w-...`` in the CLI."""
+
+
+def field_help(name: str) -> str:
+    """The short help of a RetargetConfig field (its ``help`` mark), for the CLI's options."""
+    extra = RetargetConfig.model_fields[name].json_schema_extra
+    return str(extra.get("help", "")) if isinstance(extra, dict) else ""
