@@ -23,7 +23,7 @@ from typing import Any, Generic, TypeVar
 import pluggy
 
 from unidex_core import hookspecs
-from unidex_core.errors import DuplicateNameError, UnidexError, UnknownNameError
+from unidex_core.errors import DuplicateNameError, SpecError, UnidexError, UnknownNameError
 from unidex_core.specs import HandSpec, PolicySpec, SourceSpec
 
 __all__ = [
@@ -106,6 +106,7 @@ class Registry:
         self.policies: _Table[PolicySpec] = _Table("policy")
         self.failures: list[PluginFailure] = []
         self._dists: dict[str, tuple[str | None, str | None]] = {}
+        self._entry_points: set[str] = set()  # plugin names that are entry-point names
 
     # -- loading --------------------------------------------------------------------------------
     def add_plugin(self, plugin: Any, name: str, distribution: str | None = None, version: str | None = None) -> bool:
@@ -144,7 +145,8 @@ class Registry:
                     PluginFailure(ep.name, dist, "import", f"{type(err).__name__}: {err}", traceback.format_exc())
                 )
                 continue
-            self.add_plugin(obj, ep.name, dist, version)
+            if self.add_plugin(obj, ep.name, dist, version):
+                self._entry_points.add(ep.name)
 
     def collect(self) -> None:
         """Call the register hooks of every registered plugin, one at a time, isolating failures.
@@ -166,6 +168,8 @@ class Registry:
                     for spec in staged:
                         if not isinstance(spec, (HandSpec, SourceSpec, PolicySpec)):
                             raise TypeError(f"register() got {type(spec).__name__}, expected a spec model")
+                    if hook_name == "register_sources":
+                        self._check_source_id(pname, staged)
                 except Exception as err:
                     self.failures.append(
                         PluginFailure(pname, dist, hook_name, f"{type(err).__name__}: {err}", traceback.format_exc())
@@ -173,6 +177,16 @@ class Registry:
                     continue
                 for spec in staged:
                     table.add(spec, pname, dist)
+
+    def _check_source_id(self, plugin: str, staged: list[Any]) -> None:
+        """A source's id has one owner, its spec's ``name``: a plugin loaded from an entry point that
+        registers one source must be that entry point's name too (readers take ``NAME = SPEC.name``)."""
+        if plugin in self._entry_points and len(staged) == 1 and staged[0].name != plugin:
+            dist = self._dists.get(plugin, (None, None))[0] or "unknown"
+            raise SpecError(f"entry point '{plugin}' (distribution {dist})",
+                            f"registers source '{staged[0].name}'; the names must agree: rename the entry point "
+                            f"to '{staged[0].name}' under [project.entry-points.unidex] in pyproject.toml, "
+                            f"or the spec's name to '{plugin}'")
 
     # -- queries --------------------------------------------------------------------------------
     def plugins(self) -> list[PluginInfo]:

@@ -166,11 +166,9 @@ class ResidualStats:
 
 
 def _open_reader(source: str, options: dict):
-    from unidex_core.registry import get_registry
+    from unidex_core.sources import open_reader
 
-    spec = get_registry().sources.get(source)
-    factory = spec.load()
-    return factory(**{k: v for k, v in options.items() if v is not None})
+    return open_reader(source, **{k: v for k, v in options.items() if v is not None})
 
 
 @dataclass

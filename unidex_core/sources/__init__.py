@@ -80,7 +80,7 @@ def open_reader(name: str, **options: Any) -> SourceReader:
 
     Raises:
         UnknownNameError: ``name`` is not registered (with a did-you-mean).
-        SpecError: the source's ``reader`` target cannot be imported.
+        SpecError: the source's ``reader`` target cannot be imported, or its reader's ``name`` is not the spec's.
         InputError: an option the reader does not take.
     """
     from unidex_core.errors import SpecError
@@ -92,4 +92,7 @@ def open_reader(name: str, **options: Any) -> SourceReader:
     if not isinstance(reader, SourceReader):
         raise SpecError(f"source '{name}'", f"reader {spec.reader} returned {type(reader).__name__}, "
                         "which lacks sequences/clips/problems/can_read")
+    if reader.name != spec.name:
+        raise SpecError(f"source '{name}'", f"reader {spec.reader} is named '{reader.name}', the spec '{spec.name}'; "
+                        "the spec owns the id: set the reader's name from it (NAME = SPEC.name)")
     return reader

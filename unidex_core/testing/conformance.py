@@ -97,6 +97,9 @@ def check_source(spec: SourceSpec) -> dict:
     for attr in ("sequences", "clips"):
         if not hasattr(reader, attr):
             problems.append(f"reader {spec.reader} has no '{attr}'")
+    if getattr(reader, "name", None) != spec.name:
+        problems.append(f"reader {spec.reader} is named {getattr(reader, 'name', None)!r}, not the spec's "
+                        f"'{spec.name}' (set NAME = SPEC.name)")
     if problems:
         raise AssertionError(f"source '{spec.name}' does not conform:\n  " + "\n  ".join(problems))
     return {"source": spec.name}

@@ -43,6 +43,8 @@ from unidex_core.sources.base import (
     scale_intrinsics,
     walk_dirs,
 )
+from unidex_sources.h2o import SPEC
+
 
 def h2o_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
     """``T_world_hand`` (4, 4) from ``(21, 3)`` keypoints, the official UniDex H2O convention (both sides alike).
@@ -63,7 +65,7 @@ def h2o_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
 
 __all__ = ["H2OReader", "h2o_wrist_frame", "ACTION_LABELS", "VERBS", "OBJECTS", "FPS", "DEPTH_UNITS_PER_METRE"]
 
-NAME = "h2o"
+NAME = SPEC.name  # the source id has one owner: the spec in unidex_sources/h2o/__init__.py
 CAMERA = "cam4"
 FPS = 30.0
 DEPTH_UNITS_PER_METRE = 1000.0

@@ -57,10 +57,12 @@ from unidex_sources.hoi4d.tasks import (
     palette_colour,
     task_sentence,
 )
+from unidex_sources.hoi4d import SPEC
+
 
 __all__ = ["Hoi4dReader", "MANO_SETTINGS", "DEPTH_UNITS_PER_METRE", "DECODE_FPS", "looks_like_hoi4d"]
 
-NAME = "hoi4d"
+NAME = SPEC.name  # the source id has one owner: the spec in unidex_sources/hoi4d/__init__.py
 MANO_SETTINGS = {"use_pca": False, "ncomps": 45, "flat_hand_mean": True, "center_idx": None}
 """The layer HOI4D's README uses (manopth): full axis-angle pose, flat hand mean, no centre joint."""
 DEPTH_UNITS_PER_METRE = 1000.0

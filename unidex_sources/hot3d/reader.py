@@ -46,12 +46,11 @@ from unidex_core.sources.base import (
     intrinsics_matrix,
     walk_dirs,
 )
-
-from unidex_sources.hot3d import umetrack
+from unidex_sources.hot3d import SPEC, umetrack
 
 __all__ = ["Hot3DReader", "HAND_KEYS", "HEADSET_FRAME", "rotation_from_quat_wxyz", "MAX_DEPTH"]
 
-NAME = "hot3d"
+NAME = SPEC.name  # the source id has one owner: the spec in unidex_sources/hot3d/__init__.py
 HAND_KEYS = {"0": "left", "1": "right"}
 UMETRACK_FILE = "umetrack_hand_pose_trajectory.jsonl"
 MANO_FILE = "mano_hand_pose_trajectory.jsonl"

@@ -45,6 +45,9 @@ from unidex_core.sources.base import (
     numbered_files,
     scale_intrinsics,
 )
+from unidex_sources.taco import SPEC
+
+
 def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
     """``(..., 21, 3)`` keypoints -> ``(..., 4, 4)`` wrist poses, the official UniDex TACO convention.
 
@@ -75,7 +78,7 @@ from unidex_core.sources.mano import (  # noqa: E402
 __all__ = ["TacoReader", "MANO_SETTINGS", "DEPTH_UNITS_PER_METRE", "DOCUMENTED_FPS", "looks_like_taco",
            "parse_triplet"]
 
-NAME = "taco"
+NAME = SPEC.name  # the source id has one owner: the spec in unidex_sources/taco/__init__.py
 MANO_SETTINGS = {"use_pca": False, "ncomps": 45, "flat_hand_mean": True, "center_idx": 0}
 """TACO's layer (``dataset_utils/hand_pose_loader.py``): full pose, manopth's default flat hand mean, centre joint 0."""
 DEPTH_UNITS_PER_METRE = 4000.0

@@ -57,10 +57,12 @@ from unidex_core.sources.base import (
     walk_dirs,
     wrist_frame_from_keypoints,
 )
+from unidex_sources.unidex_cap import SPEC
+
 
 __all__ = ["UnidexCapReader", "NAME", "VP_PATTERNS", "SyncedSession", "find_vision_pro_file"]
 
-NAME = "unidex-cap"
+NAME = SPEC.name  # the source id has one owner: the spec in unidex_sources/unidex_cap/__init__.py
 MAX_DEPTH = 3
 VP_PATTERNS = ("tracking.jsonl", "avp*.pkl", "avp*.pickle", "avp*.npz", "vision_pro*.pkl", "vision_pro*.npz")
 """Vision Pro recording names, in order of preference."""
