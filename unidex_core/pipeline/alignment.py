@@ -54,7 +54,7 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
       (a frame without depth: the robot is drawn over the whole scene, no z-test);
     - ``observation.images.<camera>_raw``: the source frame, cropped and resized the same way.
     """
-    from unidex_core.pointcloud import align_frame, aligned_image, human_hand_mask, points_from_aligned, to_square
+    from unidex_core.pointcloud import align_frame, aligned_image, points_from_aligned, to_square
 
     box = _crop_box(box, options, source)
     with_pc = pointcloud and options.points > 0
@@ -71,12 +71,7 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
             return out
         rgb_src = frame.rgb() if frame.rgb is not None else None
         rgb = rgb_src if rgb_src is not None else np.full((h, w, 3), 128, np.uint8)
-        T_cw = invert_transform(frame.T_world_camera)
-        kps = [transform_points(T_cw, frame.hand(s).keypoints[None])[0] for s in ("left", "right")
-               if frame.hand(s).valid]
-        pre = frame.mask() if frame.mask is not None else None
-        mask = human_hand_mask((w, h), frame.K, np.stack(kps) if kps else np.full((1, 21, 3), np.nan),
-                               precomputed=pre, scene_depth=depth, segmenter=segmenter, rgb=rgb)
+        mask = _human_mask(frame, depth, rgb, segmenter)
         scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
         aligned = align_frame(scene_depth, rgb, frame.K, human_mask=mask,
                               robot_meshes=robot_meshes_in_camera(spec, robot))
@@ -92,10 +87,23 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     return fn
 
 
+def _human_mask(frame, depth, rgb, segmenter) -> np.ndarray:
+    """The human-hand mask ``(h, w)`` of ``frame``: its valid hands' keypoints in the camera, the source's own
+    mask when it has one, the depth and the optional segmenter (:func:`unidex_core.pointcloud.human_hand_mask`)."""
+    from unidex_core.pointcloud import human_hand_mask
+
+    T_cw = invert_transform(frame.T_world_camera)
+    kps = [transform_points(T_cw, frame.hand(s).keypoints[None])[0] for s in ("left", "right")
+           if frame.hand(s).valid]
+    pre = frame.mask() if frame.mask is not None else None
+    return human_hand_mask(tuple(frame.image_size), frame.K, np.stack(kps) if kps else np.full((1, 21, 3), np.nan),
+                           precomputed=pre, scene_depth=depth, segmenter=segmenter, rgb=rgb)
+
+
 def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None,
                        box=None, stride: int = 1) -> Callable:
     """``(frame, robot) -> (N, 6) float32`` (xyz camera metres + rgb in [0, 1]) for conversion."""
-    from unidex_core.pointcloud import human_hand_mask, scene_point_cloud
+    from unidex_core.pointcloud import scene_point_cloud
 
     box = _crop_box(box, options, source)
 
@@ -107,12 +115,7 @@ def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable
         rgb = frame.rgb() if frame.rgb is not None else None
         if rgb is None:
             rgb = np.full((h, w, 3), 128, np.uint8)
-        T_cw = invert_transform(frame.T_world_camera)
-        kps = [transform_points(T_cw, frame.hand(s).keypoints[None])[0] for s in ("left", "right")
-               if frame.hand(s).valid]
-        pre = frame.mask() if frame.mask is not None else None
-        mask = human_hand_mask((w, h), frame.K, np.stack(kps) if kps else np.full((1, 21, 3), np.nan),
-                               precomputed=pre, scene_depth=depth, segmenter=segmenter, rgb=rgb)
+        mask = _human_mask(frame, depth, rgb, segmenter)
         return scene_point_cloud(depth, rgb, frame.K, human_mask=mask,
                                  robot_meshes=robot_meshes_in_camera(spec, robot), box=box,
                                  n_points=options.points, max_depth=options.max_depth, stride=stride,

@@ -41,7 +41,7 @@ import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import rotation_from_axis_angle
-from unidex_core.sources.base import reorder_keypoints
+from unidex_core.sources.base import Problem, reorder_keypoints
 
 __all__ = [
     "ENV_MANO_DIR",
@@ -54,6 +54,7 @@ __all__ = [
     "ManoLayer",
     "resolve_mano_dir",
     "load_mano_model",
+    "mano_problem",
     "mano_layer",
     "axis_angle_to_matrix",
     "read_param_pickle",
@@ -507,6 +508,18 @@ def load_mano_model(side: str, mano_dir: str | os.PathLike | None = None) -> Man
     if not path.is_file():
         raise ManoNotFoundError(_how_to_get(f"{folder} has no {path.name} (needed for the {side} hand)"))
     return _load_cached(str(path.resolve()), path.stat().st_mtime_ns, side)
+
+
+def mano_problem(sequence_id: str | None, side: str, mano_dir: str | os.PathLike | None = None) -> Problem | None:
+    """The error :class:`Problem` of a sequence whose ``side`` hand needs MANO when the model cannot be
+    loaded (None when it can): for the ``problems()`` of MANO-parameter sources."""
+    from unidex_core.errors import UnidexError
+
+    try:
+        load_mano_model(side, mano_dir)
+    except UnidexError as e:
+        return Problem(sequence_id, "error", f"the {side} hand needs MANO: {e}")
+    return None
 
 
 # --------------------------------------------------------------------------------------------------

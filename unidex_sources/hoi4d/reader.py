@@ -45,8 +45,8 @@ from unidex_core.sources.base import (
 )
 from unidex_core.sources.mano import (
     as_float_array,
-    load_mano_model,
     mano_layer,
+    mano_problem,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -279,10 +279,7 @@ class Hoi4dReader(BaseSourceReader):
             _, hand_problems = self._hand_params(files, side)
             out.extend(Problem(sid, sev, msg) for sev, msg in hand_problems)
             if any(x is not None for x in self._hand_params(files, side)[0]):
-                try:
-                    load_mano_model(side, self.mano_dir)
-                except UnidexError as e:
-                    out.append(Problem(sid, "error", f"the {side} hand needs MANO: {e}"))
+                out.extend(p for p in [mano_problem(sid, side, self.mano_dir)] if p is not None)
         return out
 
     # -- files --------------------------------------------------------------------------------------

@@ -69,8 +69,8 @@ def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
 
 from unidex_core.sources.mano import (  # noqa: E402
     as_float_array,
-    load_mano_model,
     mano_layer,
+    mano_problem,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -226,10 +226,7 @@ class TacoReader(BaseSourceReader):
             _, problems = self._hand_params(files, side, n)
             out.extend(Problem(sid, sev, msg) for sev, msg in problems)  # type: ignore[arg-type]
             if any(x is not None for x in self._hand_params(files, side, n)[0][0]):
-                try:
-                    load_mano_model(side, self.mano_dir)
-                except UnidexError as e:
-                    out.append(Problem(sid, "error", f"the {side} hand needs MANO: {e}"))
+                out.extend(p for p in [mano_problem(sid, side, self.mano_dir)] if p is not None)
         return out
 
     # -- files --------------------------------------------------------------------------------------
