@@ -34,7 +34,7 @@ from unidex_core.errors import InputError
 from unidex_core.geometry import invert_transform, transform_points
 
 __all__ = ["FRAME_BASE", "FRAME_CAMERA", "RobotEpisode", "RobotRecording", "RobotMap", "ImportSummary",
-           "JointColumns", "load_map", "load_extrinsics", "map_joint_columns", "episode_features",
+           "JointColumns", "load_map", "load_extrinsics", "map_joint_columns", "episode_features", "episode_sensors",
            "write_robot_dataset", "robot_task"]
 
 FRAME_CAMERA = "camera"
@@ -50,16 +50,21 @@ class RobotEpisode:
         task: the language task.
         q: ``(T, n)`` joint values of the active side in the hand's URDF actuated order (mimic included).
         T_base_wrist: ``(T, 4, 4)`` the canonical FAAS wrist pose in the robot base frame.
-        cloud: ``(T, P, 6)`` xyz (metres, base frame) + rgb in [0, 1], or ``None``.
-        images: camera name -> ``(T, H, W, 3)`` uint8 frames (kept as recorded).
+        cloud: ``(T, P, 6)`` xyz (metres, base frame) + rgb in [0, 1], or ``None``; an array, or a function
+            ``(lo, hi) -> (hi - lo, P, 6)`` so that a long episode is read a batch of frames at a time.
+        images: camera name -> ``(T, H, W, 3)`` uint8 frames (kept as recorded), an array or such a function.
     """
 
     key: str
     task: str
     q: np.ndarray
     T_base_wrist: np.ndarray
-    cloud: np.ndarray | None = None
-    images: dict[str, np.ndarray] = field(default_factory=dict)
+    cloud: np.ndarray | Callable[[int, int], np.ndarray] | None = None
+    images: dict[str, np.ndarray | Callable[[int, int], np.ndarray]] = field(default_factory=dict)
+
+    def frames(self, what, lo: int, hi: int) -> np.ndarray:
+        """Frames ``lo:hi`` of ``self.cloud`` or of an image entry (array or function)."""
+        return np.asarray(what(lo, hi) if callable(what) else what[lo:hi])
 
 
 @dataclass
@@ -302,17 +307,14 @@ def map_joint_columns(spec, side: str, names: list[str], rmap: RobotMap, where: 
 # --------------------------------------------------------------------------------------------
 # the dataset
 # --------------------------------------------------------------------------------------------
-def episode_features(spec, side: str, ep: RobotEpisode, T_base_camera: np.ndarray | None,
-                     points: int | None = None, seed: int = 0) -> dict[str, np.ndarray]:
-    """The UniDex feature arrays of one episode (module docstring).
+def episode_features(spec, side: str, ep: RobotEpisode, T_base_camera: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The per-frame vectors of one episode (module docstring); clouds and images: :func:`episode_sensors`.
 
     Args:
         T_base_camera: ``(4, 4)`` the camera in the robot base, or ``None`` (the reference frame is the base).
-        points: cloud size to write; clouds of another size are resampled by farthest-point sampling.
 
     Returns:
-        ``{feature: (T, ...) array}``: state/action ``(T, 82)``, mask ``(T, 82)``, camera pose ``(T, 9)``,
-        the cloud ``(T, P, 6)`` and the images when the episode has them.
+        ``{feature: (T, ...) array}``: state/action ``(T, 82)``, mask ``(T, 82)``, camera pose ``(T, 9)``.
     """
     from unidex_core.pipeline.episode import _world_actions
 
@@ -323,34 +325,55 @@ def episode_features(spec, side: str, ep: RobotEpisode, T_base_camera: np.ndarra
         bad = np.flatnonzero(~(np.isfinite(ep.q).all(axis=1) & np.isfinite(ep.T_base_wrist).all(axis=(1, 2))))
         raise InputError(f"episode {ep.key}: non-finite joint values or wrist poses at frame(s) {bad[:10].tolist()}")
     T_bc = np.eye(4) if T_base_camera is None else np.asarray(T_base_camera, dtype=np.float64)
-    T_ref_base = invert_transform(T_bc)
-    state, mask = faas.encode(spec, {side: ep.q}, {side: T_ref_base @ ep.T_base_wrist})
+    state, mask = faas.encode(spec, {side: ep.q}, {side: invert_transform(T_bc) @ ep.T_base_wrist})
     T_wc = np.broadcast_to(T_bc, (n, 4, 4))
     action = _world_actions(state, T_wc, {side: np.ones(n, dtype=bool)})
-    out = {
+    return {
         "observation.state": state.astype(np.float32),
         "action": action.astype(np.float32),
         "observation.faas_mask": mask,
         "observation.T_world_camera": faas.pose9d_from_matrix(T_wc).astype(np.float32),
     }
+
+
+def episode_sensors(ep: RobotEpisode, lo: int, hi: int, T_base_camera: np.ndarray | None,
+                    points: int | None = None) -> dict[str, np.ndarray]:
+    """Frames ``lo:hi`` of the cloud (in the reference frame) and the images of ``ep``.
+
+    Args:
+        points: cloud size to write; clouds of another size are resampled by farthest-point sampling
+            (first pick: point 0, so a rerun writes the same clouds).
+
+    Returns:
+        ``observation.pointcloud`` ``(hi - lo, P, 6)`` float32 when the episode has clouds, and
+        ``observation.images.<camera>`` ``(hi - lo, H, W, 3)`` uint8 per camera.
+    """
+    out: dict[str, np.ndarray] = {}
     if ep.cloud is not None:
-        cloud = np.asarray(ep.cloud, dtype=np.float64)
-        xyz = transform_points(T_ref_base, cloud[..., :3])
-        cloud = np.concatenate([xyz, cloud[..., 3:6]], axis=-1)
+        T_ref_base = invert_transform(np.eye(4) if T_base_camera is None else np.asarray(T_base_camera, float))
+        cloud = ep.frames(ep.cloud, lo, hi).astype(np.float64)
+        if cloud.ndim != 3 or cloud.shape[0] != hi - lo or cloud.shape[2] < 6:
+            raise InputError(f"episode {ep.key}: frames {lo}..{hi - 1} of the cloud have shape {cloud.shape}, "
+                             f"expected ({hi - lo}, P, 6)")
+        cloud = np.concatenate([transform_points(T_ref_base, cloud[..., :3]), cloud[..., 3:6]], axis=-1)
         if points is not None and cloud.shape[1] != points:
             from unidex_core.pointcloud.fps import farthest_point_sample
 
-            cloud = np.stack([farthest_point_sample(c, points, start=seed)[0] for c in cloud])
+            cloud = np.stack([farthest_point_sample(c, points, start=0)[0] for c in cloud])
         out["observation.pointcloud"] = cloud.astype(np.float32)
     for cam, frames in ep.images.items():
-        out[f"observation.images.{cam}"] = np.asarray(frames, dtype=np.uint8)
+        img = ep.frames(frames, lo, hi)
+        if img.shape[0] != hi - lo:
+            raise InputError(f"episode {ep.key}: camera {cam} has {img.shape[0]} frames for rows {lo}..{hi - 1}")
+        out[f"observation.images.{cam}"] = img.astype(np.uint8, copy=False)
     return out
 
 
 def write_robot_dataset(rec: RobotRecording, spec, side: str, output: str | Path,
                         T_base_camera: np.ndarray | None = None, points: int | None = None,
                         extra_info: Mapping[str, Any] | None = None, resume: bool = False,
-                        overwrite: bool = False, progress: Callable[[int, int], None] | None = None) -> ImportSummary:
+                        overwrite: bool = False, progress: Callable[[int, int], None] | None = None,
+                        batch_frames: int = 32) -> ImportSummary:
     """Write ``rec`` as a UniDex dataset at ``output`` (atomic per episode, resumable; docs/robot_data.md).
 
     Args:
@@ -358,6 +381,7 @@ def write_robot_dataset(rec: RobotRecording, spec, side: str, output: str | Path
         T_base_camera: ``(4, 4)`` extrinsic; ``None`` stores the state and clouds in the robot base frame.
         points: cloud size in the dataset (default: the recording's own).
         extra_info: more ``meta/unidex.json`` entries (the files the command read ...).
+        batch_frames: frames whose clouds and images are in memory at once.
     """
     from unidex_core._version import __version__
     from unidex_core.exchange import DatasetWriter, faas_features, video_feature
@@ -404,9 +428,12 @@ def write_robot_dataset(rec: RobotRecording, spec, side: str, output: str | Path
             if ep.key in done:
                 skipped += 1
                 continue
-            arrays = episode_features(spec, side, ep, T_base_camera, n_points if rec.cloud_points else None, seed=i)
+            vectors = episode_features(spec, side, ep, T_base_camera)
             with writer.begin_episode(ep.key) as w:
-                w.add_frames(arrays)
+                for lo in range(0, len(ep.q), batch_frames):  # clouds and images a batch at a time
+                    hi = min(len(ep.q), lo + batch_frames)
+                    w.add_frames({**{k: v[lo:hi] for k, v in vectors.items()},
+                                  **episode_sensors(ep, lo, hi, T_base_camera, n_points if rec.cloud_points else None)})
                 w.commit(ep.task)
             episodes += 1
             frames += len(ep.q)

@@ -228,13 +228,17 @@ def read_official_zarr(path: str | Path, spec, side: str, variant: str | None = 
                 if off.shape[1:] != (4, 4):
                     raise InputError(f"{where}: data/right_joint_poses has frames of shape {off.shape[1:]}, not (4, 4)")
             T_base_wrist = CV_TO_CAM @ off
-            raw = np.asarray(root[f"data/{ckey}"][a:b], dtype=np.float64)[..., :6]
-            rgb = raw[..., 3:6][..., ::-1] if found == "retarget" else raw[..., 3:6]  # retarget stores BGR
-            xyz = np.einsum("ij,tpj->tpi", CV_TO_CAM[:3, :3], raw[..., :3])
-            cloud = np.concatenate([xyz, rgb * scale], axis=-1)
-            imgs = {"camera0": np.asarray(root["data/camera0_rgb"][a:b], dtype=np.uint8)} if found == "teleop" else {}
             yield RobotEpisode(key=f"{Path(where).name}/ep{e:04d}", task=prompt, q=q, T_base_wrist=T_base_wrist,
-                               cloud=cloud, images=imgs)
+                               cloud=lambda lo, hi, a=a: _cloud(a + lo, a + hi),
+                               images={"camera0": lambda lo, hi, a=a: root["data/camera0_rgb"][a + lo:a + hi]}
+                               if found == "teleop" else {})
+
+    def _cloud(lo: int, hi: int) -> np.ndarray:
+        """Frames lo:hi of the stored cloud in the base frame: xyz flipped back, colours RGB in [0, 1]."""
+        raw = np.asarray(root[f"data/{ckey}"][lo:hi], dtype=np.float64)[..., :6]
+        rgb = raw[..., 3:6][..., ::-1] if found == "retarget" else raw[..., 3:6]  # retarget stores BGR
+        xyz = np.einsum("ij,tpj->tpi", CV_TO_CAM[:3, :3], raw[..., :3])
+        return np.concatenate([xyz, rgb * scale], axis=-1)
 
     return RobotRecording(format=f"zarr-{found}", input=where, fps=rate, episodes=episodes,
                           num_episodes=len(bounds), cloud_points=int(cloud_shape[1]), image_shapes=images,
