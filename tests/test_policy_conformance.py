@@ -32,3 +32,4 @@ def test_the_kit_catches_a_wrong_parameter_count(unidex_registry):
 def test_first_party_policies_are_installed():
     assert "unidex-vla" in NAMES
     assert "pi0" in NAMES  # plugins/unidex-policies-pi0
+    assert "dp" in NAMES  # plugins/unidex-policies-dp: an image policy (check_policy's batch carries a camera frame)
