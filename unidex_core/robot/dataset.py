@@ -252,12 +252,11 @@ class JointColumns:
         """``(T, m)`` source columns -> ``(T, n)`` joints in URDF order (derived mimic joints filled in)."""
         v = np.asarray(values, dtype=np.float64)
         q = np.zeros(v.shape[:-1] + (len(self.joint_names),))
-        for i, c in enumerate(self.columns):
-            if c is not None:
-                q[..., i] = v[..., c]
-        for j, m, mult, off in faas.faas_map(spec, side).mimic:
-            if self.columns[j] is None:
-                q[..., j] = mult * q[..., m] + off
+        have = [i for i, c in enumerate(self.columns) if c is not None]
+        q[..., have] = v[..., [self.columns[i] for i in have]]
+        derived = faas.faas_map(spec, side).mimic_map.enforce(q)  # the one owner of the mimic relations
+        q[..., [i for i, c in enumerate(self.columns) if c is None]] = \
+            derived[..., [i for i, c in enumerate(self.columns) if c is None]]
         return q
 
 
