@@ -263,7 +263,7 @@ def test_counts_episode_metadata_and_flags(run):
         assert out.episodes[r["episode_index"]]["length"] == src.episodes[k]["length"]
         assert out.episode_task(r["episode_index"]) == src.episode_task(k)
         assert TRANSLATE[0] <= r["offset_m"][0] <= TRANSLATE[1] and TRANSLATE[2] <= r["offset_m"][1] <= TRANSLATE[3]
-        assert r["object_points"] == "clusters" and r["images_augmented"] is None
+        assert r["object_points"] == "clusters" and r["images_augmented"] is None and r["action"] == "next-frame"
         assert abs(r["table"]["normal_world"][2] - 1.0) < 1e-6
     offsets = np.array([r["offset_m"] for r in recs])
     assert len({tuple(o) for o in offsets.tolist()}) == len(offsets)  # one draw per copy
@@ -272,6 +272,26 @@ def test_counts_episode_metadata_and_flags(run):
         a, b = src.episode(r["source_episode"]), out.episode(r["episode_index"])
         assert np.array_equal(a["retarget.converged"], b["retarget.converged"])
         assert np.array_equal(a["retarget.residual_mm"], b["retarget.residual_mm"], equal_nan=True)
+
+
+def test_an_action_off_the_next_frame_rule_is_shifted_by_the_next_frames_share():
+    """Actions that are not the next frame's state (e.g. commands) keep their content, shifted by s(t+1) d."""
+    from unidex_core import faas
+    from unidex_core.augment.trajectory import follows_next_frame_rule, shift_action
+
+    rng = np.random.default_rng(0)
+    n = 5
+    action = rng.standard_normal((n, faas.DIM))
+    mask = np.zeros((n, faas.DIM), bool)
+    mask[:, faas.WRIST["left"]] = True
+    s = np.array([0.0, 0.25, 0.5, 1.0, 1.0])
+    d = np.array([0.1, -0.2, 0.0])
+    assert not follows_next_frame_rule(rng.standard_normal((n, faas.DIM)), action, mask, np.tile(np.eye(4), (n, 1, 1)))
+    out = shift_action(action, mask, s, d)
+    expect = action.copy()
+    for t in range(n):
+        expect[t, 15:18] += s[min(t + 1, n - 1)] * d  # the left wrist's translation (dims 9..17, t at 15..17)
+    assert np.allclose(out, expect) and np.array_equal(out[:, :9], action[:, :9])
 
 
 def test_offsets_are_uniform_and_seeded():

@@ -34,7 +34,14 @@ import numpy as np
 from unidex_core import faas
 from unidex_core.augment.hand import hand_point_mask, pose_hands, render_hand
 from unidex_core.augment.scene import OBJECT_MASK, TablePlane, object_mask, table_plane
-from unidex_core.augment.trajectory import contact_frame, ramp, shift_action, shift_state
+from unidex_core.augment.trajectory import (
+    contact_frame,
+    follows_next_frame_rule,
+    next_frame_actions,
+    ramp,
+    shift_action,
+    shift_state,
+)
 from unidex_core.errors import InputError
 from unidex_core.exchange.features import ACTION, FAAS_MASK, POINTCLOUD, STATE
 
@@ -116,7 +123,8 @@ def _open_input(path: str):
     frames = ds.unidex.get("frames") or {}
     if frames.get("state", "camera") != "camera":
         raise InputError(f"{root / 'meta' / 'unidex.json'}: frames.state is {frames.get('state')!r}; augmentation "
-                         f"needs the state and clouds in the camera frame ('camera')")
+                         f"needs the state and clouds in the camera frame ('camera'): the hand is re-rendered from "
+                         f"the camera centre (robot data: import it with --extrinsics FILE)")
     if frames.get("action", "world") != "world":
         raise InputError(f"{root / 'meta' / 'unidex.json'}: frames.action is {frames.get('action')!r}; "
                          f"augmentation rewrites world-frame actions ('world')")
@@ -150,6 +158,8 @@ class EpisodeScene:
     contact: int | None
     object_source: str
     """``"clusters"`` or the mask feature's name."""
+    action_rule: str
+    """``"next-frame"`` (the action is rebuilt from the new state) or ``"shifted"`` (see :mod:`.trajectory`)."""
 
 
 def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, where: str) -> EpisodeScene:
@@ -195,7 +205,8 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
         per = [h.fingertips_camera(spec)[t] for h in hands.values() if h.valid[t]]
         tips.append(np.concatenate(per) @ T_wc[t][:3, :3].T + T_wc[t][:3, 3] if per else np.zeros((0, 3)))
     contact = contact_frame(tips, [world[t][objects[t]] for t in range(n)], o.contact_threshold_m)
-    return EpisodeScene(T_wc, hands, hand_pts, objects, empty, table, contact, source)
+    rule = "next-frame" if follows_next_frame_rule(state, arrays[ACTION], mask, T_wc) else "shifted"
+    return EpisodeScene(T_wc, hands, hand_pts, objects, empty, table, contact, source, rule)
 
 
 def _splat_nearest(view, xyz: np.ndarray, radius_px: int) -> np.ndarray:
@@ -262,7 +273,10 @@ def augment_episode(spec, arrays: dict[str, np.ndarray], scene: EpisodeScene, of
     s = ramp(n, scene.contact)
     out = dict(arrays)
     out[STATE] = shift_state(state, mask, T_wc, s, d_world).astype(np.float32)
-    out[ACTION] = shift_action(arrays[ACTION], mask, s, d_world).astype(np.float32)
+    if scene.action_rule == "next-frame":
+        out[ACTION] = next_frame_actions(out[STATE], mask, T_wc).astype(np.float32)
+    else:
+        out[ACTION] = shift_action(arrays[ACTION], mask, s, d_world).astype(np.float32)
     bases = {side: h.T_camera_base.copy() for side, h in scene.hands.items()}
     for T in bases.values():
         T[:, :3, 3] += s[:, None] * d_cam
@@ -290,7 +304,7 @@ def augment_episode(spec, arrays: dict[str, np.ndarray], scene: EpisodeScene, of
     if OBJECT_MASK in out:
         out[OBJECT_MASK] = obj_out
     record = {"offset_m": [float(offset_xy[0]), float(offset_xy[1])], "offset_world_m": d_world.round(9).tolist(),
-              "contact_frame": scene.contact}
+              "contact_frame": scene.contact, "action": scene.action_rule}
     return out, record
 
 

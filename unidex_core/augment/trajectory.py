@@ -12,8 +12,10 @@ Without contact the ramp runs to the last frame. Joints and wrist rotations are 
 the table plane does not change the grasp).
 
 State and action are rewritten in their own frames (docs/dataset.md): the state's wrist ``T_camera_wrist``
-gets ``s(t) * R_camera_world[t] @ d``; the action's wrist ``T_world_wrist`` (the next frame's) gets
-``s(t + 1) * d`` (the last frame's action is its own frame's pose, so ``s(T - 1)`` there).
+gets ``s(t) * R_camera_world[t] @ d``. The action is rebuilt from the new state by the rule's owner
+(:func:`unidex_core.pipeline.episode._world_actions`: the next frame's state, wrists ``T_world_wrist``, absent
+sides held) when the input's action follows that rule (:func:`follows_next_frame_rule`: what ``convert`` and
+``import-robot`` write); otherwise its wrist translation is shifted by ``s(t + 1) * d`` (:func:`shift_action`).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from unidex_core import faas
 
-__all__ = ["contact_frame", "ramp", "shift_state", "shift_action"]
+__all__ = ["contact_frame", "ramp", "shift_state", "shift_action", "next_frame_actions", "follows_next_frame_rule"]
 
 
 def contact_frame(fingertips_world: list[np.ndarray], objects_world: list[np.ndarray], threshold: float) -> int | None:
@@ -81,3 +83,17 @@ def shift_action(action: np.ndarray, mask: np.ndarray, s: np.ndarray, d_world: n
         sl = slice(faas.WRIST[side].start + 6, faas.WRIST[side].stop)
         out[:, sl] += s_next[:, None] * d_world
     return out
+
+
+def next_frame_actions(state: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
+    """``(T, 82)`` the actions of docs/dataset.md for ``state`` / ``mask`` ``(T, 82)``, ``T_world_camera`` ``(T, 4, 4)``."""
+    from unidex_core.pipeline.episode import _world_actions
+
+    valid = {s: mask[:, faas.WRIST[s].start] for s in _sides_with(mask)}
+    return _world_actions(np.asarray(state, dtype=np.float64), T_world_camera, valid)
+
+
+def follows_next_frame_rule(state: np.ndarray, action: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray,
+                            atol: float = 1e-4) -> bool:
+    """Whether ``action`` is :func:`next_frame_actions` of the state (within ``atol``, float32 storage)."""
+    return bool(np.allclose(next_frame_actions(state, mask, T_world_camera), action, atol=atol))
