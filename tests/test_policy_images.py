@@ -99,3 +99,22 @@ def test_missing_video_feature_is_named(ds, tmp_path, reg):
     plain = write_policy_dataset(tmp_path / "plain", reg.hands.get("inspire"), lengths=(5,), points=8, fps=FPS)
     with pytest.raises(InputError, match="no video feature 'observation.images.ego'.*--images"):
         DatasetView(plain).image(0, "observation.images.ego")
+
+
+def test_mixed_datasets_must_share_sensor_shapes(ds, tmp_path, reg):
+    from unidex_core.errors import InputError
+    from unidex_core.policy.train import _check_sensors
+
+    spec = reg.hands.get("inspire")
+    other = write_policy_dataset(tmp_path / "p16", spec, lengths=(5,), points=16, fps=FPS, image_size=SIZE)
+    small = write_policy_dataset(tmp_path / "i32", spec, lengths=(5,), points=8, fps=FPS, image_size=(32, 32))
+    plain = write_policy_dataset(tmp_path / "plain", spec, lengths=(5,), points=8, fps=FPS)
+    both = {"with_points": True, "with_images": True}
+    _check_sensors([DatasetView(ds)], both, "p")  # one dataset: nothing to compare
+    with pytest.raises(InputError, match=r"observation.pointcloud differ in shape .*\(8, 6\).*\(16, 6\).*--points"):
+        _check_sensors([DatasetView(ds), DatasetView(other)], both, "p")
+    with pytest.raises(InputError, match="video features differ in shape"):
+        _check_sensors([DatasetView(ds), DatasetView(small)], {"with_points": False, "with_images": True}, "p")
+    _check_sensors([DatasetView(ds), DatasetView(small)], {"with_points": True, "with_images": False}, "p")
+    with pytest.raises(InputError, match="needs camera images.*--images"):
+        _check_sensors([DatasetView(plain)], both, "dp")

@@ -97,12 +97,33 @@ def _check_frames(views) -> None:
     for v in views:
         u = v.ds.unidex or {}
         f = u.get("frames", {})  # the state's reference frame (camera, or a robot's base) and the action's
-        frames.add(json.dumps([f.get("state", "camera"), f.get("action", "world")]) + "|"
-                   + str(u.get("robot_frame", "")))
+        frames.add(json.dumps([f.get("state", "camera"), f.get("action", "world")]))
     if len(frames) > 1:
         raise InputError("the datasets' reference frames differ (" + "; ".join(sorted(frames)) +
                          "): mixing them would mix wrists in different frames (a robot dataset imported without "
                          "--extrinsics is in the robot base frame: re-import it with --extrinsics T_base_camera)")
+
+
+def _check_sensors(views, sensors: dict[str, bool], policy: str) -> None:
+    """Every dataset has the sensors the policy reads, in shapes that stack into one batch."""
+    from unidex_core.policy.batch import POINTS
+    shapes: dict[str, dict[str, tuple]] = {}
+    for v in views:
+        if sensors["with_points"]:
+            if not v.has_points:
+                raise InputError(f"{v.root}: policy '{policy}' needs point clouds and the dataset has none "
+                                 "(convert with --points N)")
+            shapes.setdefault("observation.pointcloud", {})[str(v.root)] = tuple(v.ds.features[POINTS].shape)
+        if sensors["with_images"]:
+            if not v.video_keys:
+                raise InputError(f"{v.root}: policy '{policy}' needs camera images and the dataset has no "
+                                 "video feature (convert with --images)")
+            shapes.setdefault("video features", {})[str(v.root)] = tuple(
+                (k, *v.ds.video_features[k].shape) for k in v.video_keys)
+    for what, per in shapes.items():
+        if len(set(per.values())) > 1:
+            raise InputError(f"the datasets' {what} differ in shape ({'; '.join(f'{r}: {s}' for r, s in per.items())})"
+                             ": a batch mixes them, so convert or import them with the same --points / --image-size")
 
 
 def train(opts: TrainOptions) -> dict[str, Any]:
@@ -157,11 +178,7 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     chunks = [ChunkSpec(cfg.chunk_size, stride_for(v.fps, cfg.target_fps, str(v.root)), cfg.chunk_frame,
                         cfg.mask_loss) for v in views]
     sensors = window_sensors(opts.policy)
-    if sensors["with_images"]:
-        for v in views:
-            if not v.video_keys:
-                raise InputError(f"{v.root}: policy '{opts.policy}' needs camera images and the dataset has no "
-                                 "video feature (convert with --images)")
+    _check_sensors(views, sensors, opts.policy)
     windows = [WindowDataset(v, c, **sensors) for v, c in zip(views, chunks)]
     mix = Mixture(windows, [v.frames_of(e) for v, e in zip(views, train_eps)], list(opts.weights), opts.seed)
 
