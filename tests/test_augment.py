@@ -403,6 +403,20 @@ def test_a_dataset_without_point_clouds_is_refused(tmp_path, reg):
     assert res.exit_code != 0 and "not a dataset folder (no meta/info.json)" in res.output, res.output
 
 
+def test_clouds_outside_the_camera_frame_are_refused(tmp_path, reg):
+    """Robot data stored in its base frame (import-robot without --extrinsics): no camera centre to render from."""
+    from unidex_core.cli import cli
+    from unidex_core.testing.scene_data import write_scene_dataset
+
+    spec = reg.hands.get(HAND)
+    src, _ = write_scene_dataset(tmp_path / "src", spec, episodes=1, frames=2, points=256,
+                                 info_extra={"frames": {"state": "base", "action": "world"}})
+    res = CliRunner().invoke(cli, ["augment", "--dataset", str(src), "--output", str(tmp_path / "o"),
+                                   "--translate", "0", "0.1", "0", "0", "--copies", "1"])
+    assert res.exit_code != 0 and "frames.state is 'base'" in res.output and "--extrinsics" in res.output, res.output
+    assert not (tmp_path / "o").exists()
+
+
 # --- lerobot ---------------------------------------------------------------------------------------------------------
 @pytest.mark.lerobot
 def test_lerobot_reads_the_augmented_dataset(run, tmp_path, lerobot):

@@ -201,8 +201,9 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
                                      cluster_radius=o.cluster_radius_m, min_points=o.min_cluster_points)
         source = "clusters"
     tips = []
+    tips_cam = {side: h.fingertips_camera(spec) for side, h in hands.items()}  # (T, F, 3) per side
     for t in range(n):
-        per = [h.fingertips_camera(spec)[t] for h in hands.values() if h.valid[t]]
+        per = [tips_cam[side][t] for side, h in hands.items() if h.valid[t]]
         tips.append(np.concatenate(per) @ T_wc[t][:3, :3].T + T_wc[t][:3, 3] if per else np.zeros((0, 3)))
     contact = contact_frame(tips, [world[t][objects[t]] for t in range(n)], o.contact_threshold_m)
     rule = "next-frame" if follows_next_frame_rule(state, arrays[ACTION], mask, T_wc) else "shifted"

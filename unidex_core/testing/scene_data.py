@@ -145,9 +145,11 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
 
 def write_scene_dataset(root: Path, spec, episodes: int = 2, frames: int = 12, points: int = 1536, fps: int = 10,
                         seed: int = 0, object_mask: str | None = None, moving_camera: bool = True,
-                        pointcloud: bool = True, images: int = 0) -> tuple[Path, list[SceneTruth]]:
+                        pointcloud: bool = True, images: int = 0,
+                        info_extra: dict | None = None) -> tuple[Path, list[SceneTruth]]:
     """A finalized UniDex dataset of ``episodes`` scenes (``pointcloud=False``: the same without clouds;
-    ``images = S``: with a video feature of ``S x S`` frames)."""
+    ``images = S``: with a video feature of ``S x S`` frames; ``info_extra``: entries of ``meta/unidex.json``
+    to replace)."""
     from unidex_core.exchange import video_feature
 
     feats = faas_features(pointcloud_points=points if pointcloud else None, camera_pose=True)
@@ -162,7 +164,7 @@ def write_scene_dataset(root: Path, spec, episodes: int = 2, frames: int = 12, p
                                   "frames": {"state": "camera", "action": "world",
                                              "camera_pose": "observation.T_world_camera"},
                                   "pointcloud": {"points": points, "max_depth": 1.15, "frame": "camera"},
-                                  "data": "human"})
+                                  "data": "human", **(info_extra or {})})
     truths = []
     for e in range(episodes):
         arrays, truth = scene_episode(spec, frames, points, seed=seed + e, object_mask=object_mask,
