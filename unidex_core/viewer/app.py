@@ -126,7 +126,8 @@ class DatasetViewer:
         self.images = {}
         for key in fr.video_keys:
             h, w = fr.ds.video_features[key].shape[:2]
-            self.images[key] = gui.add_image(np.zeros((h, w, 3), np.uint8), label=key.removeprefix("observation.images."))
+            self.images[key] = gui.add_image(np.zeros((h, w, 3), np.uint8),
+                                             label=key.removeprefix("observation.images."))
         with gui.add_folder("FAAS slots (current frame)"):
             self.slots_md = gui.add_markdown("")
         self.camera = self.server.scene.add_frame("/camera", show_axes=True, axes_length=0.05, axes_radius=0.002)
@@ -150,7 +151,7 @@ class DatasetViewer:
         return f"{e}: {task if len(task) <= 70 else task[:67] + '...'}"
 
     def _camera_model(self) -> tuple[float, float]:
-        """Vertical fov (rad) and aspect of the frustum: from the images' ``K`` in meta/unidex.json, else 60 deg, 4:3."""
+        """Vertical fov (rad) and aspect of the frustum: the images' ``K`` in meta/unidex.json, else 60 deg, 4:3."""
         info = (self.frames.ds.unidex or {}).get("images") or {}
         K, size = info.get("K"), info.get("size")
         try:
@@ -188,8 +189,8 @@ class DatasetViewer:
             self.camera.wxyz = self._tf.SO3.from_matrix(data.T_world_camera[:3, :3]).wxyz
             self.camera.position = data.T_world_camera[:3, 3]
             img = next(iter(data.images.values()), None)
-            scene.add_camera_frustum("/camera/frustum", self._fov, self._aspect, scale=0.06, image=img,
-                                     color=(60, 60, 60))
+            scene.add_camera_frustum("/camera/frustum", self._fov, self._aspect, scale=0.05, image=img,
+                                     color=(60, 60, 60), thickness=0.0015)
             if data.cloud is not None:
                 pts = data.cloud
                 if len(pts) > self.max_points:
@@ -267,7 +268,7 @@ class DatasetViewer:
             f"| {a} | {r} | {left} |" for a, r, left in rows)
 
     def _initial_view(self) -> None:
-        """Look from behind the first frame's camera at what it sees (the camera's -y is up)."""
+        """Look from above and behind the first frame's camera at its hands (else its cloud; the camera's -y is up)."""
         d = self.state.data
         T = d.T_world_camera
         up = -T[:3, 1]
@@ -277,7 +278,8 @@ class DatasetViewer:
             target = T[:3, :3] @ np.median(d.cloud[:, :3], axis=0) + T[:3, 3]
         else:
             target = T[:3, 3] + 0.5 * T[:3, 2]
-        eye = T[:3, 3] - 0.25 * T[:3, 2] + 0.15 * up
+        eye = T[:3, 3] + 0.3 * up + 0.15 * T[:3, 0] - 0.1 * T[:3, 2]  # above, right of and behind the camera
+        eye = target + 0.5 * (eye - target)
         self.server.scene.set_up_direction(tuple(float(v) for v in up))
         cam = self.server.initial_camera
         cam.position = tuple(float(v) for v in eye)
