@@ -33,4 +33,4 @@ def register_sources(register):
 def detect_source(path: Path):
     from unidex_sources.hoi4d.reader import looks_like_hoi4d
 
-    return "hoi4d" if looks_like_hoi4d(path) else None
+    return SPEC.name if looks_like_hoi4d(path) else None

@@ -34,4 +34,4 @@ def register_sources(register):
 def detect_source(path: Path):
     from unidex_sources.taco.reader import looks_like_taco
 
-    return "taco" if looks_like_taco(path) else None
+    return SPEC.name if looks_like_taco(path) else None
