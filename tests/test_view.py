@@ -248,6 +248,14 @@ def test_viewer_sends_the_posed_links_hides_absent_hands_and_switches_episodes(r
         assert all(not h.visible for h in app._links.values())
         app.scrubber.value = 3
         assert {sd for sd, _ in app.state.sent} == {"right"}
+        app.play.value = True  # play walks the frames at the dataset's fps and wraps around
+        seen = set()
+        deadline = time.time() + 20
+        while time.time() < deadline and len(seen) < 4:
+            seen.add(app.state.frame)
+            time.sleep(0.02)
+        app.play.value = False
+        assert seen == {0, 1, 2, 3}
     finally:
         app.stop()
 

@@ -177,7 +177,7 @@ class DatasetViewer:
 
     def show(self, episode: int, frame: int) -> ViewState:
         """Read, pose and draw ``frame`` of ``episode``; returns the new :class:`ViewState`."""
-        with self._lock:
+        with self._lock, self.server.atomic():  # the browser applies one frame's updates together
             fr = self.frames
             episode = fr.check_episode(episode)
             frame = int(np.clip(frame, 0, fr.length(episode) - 1))
@@ -224,10 +224,13 @@ class DatasetViewer:
                 self._tips[side] = scene.add_point_cloud(f"/robot/tips/{side}", p.tips_world.astype(np.float32),
                                                          colors, point_size=0.008, precision="float32")
                 for f, v, xyz in zip(spec.fingers, mm, p.tips_world):
-                    key = (side, f)
                     text = f"{f} {v:.1f} mm" if np.isfinite(v) else f
-                    self._labels[key] = scene.add_label(f"/robot/tip_labels/{side}/{f}", text, position=xyz,
-                                                        font_screen_scale=0.7)
+                    lab = self._labels.get((side, f))
+                    if lab is None:
+                        self._labels[(side, f)] = scene.add_label(f"/robot/tip_labels/{side}/{f}", text,
+                                                                  position=xyz, font_screen_scale=0.7)
+                    else:  # update in place: cheaper than a new node
+                        lab.text, lab.position, lab.visible = text, xyz, True
             self.state = ViewState(episode, frame, hand, data, posed, sent)
             self._panel(data, spec, posed, res)
             for key, handle in self.images.items():
