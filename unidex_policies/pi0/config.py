@@ -36,11 +36,12 @@ __all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts", "preset_names"]
 
 # Recipes. ``posttrain``: the paper post-trains π0 with AdamW at 2.5e-5 (batch 8); betas, eps, weight decay and
 # the gradient clip are openpi's / lerobot's PI0Config defaults (0.9/0.95, 1e-8, 0.01, 1.0), the schedule constant.
-# ``short``: short CPU runs (AdamW 1e-3, warm-up 5 %, cosine to 0.05 x).
+# ``short``: short CPU runs (AdamW 3e-3, warm-up 5 %, cosine to 0.05 x; on the 90-frame demo, 300 steps of batch 8
+# lower the loss 19x at 3e-3 against 6.5x at UniDex-VLA's 1e-3).
 RECIPES: dict[str, dict[str, Any]] = {
     "posttrain": dict(lr=2.5e-5, betas=(0.9, 0.95), eps=1e-8, weight_decay=0.01, warmup_steps=0,
                       decay_steps=0, decay_lr_ratio=1.0, schedule="constant"),
-    "short": dict(lr=1e-3, betas=(0.9, 0.95), eps=1e-8, weight_decay=1e-10, warmup_steps=0.05,
+    "short": dict(lr=3e-3, betas=(0.9, 0.95), eps=1e-8, weight_decay=1e-10, warmup_steps=0.05,
                   decay_steps=1.0, decay_lr_ratio=0.05, schedule="cosine"),
 }
 
