@@ -297,6 +297,42 @@ def test_cli_errors_and_report_link(registry, dataset, tmp_path):
     assert f"unidex view {Path(root).resolve()} --episode 1</code>" in html
 
 
+def test_cli_serves_until_interrupted_and_prints_the_url(reg, dataset):
+    """The real command in its own process: it prints the URL, the page is served there, Ctrl+C (SIGINT) stops it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    require_optional("viser", "the viewer needs viser")
+    root, _ = dataset
+    port = _free_port()
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen([sys.executable, "-c", "from unidex_core.cli import main; main()", "view", str(root),
+                             "--episode", "1", "--port", str(port)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        url, lines, deadline = None, [], time.time() + 90
+        while url is None and time.time() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("dataset viewer on "):
+                url = line.split()[3]
+        assert url == f"http://127.0.0.1:{port}", "".join(lines)
+        with urllib.request.urlopen(url + "/", timeout=30) as r:
+            assert r.status == 200 and b"<html" in r.read().lower()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+        assert proc.returncode == 0 and "viewer stopped" in out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
 # -- the page in a real browser -------------------------------------------------------------------
 def _chromium() -> str:
     chromium = shutil.which("chromium")

@@ -36,10 +36,16 @@ def view_cmd(dataset, episode, host, port, open_browser, max_points):
 
         if not webbrowser.open(app.url):
             click.echo("note: no web browser found here; open the URL above yourself", err=True)
+    import signal
     import time
 
+    def _interrupt(*_):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _interrupt)  # `kill PID` stops it as cleanly as Ctrl+C
     try:
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
         app.stop()
+        click.echo("viewer stopped")
