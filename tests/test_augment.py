@@ -28,6 +28,7 @@ COPIES = 2
 SEED = 3
 FRAMES = 10
 POINTS = 1536
+FOREARM = 60  # points of a forearm hovering behind the wrist: not an object, never moved
 
 
 def smooth(u):
@@ -78,7 +79,7 @@ def run(tmp_path_factory, hands_registry):
     prev = registry.set_registry(hands_registry)
     try:
         spec = hands_registry.hands.get(HAND)
-        src, truths = write_scene_dataset(tmp / "src", spec, episodes=2, frames=FRAMES, points=POINTS)
+        src, truths = write_scene_dataset(tmp / "src", spec, episodes=2, frames=FRAMES, points=POINTS, forearm=FOREARM)
         summary = augment_dataset(AugmentOptions(str(src), str(tmp / "out"), TRANSLATE, COPIES, seed=SEED))
     finally:
         registry.set_registry(prev)
@@ -141,6 +142,9 @@ def test_objects_move_by_exactly_the_offset_and_nothing_else_does(run):
             box, inside = _box_points(world_points(P, T_wc), truth, t)
             src_rows = {r.tobytes() for r in P}
             unchanged = np.array([r.tobytes() in src_rows for r in Q])
+            out_rows = {r.tobytes() for r in Q}
+            arm_kept = sum(r.tobytes() in out_rows for r in P[-FOREARM:])
+            assert arm_kept >= 0.9 * FOREARM, (i, t, arm_kept)  # the forearm stays (a few fall behind the hand)
             # no box point stays where it was; every unchanged point is a scene point off the box
             box_rows = {r.tobytes() for r in P[box]}
             assert not any(r.tobytes() in box_rows for r in Q[unchanged])

@@ -196,9 +196,13 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
         objects[empty] = False
         source = OBJECT_MASK
     else:
+        previous = None  # the objects' points in the last frame that showed them (None: not found yet)
         for t in full:
             objects[t] = object_mask(world[t], table, hand_pts[t], band=o.table_tolerance_m,
-                                     cluster_radius=o.cluster_radius_m, min_points=o.min_cluster_points)
+                                     cluster_radius=o.cluster_radius_m, min_points=o.min_cluster_points,
+                                     previous=previous, hand_world=world[t][hand_pts[t]])
+            if objects[t].any():
+                previous = world[t][objects[t]]
         source = "clusters"
     tips = []
     tips_cam = {side: h.fingertips_camera(spec) for side, h in hands.items()}  # (T, F, 3) per side

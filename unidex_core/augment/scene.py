@@ -5,11 +5,12 @@
 - :func:`table_plane`: the table of an episode, fitted once in the **world** frame on a few frames' non-hand
   points (the table is static while the camera moves), with its frame ``T_world_table``: Z the plane normal
   toward the camera, X the first frame's camera x-axis projected onto the plane, Y = Z x X.
-- :func:`object_mask`: per frame, the task objects: points above the table band, within the table's extent,
-  grouped by Euclidean clustering (a DBSCAN with ``min_samples = 1``: points closer than ``cluster_radius``
-  are linked; scipy's KD-tree and connected components), clusters of at least ``min_points`` points, grown
-  by the table-band points that touch them and stand above the table's noise (an object's lowest
-  millimetres).
+- :func:`object_mask`: per frame, the task objects among the points above the table band, within the table's
+  extent, grouped by Euclidean clustering (a DBSCAN with ``min_samples = 1``: points closer than
+  ``cluster_radius`` are linked; scipy's KD-tree and connected components): in the first frame the clusters
+  of at least ``min_points`` points that rest on the table away from the hand, then followed frame to frame
+  (clusters touching the objects' last points), grown by the table-band points that touch them and stand
+  above the table's noise (an object's lowest millimetres).
 
 A source that knows its objects can store a per-point mask :data:`OBJECT_MASK` ``(N,) bool`` in the dataset;
 :mod:`unidex_core.augment.dataset` then uses it instead of the clustering (no source writes it today).
@@ -140,15 +141,27 @@ def table_plane(points_world: np.ndarray, camera_x_world: np.ndarray, camera_cen
 
 
 def object_mask(points_world: np.ndarray, table: TablePlane, exclude: np.ndarray | None = None, *,
-                band: float, cluster_radius: float, min_points: int, margin: float = 0.02,
+                band: float, cluster_radius: float, min_points: int, previous: np.ndarray | None = None,
+                hand_world: np.ndarray | None = None, rest_height: float = 0.02, margin: float = 0.02,
                 max_height: float = 0.6) -> np.ndarray:
     """``(N,) bool``: the task objects among ``points_world`` ``(N, 3)`` (module docstring).
+
+    The objects are found once and then followed, as DemoGen segments them in the first frame:
+
+    - first frame (``previous is None``): clusters of at least ``min_points`` points that rest on the table
+      (lowest point within ``band + rest_height`` of it) and do not touch the hand (no point within
+      ``cluster_radius`` of ``hand_world``); a forearm or a robot arm hovers, and is attached to the hand. When no
+      cluster qualifies, the hand condition is dropped (the episode starts in contact);
+    - later frames: the clusters with a point within ``cluster_radius`` of ``previous`` (the objects' points in
+      the last frame where any were seen), whatever their size or height (held, partly hidden).
 
     Args:
         exclude: ``(N,) bool`` points that are never objects (the robot hand's own points).
         band: half-width of the table band (metres); points higher than it are object candidates.
         cluster_radius: points closer than this are in the same cluster.
-        min_points: smaller clusters are left where they are (noise).
+        min_points: smaller clusters are not seeds (noise).
+        previous: ``(P, 3)`` world points of the objects in an earlier frame, or ``None`` for the first frame.
+        hand_world: ``(H, 3)`` world points of the hand in this frame (first frame only).
         margin: the table's extent is widened by this (metres) for the candidates' footprint.
         max_height: candidates higher than this above the table are not objects (walls, people).
     """
@@ -164,15 +177,30 @@ def object_mask(points_world: np.ndarray, table: TablePlane, exclude: np.ndarray
     xy = table.in_table(p)
     inside = ((xy >= table.extent[0] - margin) & (xy <= table.extent[1] + margin)).all(axis=1)
     cand = np.flatnonzero(free & inside & (h >= band) & (h <= max_height))
-    if len(cand) < min_points:
+    if not len(cand):
         return out
-    tree = cKDTree(p[cand])
-    pairs = tree.query_pairs(cluster_radius, output_type="ndarray")
+    pairs = cKDTree(p[cand]).query_pairs(cluster_radius, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(cand), len(cand)))
-    _, labels = connected_components(graph, directed=False)
-    sizes = np.bincount(labels)
-    keep = sizes[labels] >= min_points
-    out[cand[keep]] = True
+    k, labels = connected_components(graph, directed=False)
+
+    def near(ref) -> np.ndarray:
+        """(k,) bool: the clusters with a point within cluster_radius of ``ref`` (M, 3)."""
+        hit = np.zeros(k, dtype=bool)
+        if ref is not None and len(ref):
+            d, _ = cKDTree(np.asarray(ref, dtype=np.float64)).query(p[cand], distance_upper_bound=cluster_radius)
+            hit[np.unique(labels[np.isfinite(d)])] = True
+        return hit
+
+    if previous is None:
+        sizes = np.bincount(labels, minlength=k)
+        lowest = np.full(k, np.inf)
+        np.minimum.at(lowest, labels, h[cand])
+        seeds = (sizes >= min_points) & (lowest <= band + rest_height)
+        touching = near(hand_world)
+        keep = seeds & ~touching if (seeds & ~touching).any() else seeds
+    else:
+        keep = near(previous)
+    out[cand[keep[labels]]] = True
     # grow into the table band: an object's lowest millimetres stand above the table's noise
     low = np.flatnonzero(free & inside & ~out & (h > max(3.0 * table.noise_m, 1e-3)) & (h < band))
     if len(low) and out.any():

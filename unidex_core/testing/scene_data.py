@@ -41,6 +41,7 @@ class SceneTruth:
     T_world_wrist: np.ndarray  # (T, 4, 4) canonical wrist
     q: np.ndarray  # (n,) joints (constant)
     approach_frames: int  # frames 0 .. approach_frames - 1 move toward the box; the hand then holds still, lifts
+    forearm_points: int = 0  # the last forearm_points points of every cloud are the forearm (0: none)
 
 
 def _smooth(u):
@@ -49,12 +50,16 @@ def _smooth(u):
 
 
 def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, int] = (160, 120), seed: int = 0,
-                  gap: float = 0.0, moving_camera: bool = True, object_mask: str | None = None, images: int = 0):
+                  gap: float = 0.0, moving_camera: bool = True, object_mask: str | None = None, images: int = 0,
+                  forearm: int = 0):
     """``({feature: (T, ...)}, SceneTruth)`` of one episode of ``spec``'s right hand.
 
     ``object_mask``: ``None`` (no mask feature), ``"box"`` (True on the box's points) or ``"top"`` (only the
     box points above its centre: a mask that is not the geometric segmentation). ``images = S > 0`` adds the
-    aligned colour frame as ``observation.images.ego`` ``(S, S, 3) uint8``.
+    aligned colour frame as ``observation.images.ego`` ``(S, S, 3) uint8``. ``forearm = M > 0`` replaces the last
+    ``M`` points of every cloud (the last farthest-point picks) by points on a forearm: a 2.5 cm cylinder from 3 to
+    25 cm from the wrist toward the viewer (world -y), hovering with the hand (what a human's arm or a robot's
+    arm leaves in a cloud).
     """
     from unidex_core.kinematics.reference import link_poses_numpy
     from unidex_core.pipeline.alignment import robot_meshes_in_camera
@@ -107,6 +112,15 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
         in_box = ((world[:, :3] >= lo) & (world[:, :3] <= hi)).all(axis=1)
         if object_mask == "top":
             in_box &= world[:, 2] > c[2]
+        if forearm:
+            u = np.random.default_rng(1000 + t).random((forearm, 2))
+            axis = np.array([0.0, 1.0, 0.0])  # the arm comes from the viewer's side (world -y) to the wrist
+            e1, e2 = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+            ang = 2 * np.pi * u[:, 1]
+            arm = (pos - (0.03 + 0.22 * u[:, :1]) * axis
+                   + 0.025 * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2))
+            world[-forearm:, :3] = arm
+            world[-forearm:, 3:] = np.array([0.85, 0.65, 0.55])
         arrays["pc"].append(transform(world, invert_transform(T_wc)).astype(np.float32))
         arrays["mask_obj"].append(in_box)
         if images:
@@ -140,13 +154,13 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
         from unidex_core.augment.scene import OBJECT_MASK
 
         out[OBJECT_MASK] = np.stack(arrays["mask_obj"])
-    return out, SceneTruth(np.stack(box_c), BOX_SIZE.copy(), T_wc, T_ww, q, approach)
+    return out, SceneTruth(np.stack(box_c), BOX_SIZE.copy(), T_wc, T_ww, q, approach, int(forearm))
 
 
 def write_scene_dataset(root: Path, spec, episodes: int = 2, frames: int = 12, points: int = 1536, fps: int = 10,
                         seed: int = 0, object_mask: str | None = None, moving_camera: bool = True,
                         pointcloud: bool = True, images: int = 0,
-                        info_extra: dict | None = None) -> tuple[Path, list[SceneTruth]]:
+                        info_extra: dict | None = None, forearm: int = 0) -> tuple[Path, list[SceneTruth]]:
     """A finalized UniDex dataset of ``episodes`` scenes (``pointcloud=False``: the same without clouds;
     ``images = S``: with a video feature of ``S x S`` frames; ``info_extra``: entries of ``meta/unidex.json``
     to replace)."""
@@ -168,7 +182,7 @@ def write_scene_dataset(root: Path, spec, episodes: int = 2, frames: int = 12, p
     truths = []
     for e in range(episodes):
         arrays, truth = scene_episode(spec, frames, points, seed=seed + e, object_mask=object_mask,
-                                      moving_camera=moving_camera, images=images)
+                                      moving_camera=moving_camera, images=images, forearm=forearm)
         if not pointcloud:
             arrays.pop("observation.pointcloud")
         with w.begin_episode(f"scene{e}/{spec.name}") as rec:
