@@ -167,6 +167,7 @@ def test_frames_read_single_frames_equal_to_whole_episode_reads(dataset):
     ds = load_dataset(root)
     assert fr.num_episodes == 2 and fr.length(0) == 6 and fr.task(1) == "Use Inspire hands to task number 1."
     assert fr.key(0) == f"seq/clip0/{HAND}" and fr.hand_of(0, [HAND, "shadow"]) == HAND
+    assert fr.hand_of(0, ["shadow"]) is None  # not installed: the viewer draws no robot
     for e in range(2):
         whole = ds.episode(e)  # pyarrow read of the whole episode with a filter: the independent path
         video = ds.episode_video(e, "observation.images.ego")  # every frame decoded in order (not seeking)
@@ -246,6 +247,7 @@ def test_viewer_sends_the_posed_links_hides_absent_hands_and_switches_episodes(r
         app.scrubber.value = 1
         assert app.state.frame == 1 and app.state.sent == {} and not app.state.posed
         assert all(not h.visible for h in app._links.values())
+        assert all(not h.visible for h in app._labels.values())
         app.scrubber.value = 3
         assert {sd for sd, _ in app.state.sent} == {"right"}
         app.play.value = True  # play walks the frames at the dataset's fps and wraps around

@@ -200,24 +200,23 @@ class DatasetViewer:
                                       precision="float32")
             sent: dict[tuple[str, str], np.ndarray] = {}
             res = residual_table(fr.residual_names, data.residual_mm)
+            labelled: set[tuple[str, str]] = set()
             for (h, side, link), mh in self._links.items():  # hide what this frame does not pose
-                if h != hand or side not in posed:
+                if (h != hand or side not in posed) and mh.visible:
                     mh.visible = False
             for side in faas.SIDE_ORDER:
                 p = posed.get(side)
                 tips = self._tips.get(side)
                 if p is None:
-                    if tips is not None:
+                    if tips is not None and tips.visible:
                         tips.visible = False
-                    for (s, _), lab in self._labels.items():
-                        if s == side:
-                            lab.visible = False
                     continue
                 for link, mh in self._hand_meshes(hand, side).items():
                     T = p.T_world_link[link]
                     mh.wxyz = self._tf.SO3.from_matrix(T[:3, :3]).wxyz
                     mh.position = T[:3, 3]
-                    mh.visible = True
+                    if not mh.visible:
+                        mh.visible = True
                     sent[(side, link)] = _T(mh.wxyz, mh.position)
                 mm = [res.get(f"{side}.{f}", float("nan")) for f in spec.fingers]
                 colors = np.array([residual_rgb(v) for v in mm], np.uint8)
@@ -225,12 +224,18 @@ class DatasetViewer:
                                                          colors, point_size=0.008, precision="float32")
                 for f, v, xyz in zip(spec.fingers, mm, p.tips_world):
                     text = f"{f} {v:.1f} mm" if np.isfinite(v) else f
+                    labelled.add((side, f))
                     lab = self._labels.get((side, f))
                     if lab is None:
                         self._labels[(side, f)] = scene.add_label(f"/robot/tip_labels/{side}/{f}", text,
                                                                   position=xyz, font_screen_scale=0.7)
                     else:  # update in place: cheaper than a new node
-                        lab.text, lab.position, lab.visible = text, xyz, True
+                        lab.text, lab.position = text, xyz
+                        if not lab.visible:
+                            lab.visible = True
+            for key, lab in self._labels.items():  # absent sides, or fingers another hand had
+                if key not in labelled and lab.visible:
+                    lab.visible = False
             self.state = ViewState(episode, frame, hand, data, posed, sent)
             self._panel(data, spec, posed, res)
             for key, handle in self.images.items():
