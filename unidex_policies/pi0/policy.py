@@ -54,8 +54,7 @@ class Pi0Policy(torch.nn.Module):
             noise = torch.randn(actions.shape, generator=generator, dtype=actions.dtype).to(actions.device)
             time = sample_pi0_time(actions.shape[0], c.time_beta_alpha, c.time_beta_beta, c.time_scale,
                                    c.time_offset, generator=generator, device=actions.device)
-        mask = batch.get("action_mask") if self.config.mask_loss else None
-        return self.model.loss(images, ids, tmask, state, actions, mask, noise=noise, time=time)
+        return self.model.loss(images, ids, tmask, state, actions, batch.get("action_mask"), noise=noise, time=time)
 
     def forward(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
         return self.loss(batch, generator)
