@@ -311,10 +311,11 @@ def test_offsets_are_uniform_and_seeded():
 
 
 def test_the_seed_makes_the_run_deterministic(run, reg):
+    from unidex_core.cli import cli
     from unidex_core.exchange import load_dataset
 
     out2 = run.tmp / "again"
-    res = CliRunner().invoke(__import__("unidex_core.cli", fromlist=["cli"]).cli, [
+    res = CliRunner().invoke(cli, [
         "augment", "--dataset", str(run.src.root), "--output", str(out2), "--translate", *map(str, TRANSLATE),
         "--copies", str(COPIES), "--seed", str(SEED), "--json"])
     assert res.exit_code == 0, res.output
@@ -328,6 +329,8 @@ def test_the_seed_makes_the_run_deterministic(run, reg):
 
 def test_object_mask_of_the_source_replaces_the_clustering(tmp_path, reg):
     """A source mask that flags only the box's upper half: only those points move (the hook, not the clusters)."""
+    from scipy.spatial import cKDTree
+
     from unidex_core.augment import OBJECT_MASK, AugmentOptions, augment_dataset
     from unidex_core.exchange import load_dataset
     from unidex_core.testing.scene_data import write_scene_dataset
@@ -352,8 +355,6 @@ def test_object_mask_of_the_source_replaces_the_clustering(tmp_path, reg):
         assert b[OBJECT_MASK][t].sum() >= 0.8 * top.sum()
         d_cam = truths[0].T_world_camera[t][:3, :3].T @ np.asarray(rec["offset_world_m"])
         moved = Q[b[OBJECT_MASK][t], :3].astype(float) - d_cam
-        from scipy.spatial import cKDTree
-
         assert cKDTree(P[top, :3].astype(float)).query(moved)[0].max() < 2e-6
 
 
