@@ -391,10 +391,11 @@ def hand_picture(spec: HandSpec, path: str | Path, sides: Iterable[str] | None =
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from unidex_core.faas import SIDE_ORDER
     from unidex_core.kinematics.meshes import hand_geometry, posed_vertices
     from unidex_core.kinematics.reference import link_poses_numpy
 
-    sides = [s for s in ("right", "left") if s in spec.sides] if sides is None else list(sides)
+    sides = [s for s in SIDE_ORDER if s in spec.sides] if sides is None else list(sides)
     if not sides:
         raise InputError(f"hand '{spec.name}': no side to draw; it has {sorted(spec.sides)}")
     for s in sides:

@@ -73,6 +73,7 @@ __all__ = [
     "reorder_keypoints",
     "numbered_files",
     "walk_dirs",
+    "read_text_file",
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -436,6 +437,21 @@ class BaseSourceReader:
         """Sequence id of ``path`` under ``root`` (POSIX, ``"."`` for the root itself)."""
         rel = Path(path).resolve().relative_to(Path(root).resolve()).as_posix()
         return rel or "."
+
+
+def read_text_file(path: str | Path, missing: str = "") -> str:
+    """The UTF-8 text of a source file.
+
+    Raises:
+        InputError: ``{path} is missing`` (with ``missing``, what the file should hold, in parentheses) or
+            ``{path}: cannot read (...)``.
+    """
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path} is missing" + (f" ({missing})" if missing else "")) from None
+    except OSError as err:
+        raise InputError(f"{path}: cannot read ({err.strerror})") from err
 
 
 def walk_dirs(root: str | Path, max_depth: int) -> Iterator[Path]:

@@ -54,7 +54,7 @@ __all__ = [
     "ManoLayer",
     "resolve_mano_dir",
     "load_mano_model",
-    "mano_problem",
+    "mano_side_problems",
     "mano_layer",
     "axis_angle_to_matrix",
     "read_param_pickle",
@@ -510,16 +510,20 @@ def load_mano_model(side: str, mano_dir: str | os.PathLike | None = None) -> Man
     return _load_cached(str(path.resolve()), path.stat().st_mtime_ns, side)
 
 
-def mano_problem(sequence_id: str | None, side: str, mano_dir: str | os.PathLike | None = None) -> Problem | None:
-    """The error :class:`Problem` of a sequence whose ``side`` hand needs MANO when the model cannot be
-    loaded (None when it can): for the ``problems()`` of MANO-parameter sources."""
+def mano_side_problems(sequence_id: str | None, side: str, messages, has_params: bool,
+                       mano_dir: str | os.PathLike | None = None) -> list[Problem]:
+    """The problems of one hand side of a MANO-parameter sequence (HOI4D, TACO): the reader's own
+    ``(severity, message)`` pairs, then an error when the side has parameters but its MANO model cannot be
+    loaded."""
     from unidex_core.errors import UnidexError
 
-    try:
-        load_mano_model(side, mano_dir)
-    except UnidexError as e:
-        return Problem(sequence_id, "error", f"the {side} hand needs MANO: {e}")
-    return None
+    out = [Problem(sequence_id, sev, msg) for sev, msg in messages]
+    if has_params:
+        try:
+            load_mano_model(side, mano_dir)
+        except UnidexError as e:
+            out.append(Problem(sequence_id, "error", f"the {side} hand needs MANO: {e}"))
+    return out
 
 
 # --------------------------------------------------------------------------------------------------

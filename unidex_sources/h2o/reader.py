@@ -40,6 +40,7 @@ from unidex_core.sources.base import (
     Problem,
     Sequence,
     intrinsics_matrix,
+    read_text_file,
     scale_intrinsics,
     walk_dirs,
 )
@@ -108,12 +109,7 @@ class _Loaded:
 
 
 def _floats(path: Path) -> np.ndarray:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path} is missing") from None
-    except OSError as err:
-        raise InputError(f"{path}: cannot read ({err.strerror})") from err
+    text = read_text_file(path)
     try:
         return np.array([float(x) for x in text.split()], dtype=np.float64)
     except ValueError as err:

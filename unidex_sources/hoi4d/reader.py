@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
+from unidex_core.faas import SIDE_ORDER
 from unidex_core.geometry import transform_points
 from unidex_core.sources.base import (
     BaseSourceReader,
@@ -46,7 +47,7 @@ from unidex_core.sources.base import (
 from unidex_core.sources.mano import (
     as_float_array,
     mano_layer,
-    mano_problem,
+    mano_side_problems,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -189,7 +190,7 @@ class Hoi4dReader(BaseSourceReader):
         for tree in layout.data_trees:
             for key in _walk_keys(tree):
                 by_key.setdefault(key, []).append(tree.joinpath(*key))
-        for side in ("right", "left"):
+        for side in SIDE_ORDER:
             for tree in layout.hand_trees[side]:
                 for key in _walk_keys(tree):
                     by_key.setdefault(key, [])
@@ -275,11 +276,9 @@ class Hoi4dReader(BaseSourceReader):
             out.append(Problem(sid, "error", str(err)))
         if not any(files.hands.values()):
             out.append(Problem(sid, "error", "no hand pose folder (Hand_pose/handpose_{left,right}_hand/...)"))
-        for side in ("right", "left"):
-            _, hand_problems = self._hand_params(files, side)
-            out.extend(Problem(sid, sev, msg) for sev, msg in hand_problems)
-            if any(x is not None for x in self._hand_params(files, side)[0]):
-                out.extend(p for p in [mano_problem(sid, side, self.mano_dir)] if p is not None)
+        for side in SIDE_ORDER:
+            params, hand_problems = self._hand_params(files, side)
+            out += mano_side_problems(sid, side, hand_problems, any(x is not None for x in params), self.mano_dir)
         return out
 
     # -- files --------------------------------------------------------------------------------------

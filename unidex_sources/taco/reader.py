@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
+from unidex_core.faas import SIDE_ORDER
 from unidex_core.geometry import invert_transform
 from unidex_core.sources.base import (
     BaseSourceReader,
@@ -70,7 +71,7 @@ def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
 from unidex_core.sources.mano import (  # noqa: E402
     as_float_array,
     mano_layer,
-    mano_problem,
+    mano_side_problems,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -222,11 +223,9 @@ class TacoReader(BaseSourceReader):
                     f"extrinsics; like the official toolkit the images of this sequence are not used (lost frames)")
         if files.depth and set(files.depth) == set(range(n)):
             out.extend(self._check_depth_unit(sid, files.depth[0]))
-        for side in ("right", "left"):
-            _, problems = self._hand_params(files, side, n)
-            out.extend(Problem(sid, sev, msg) for sev, msg in problems)  # type: ignore[arg-type]
-            if any(x is not None for x in self._hand_params(files, side, n)[0][0]):
-                out.extend(p for p in [mano_problem(sid, side, self.mano_dir)] if p is not None)
+        for side in SIDE_ORDER:
+            (params, _), problems = self._hand_params(files, side, n)
+            out += mano_side_problems(sid, side, problems, any(x is not None for x in params), self.mano_dir)
         return out
 
     # -- files --------------------------------------------------------------------------------------

@@ -312,13 +312,21 @@ def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.00
         shifts += [s * 1.5 * starts * axis for s in (1, -1)]
     coarse, fine = gates[:1], gates[1:]
     cands, total = [], 0
+
+    def stages(T, gate_list):
+        """Gauss-Newton through ``gate_list`` from ``T`` -> (T, points in the last gate); counts iterations."""
+        nonlocal total
+        n = 0
+        for gate in gate_list:
+            T, it, n = _gn_stage(T, clouds, models, gate, iters, max_points_per_frame, rng, history)
+            total += it
+        return T, n
+
     for d in shifts:
         Ts = T0.copy()
         Ts[:3, 3] += d
         try:
-            for gate in coarse:
-                Ts, it, _ = _gn_stage(Ts, clouds, models, gate, iters, max_points_per_frame, rng, history)
-                total += it
+            Ts, _ = stages(Ts, coarse)
         except InputError:
             continue
         cands.append((_score(Ts, score_sets, models, skeletons, depths, K), Ts))
@@ -335,9 +343,7 @@ def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.00
     best, best_score, n_in = None, np.inf, 0
     for T in picked:
         try:
-            for gate in fine:
-                T, it, n = _gn_stage(T, clouds, models, gate, iters, max_points_per_frame, rng, history)
-                total += it
+            T, n = stages(T, fine)
         except InputError:
             continue
         sc = _score(T, score_sets, models, skeletons, depths, K)

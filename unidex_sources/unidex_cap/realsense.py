@@ -113,13 +113,10 @@ def read_intrinsics(path: Path) -> tuple[np.ndarray, tuple[int, int], float, lis
 
 
 def _read_timestamps(path: Path, stems: list[str]) -> tuple[dict[str, float], list[tuple[str, str]]]:
+    from unidex_core.sources.base import read_text_file
+
     problems: list[tuple[str, str]] = []
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path} is missing (one row per frame: frame, timestamp in seconds)") from None
-    except OSError as err:
-        raise InputError(f"{path}: cannot read ({err.strerror})") from err
+    text = read_text_file(path, missing="one row per frame: frame, timestamp in seconds")
     rows = list(csv.reader(line for line in text.splitlines() if line.strip()))
     if not rows:
         raise InputError(f"{path}: empty; expected a header (frame,timestamp) and one row per frame")
