@@ -186,12 +186,30 @@ def test_frames_read_single_frames_equal_to_whole_episode_reads(dataset):
             bars = img[SIZE // 2].reshape(-1, 8, 3).mean(axis=(1, 2))
             assert int(np.argmax(bars)) == t  # the frame that was written at t
             # one row group (3 frames here) is held, never the episode
-            assert fr._rg[2].num_rows <= 3 < fr.length(0)
+            assert fr._rg[3].num_rows <= 3 < fr.length(0)
     with pytest.raises(InputError, match=r"episode 2 does not exist; valid episodes: 0\.\.1"):
         fr.frame(2, 0)
     with pytest.raises(InputError, match=r"episode 1 has frames 0\.\.3, not 4"):
         fr.frame(1, 4)
     fr.close()
+
+
+def test_frames_stream_a_large_row_group_in_batches(reg, tmp_path):
+    from unidex_core.exchange import load_dataset
+    from unidex_core.viewer import DatasetFrames
+
+    spec = reg.hands.get(HAND)
+    root = _write(tmp_path / "big", spec, [_truth(spec, 12, 3, sides=("right",))], cloud_points=50, images=False)
+    fr = DatasetFrames(root)
+    assert fr._parquet(fr.ds.data_file(0)).num_row_groups == 1  # the whole episode in one row group
+    fr.max_row_group_bytes, fr.stream_rows = 1, 4  # treat it as large: streamed 4 rows at a time
+    whole = load_dataset(root).episode(0)
+    for t in (0, 1, 5, 11, 2, 9):  # forward continues the stream, backward restarts it
+        f = fr.frame(0, t)
+        np.testing.assert_array_equal(f.state, whole["observation.state"][t])
+        np.testing.assert_array_equal(f.cloud, whole["observation.pointcloud"][t])
+        assert f.timestamp == pytest.approx(t / FPS)
+        assert fr._rg[3].num_rows == 4 and fr._rg[2] == 4 * (t // 4)
 
 
 def test_pose_frame_links_match_the_reference_fk_at_the_ground_truth(reg, dataset):

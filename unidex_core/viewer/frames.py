@@ -3,7 +3,10 @@
 :class:`DatasetFrames` opens a dataset's metadata (``meta/info.json``, the episodes table, the tasks)
 and reads frames on demand. A frame's Parquet columns come from the one row group that holds it
 (only that row group is kept, so memory is one row group: at most the writer's ``batch_bytes``,
-about 8 MB, for datasets written by unidex), and its camera images from the episode's MP4 through
+about 8 MB, for datasets written by unidex). A row group larger than :attr:`DatasetFrames.max_row_group_bytes`
+(uncompressed; e.g. a LeRobot-written file) is streamed in batches of :attr:`DatasetFrames.stream_rows`
+rows and only the batch holding the frame is kept (moving forward continues the stream, moving back
+restarts it). Its camera images from the episode's MP4 through
 :class:`~unidex_core.exchange.video.VideoFrameReader` (seek to the key frame, decode forward; one open
 file per video feature). Nothing is read for the whole dataset or a whole episode.
 """
@@ -63,6 +66,11 @@ class ViewFrame:
 class DatasetFrames:
     """Random access to single frames of a UniDex (LeRobot v3.0) dataset folder (module docstring)."""
 
+    max_row_group_bytes: int = 32 << 20
+    """A row group up to this size (uncompressed) is read whole and kept; a larger one is streamed."""
+    stream_rows: int = 16
+    """Rows per batch when a large row group is streamed."""
+
     def __init__(self, root: str | Path):
         from unidex_core.exchange import load_dataset
 
@@ -83,7 +91,7 @@ class DatasetFrames:
         self._rows = self.ds.episodes
         self._key_of = {i: k for k, i in self.ds.keys.items()}
         self._where: tuple[int, Path, np.ndarray, np.ndarray] | None = None  # episode, file, rows, rg starts
-        self._rg: tuple[Path, int, object] | None = None  # the one cached row group (path, index, table)
+        self._rg: tuple | None = None  # the one cached table: (path, row group, first row, table, stream, next row)
         self._pf: tuple[Path, object] | None = None
         self._videos: dict[str, tuple[Path, object]] = {}
 
@@ -159,11 +167,8 @@ class DatasetFrames:
             raise InputError(f"{path}: episode {episode} has {len(rows)} rows but meta/episodes says {n}")
         row = int(rows[int(frame)])
         rg = int(np.searchsorted(starts, row, side="right") - 1)
-        if self._rg is None or self._rg[:2] != (path, rg):
-            self._rg = None  # drop the previous row group before reading the next
-            table = self._parquet(path).read_row_group(rg, columns=[*self.columns, "timestamp"])
-            self._rg = (path, rg, table)
-        one = self._rg[2].slice(row - int(starts[rg]), 1)
+        table, first = self._table(path, rg, row - int(starts[rg]))
+        one = table.slice(row - int(starts[rg]) - first, 1)
         get = {c: column_to_numpy(one.column(c), self.ds.features[c])[0] for c in self.columns}
         T = faas.matrix_from_pose9d(get[CAMERA].astype(np.float64)) if CAMERA in get else np.eye(4)
         out = ViewFrame(episode, int(frame), get[STATE], get[MASK].astype(bool), T,
@@ -172,6 +177,33 @@ class DatasetFrames:
         if images:
             out.images = {k: self.image(episode, out.timestamp, k) for k in self.video_keys}
         return out
+
+    def _table(self, path: Path, rg: int, offset: int):
+        """A table holding row ``offset`` of row group ``rg`` of ``path``, and the offset of its first row."""
+        import pyarrow as pa
+
+        c = self._rg
+        if c is not None and c[:2] == (path, rg) and c[2] <= offset < c[2] + c[3].num_rows:
+            return c[3], c[2]
+        pf = self._parquet(path)
+        cols = [*self.columns, "timestamp"]
+        if pf.metadata.row_group(rg).total_byte_size <= self.max_row_group_bytes:
+            self._rg = None  # drop the previous table before reading the next
+            table = pf.read_row_group(rg, columns=cols)
+            self._rg = (path, rg, 0, table, None, table.num_rows)
+            return table, 0
+        if c is not None and c[:2] == (path, rg) and c[4] is not None and offset >= c[5]:
+            stream, first = c[4], c[5]  # forward: continue the stream
+        else:
+            stream, first = pf.iter_batches(batch_size=int(self.stream_rows), row_groups=[rg], columns=cols), 0
+        self._rg = None
+        for batch in stream:
+            if offset < first + batch.num_rows:
+                table = pa.Table.from_batches([batch])
+                self._rg = (path, rg, first, table, stream, first + batch.num_rows)
+                return table, first
+            first += batch.num_rows
+        raise InputError(f"{path}: row group {rg} has no row {offset}")  # pragma: no cover - consistent files
 
     def image(self, episode: int, timestamp: float, key: str) -> np.ndarray:
         """``(H, W, 3) uint8``: video feature ``key`` of ``episode`` at ``timestamp`` s from the episode start."""
