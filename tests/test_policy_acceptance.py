@@ -1,7 +1,8 @@
-"""Issue acceptance, end to end through the CLI: the one-hand 90-frame demo dataset, `unidex train --policy
-unidex-vla --preset tiny --steps 300 --batch-size 8`, the loss falls at least 10x (mean of the last tenth of the
-logged steps against the first tenth) and `unidex eval --dataset` on the same dataset reports a fingertip error
-at most half that of a 1-step run.
+"""Issue acceptance, end to end through the CLI, for every first-party policy (UniDex-VLA, DP3, DP, π0): one
+converted dataset (the one-hand 90-frame `unidex demo --images` dataset: 2,000-point clouds and the 224x224
+egocentric video), `unidex train --policy P --preset tiny --steps 300 --batch-size 8`, the loss falls at least 10x
+(mean of the last tenth of the logged steps against the first tenth) and `unidex eval --dataset` on the same
+dataset reports a fingertip error at most half that of a 1-step run, with the same fields for every policy.
 
 The fingertip error is computed by FAAS decoding and the numpy reference FK (independent of the training code);
 the 1-step run is the reference the trained model must beat.
@@ -30,13 +31,24 @@ def _unidex(*args, timeout=1500) -> str:
     return proc.stdout
 
 
-def test_tiny_vla_learns_the_demo(tmp_path: Path):
-    _unidex("demo", "--hand", "inspire", "--frames", 90, "--points", 2000, "--output", tmp_path / "demo")
-    data = tmp_path / "demo" / "dataset"
+POLICIES = ("unidex-vla", "dp3", "dp", "pi0")
+EVAL_FIELDS = {"policy", "checkpoint", "windows", "fingertip_error_mm"}
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("acceptance") / "demo"
+    _unidex("demo", "--hand", "inspire", "--frames", 90, "--points", 2000, "--images", "--output", out)
+    return out / "dataset"
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_tiny_policy_learns_the_demo(policy: str, demo: Path, tmp_path: Path):
+    data = demo
     runs = {}
     for steps in (300, 1):
         out = tmp_path / f"run{steps}"
-        _unidex("train", "--policy", "unidex-vla", "--preset", "tiny", "--dataset", data, "--steps", steps,
+        _unidex("train", "--policy", policy, "--preset", "tiny", "--dataset", data, "--steps", steps,
                 "--batch-size", 8, "--out", out, "--no-progress")
         runs[steps] = out
     rows = [json.loads(line) for line in (runs[300] / "metrics.jsonl").read_text().splitlines()]
@@ -50,5 +62,6 @@ def test_tiny_vla_learns_the_demo(tmp_path: Path):
     for steps, run in runs.items():
         res = json.loads(_unidex("eval", "--run", run, "--dataset", data, "--json", "--max-windows", 45))
         assert res["windows"] == 45 and res["checkpoint"] == f"step-{steps:06d}"
+        assert EVAL_FIELDS <= set(res), sorted(res)
         err[steps] = res["fingertip_error_mm"]
     assert err[300] <= 0.5 * err[1], err
