@@ -214,23 +214,6 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
     return EpisodeScene(T_wc, hands, hand_pts, objects, empty, table, contact, source, rule)
 
 
-def _splat_nearest(view, xyz: np.ndarray, radius_px: int) -> np.ndarray:
-    """``(H*W,)`` the nearest depth of points ``xyz`` ``(P, 3)`` splatted as squares of ``radius_px`` pixels."""
-    w, h = view.size
-    buf = np.full(w * h, np.inf)
-    z = xyz[:, 2]
-    ok = z > 1e-6
-    zs = np.where(ok, z, 1.0)
-    u = np.rint(view.K[0, 0] * xyz[:, 0] / zs + view.K[0, 2]).astype(np.int64)
-    v = np.rint(view.K[1, 1] * xyz[:, 1] / zs + view.K[1, 2]).astype(np.int64)
-    for du in range(-radius_px, radius_px + 1):
-        for dv in range(-radius_px, radius_px + 1):
-            uu, vv = u + du, v + dv
-            inside = ok & (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
-            np.minimum.at(buf, vv[inside] * w + uu[inside], z[inside])
-    return buf
-
-
 def _composite(spec, scene_pts: np.ndarray, robot: dict, n_points: int, o: AugmentOptions,
                max_depth: float | None, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """The kept scene points (``(P, 6)``, minus those the new hand hides) + the new hand's points, ``N`` in all.
@@ -250,7 +233,7 @@ def _composite(spec, scene_pts: np.ndarray, robot: dict, n_points: int, o: Augme
             f = view.K[0, 0]
             z_med = float(np.median(hand[:, 2]))
             radius = int(np.clip(np.ceil(0.5 * spacing * f / max(z_med, 1e-3)), 0, 8))
-            near = _splat_nearest(view, scene_pts[kept, :3].astype(np.float64), radius)
+            near = view.splat_nearest(scene_pts[kept, :3].astype(np.float64), radius)
             hpix, hin = view.project(hand[:, :3].astype(np.float64))
             visible = ~(hin & (near[hpix] < hand[:, 2] - o.occlusion_margin_m))
             hand = hand[visible]

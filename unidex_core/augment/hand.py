@@ -129,16 +129,34 @@ class VirtualView:
     size: tuple[int, int]
     depth: np.ndarray
 
-    def project(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(P, 3)`` camera points -> ``(flat pixel index (P,), inside (P,) bool)`` (nearest pixel)."""
-        w, h = self.size
+    def pixels(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(P, 3)`` camera points -> nearest pixel ``(u (P,), v (P,))`` int64 and ``in_front (P,)`` bool."""
         z = xyz[:, 2]
         ok = z > 1e-6
         zs = np.where(ok, z, 1.0)
         u = np.rint(self.K[0, 0] * xyz[:, 0] / zs + self.K[0, 2]).astype(np.int64)
         v = np.rint(self.K[1, 1] * xyz[:, 1] / zs + self.K[1, 2]).astype(np.int64)
+        return u, v, ok
+
+    def project(self, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(P, 3)`` camera points -> ``(flat pixel index (P,), inside (P,) bool)`` (nearest pixel)."""
+        w, h = self.size
+        u, v, ok = self.pixels(xyz)
         ok &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
         return np.where(ok, v * w + u, 0), ok
+
+    def splat_nearest(self, xyz: np.ndarray, radius_px: int) -> np.ndarray:
+        """``(H*W,)`` the nearest depth of points ``xyz`` ``(P, 3)`` drawn as squares of ``2 radius_px + 1`` pixels."""
+        w, h = self.size
+        buf = np.full(w * h, np.inf)
+        u, v, ok = self.pixels(xyz)
+        z = xyz[:, 2]
+        for du in range(-radius_px, radius_px + 1):
+            for dv in range(-radius_px, radius_px + 1):
+                uu, vv = u + du, v + dv
+                inside = ok & (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
+                np.minimum.at(buf, vv[inside] * w + uu[inside], z[inside])
+        return buf
 
 
 def _fit_view(vertices: np.ndarray, pitch: float, max_pixels: int) -> tuple[np.ndarray, tuple[int, int]] | None:
