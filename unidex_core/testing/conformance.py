@@ -23,13 +23,13 @@ def random_configurations(spec: HandSpec, side: str, n: int, seed: int = 0) -> n
     hi = np.array([lim[j][1] for j in fm.joint_names])
     rng = np.random.default_rng(seed)
     q = lo + (hi - lo) * rng.random((n, len(lo)))
-    for j, m, mult, off in fm.mimic:
-        # draw the master so that the slave stays within its limits too
-        a, b = sorted(((lo[j] - off) / mult, (hi[j] - off) / mult))
-        mlo, mhi = max(lo[m], a), min(hi[m], b)
-        if mlo <= mhi:
-            q[:, m] = np.clip(q[:, m], mlo, mhi)
-    return fm.mimic_map.enforce(q)
+    # draw the masters so that their slaves stay within their limits too
+    mm = fm.mimic_map
+    ilo, ihi = mm.independent_limits(info)
+    for k, m in enumerate(mm.independent_index):
+        if any(master == m for _, master, _, _ in mm.relations) and ilo[k] <= ihi[k]:
+            q[:, m] = np.clip(q[:, m], ilo[k], ihi[k])
+    return mm.enforce(q)
 
 
 def check_hand(spec: HandSpec, n_samples: int = 64, kinematics: bool = False) -> dict:
