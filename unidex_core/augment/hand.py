@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from unidex_core import faas
-from unidex_core.geometry import invert_transform
 from unidex_core.specs import HandSpec
 
 __all__ = ["PosedHand", "pose_hands", "hand_point_mask", "render_hand", "VirtualView"]
@@ -63,8 +62,8 @@ class PosedHand:
 
 def pose_hands(spec: HandSpec, state: np.ndarray, mask: np.ndarray) -> dict[str, PosedHand]:
     """The sides of ``spec`` present in at least one frame of ``state`` ``(T, 82)`` / ``mask`` ``(T, 82)``."""
+    from unidex_core.kinematics.posed import base_from_state
     from unidex_core.kinematics.reference import link_poses_numpy
-    from unidex_core.pipeline.episode import wrist_link_in_base
 
     state = np.asarray(state, dtype=np.float64)
     mask = np.asarray(mask, dtype=bool)
@@ -76,9 +75,8 @@ def pose_hands(spec: HandSpec, state: np.ndarray, mask: np.ndarray) -> dict[str,
         valid = mask[:, faas.WRIST[side].start].copy()
         if not valid.any():
             continue
-        q, T_camera_wrist = faas.decode(spec, state, sides=[side])[side]
-        T_camera_wrist = np.where(valid[:, None, None], T_camera_wrist, np.eye(4))
-        T_camera_base = T_camera_wrist @ invert_transform(wrist_link_in_base(spec, side))
+        q, T_camera_base = base_from_state(spec, state, side)
+        T_camera_base = np.where(valid[:, None, None], T_camera_base, np.eye(4))
         info = spec.urdf_info(side)
         poses = link_poses_numpy(info, {name: q[:, k] for k, name in enumerate(info.actuated_joints)}, n)
         out[side] = PosedHand(side, valid, q, T_camera_base, poses)

@@ -194,6 +194,23 @@ class LocalDataset:
             raise UnknownNameError("episode key", key, self.keys)
         return self.episode(self.keys[key], columns)
 
+    def episode_hand(self, index: int, registered) -> str | None:
+        """The robot hand of episode ``index``: the key's last part (``<sequence>/<clip>/<hand>``) when it names a
+        hand in ``registered``, else the dataset's only hand (``meta/unidex.json`` ``hands``), else its
+        ``robot_type``; ``None`` when none of them is a registered hand."""
+        registered = set(registered)
+        by_index = getattr(self, "_key_of_index", None)
+        if by_index is None:
+            by_index = self._key_of_index = {i: k for k, i in self.keys.items()}
+        last = by_index.get(index, "").rsplit("/", 1)[-1]
+        if last in registered:
+            return last
+        hands = list((self.unidex or {}).get("hands") or [])
+        if len(hands) == 1 and hands[0] in registered:
+            return hands[0]
+        robot = self.info.get("robot_type")
+        return robot if robot in registered else None
+
     def episode_task(self, index: int) -> str:
         return self._row(index)["tasks"][0]
 

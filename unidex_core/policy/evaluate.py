@@ -16,7 +16,6 @@ clip key); otherwise only the hand's own prediction is reported.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,33 +45,27 @@ class EvalOptions:
 
 def fingertips_in_camera(spec, side: str, vec: np.ndarray) -> np.ndarray:
     """Fingertips ``(M, F, 3)`` in the camera frame of FAAS vectors ``vec`` ``(M, 82)`` (wrists T_cam_wrist)."""
-    from unidex_core.geometry import invert_transform
+    from unidex_core.kinematics.posed import base_from_state
     from unidex_core.kinematics.reference import fk_numpy
-    from unidex_core.pipeline.episode import wrist_link_in_base
 
-    q, T_cam_wrist = faas.decode(spec, vec, sides=[side])[side]
+    q, T_cam_base = base_from_state(spec, vec, side)
     info = spec.urdf_info(side)
     names = spec.actuated_joints(side)
     tips_base = fk_numpy(info, {n: q[:, i] for i, n in enumerate(names)}, list(spec.side(side).fingertip_links),
                          len(vec))
-    T_cam_base = T_cam_wrist @ invert_transform(wrist_link_in_base(spec, side))
     return np.einsum("mij,mfj->mfi", T_cam_base[:, :3, :3], tips_base) + T_cam_base[:, None, :3, 3]
 
 
 def _episode_hands(view, registered) -> list[str]:
-    """The hand of every episode: the last part of its key (``seq/clip/hand``), else the dataset's one hand."""
-    by_index = {i: k for k, i in view.ds.keys.items()}
-    hands = (view.ds.unidex or {}).get("hands") or []
+    """The hand of every episode (:meth:`unidex_core.exchange.reader.LocalDataset.episode_hand`)."""
     out = []
     for e in range(view.num_episodes):
-        last = by_index.get(e, "").rsplit("/", 1)[-1]
-        if last in registered:
-            out.append(last)
-        elif len(hands) == 1:
-            out.append(hands[0])
-        else:
-            raise InputError(f"{view.root}: cannot tell the hand of episode {e} (key {by_index.get(e)!r}, "
-                             f"dataset hands {hands})")
+        hand = view.ds.episode_hand(e, registered)
+        if hand is None:
+            key = {i: k for k, i in view.ds.keys.items()}.get(e)
+            raise InputError(f"{view.root}: cannot tell the hand of episode {e} (key {key!r}, dataset hands "
+                             f"{(view.ds.unidex or {}).get('hands') or []}, robot_type {view.ds.info.get('robot_type')!r})")
+        out.append(hand)
     return out
 
 

@@ -120,17 +120,8 @@ class DatasetFrames:
         return self._key_of.get(self.check_episode(episode))
 
     def hand_of(self, episode: int, registered) -> str | None:
-        """The robot hand of ``episode``: the key's last part when it names a hand in ``registered``, else the
-        dataset's only hand (``meta/unidex.json`` ``hands``), else its ``robot_type``; None when none is known."""
-        registered = set(registered)
-        last = (self.key(episode) or "").rsplit("/", 1)[-1]
-        if last in registered:
-            return last
-        hands = list((self.ds.unidex or {}).get("hands") or [])
-        if len(hands) == 1 and hands[0] in registered:
-            return hands[0]
-        robot = self.ds.info.get("robot_type")
-        return robot if robot in registered else None
+        """The robot hand of ``episode`` (:meth:`unidex_core.exchange.reader.LocalDataset.episode_hand`)."""
+        return self.ds.episode_hand(self.check_episode(episode), registered)
 
     # -- frames ----------------------------------------------------------------------------------
     def _parquet(self, path: Path):

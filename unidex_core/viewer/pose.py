@@ -12,12 +12,10 @@ import, so the viewer starts fast). Everything is put in the world with the fram
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
 from unidex_core import faas
-from unidex_core.geometry import invert_transform
 from unidex_core.specs import HandSpec
 
 __all__ = ["PosedSide", "pose_frame", "slot_table", "residual_table"]
@@ -42,29 +40,20 @@ class PosedSide:
     tips_world: np.ndarray
 
 
-@lru_cache(maxsize=64)
-def _T_base_wrist(spec: HandSpec, side: str) -> np.ndarray:
-    from unidex_core.pipeline.episode import wrist_link_in_base
-
-    return wrist_link_in_base(spec, side)
-
-
 def pose_frame(spec: HandSpec, state: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray) -> dict[str, PosedSide]:
     """The sides of ``spec`` present in one frame (``state``, ``mask`` ``(82,)``, ``T_world_camera`` ``(4, 4)``)."""
+    from unidex_core.kinematics.posed import base_from_state
     from unidex_core.kinematics.reference import link_poses_numpy
 
     mask = np.asarray(mask, dtype=bool)
     sides = [s for s in faas.SIDE_ORDER if s in spec.sides and mask[faas.WRIST[s].start]]
-    if not sides:
-        return {}
-    decoded = faas.decode(spec, np.asarray(state, dtype=np.float64), sides=sides)
     out: dict[str, PosedSide] = {}
     for side in sides:
-        q, T_camera_wrist = decoded[side]
+        q, T_camera_base = base_from_state(spec, np.asarray(state, np.float64)[None], side)
+        q = q[0]
         info = spec.urdf_info(side)  # type: ignore[arg-type]
         names = tuple(info.actuated_joints)
-        T_world_base = np.asarray(T_world_camera, np.float64) @ T_camera_wrist @ invert_transform(
-            _T_base_wrist(spec, side))
+        T_world_base = np.asarray(T_world_camera, np.float64) @ T_camera_base[0]
         poses = link_poses_numpy(info, {n: q[k:k + 1] for k, n in enumerate(names)}, 1)
         T_world_link = {k: T_world_base @ v[0] for k, v in poses.items()}
         tips = np.stack([T_world_link[lk][:3, 3] for lk in spec.side(side).fingertip_links])
