@@ -212,9 +212,9 @@ def _flat_normalizer():
     return faas.Normalizer(np.full(82, -1.0), np.full(82, 1.0))
 
 
-# === 2. _world_actions ===========================================================================================
+# === 2. world_actions ============================================================================================
 def test_world_actions_next_frame_hold_first_valid_and_absent_side():
-    from unidex_core.pipeline.episode import _world_actions
+    from unidex_core.pipeline.episode import world_actions
 
     n = 6
     rng = np.random.default_rng(3)
@@ -234,7 +234,7 @@ def test_world_actions_next_frame_hold_first_valid_and_absent_side():
     #  right valid at 2, 4, 5: t=0 (next 1 absent, nothing before) -> first valid 2; t=1 -> 2; t=2 (next 3 absent)
     #  holds 2; t=3 -> 4; t=4 -> 5; t=5 (last frame) -> 5.   left valid at 0, 1: t=0 -> 1, afterwards hold 1.
     src = {"right": [2, 2, 2, 4, 5, 5], "left": [1, 1, 1, 1, 1, 1]}
-    act = _world_actions(state, cams, valid)
+    act = world_actions(state, cams, valid)
     assert act.shape == (n, 82)
     for side, wsl, jsl in (("right", slice(0, 9), slice(18, 50)), ("left", slice(9, 18), slice(50, 82))):
         for t in range(n):
@@ -243,15 +243,15 @@ def test_world_actions_next_frame_hold_first_valid_and_absent_side():
             np.testing.assert_array_equal(act[t, jsl], state[s, jsl])
     # a side absent in the whole clip keeps the identity wrist and zero joints
     state[:, 9:18], state[:, 50:82] = IDENTITY9, 0.0  # as the pipeline writes a side seen in no frame
-    act = _world_actions(state, cams, {"right": valid["right"], "left": np.zeros(n, bool)})
+    act = world_actions(state, cams, {"right": valid["right"], "left": np.zeros(n, bool)})
     np.testing.assert_array_equal(act[:, 9:18], np.tile(IDENTITY9, (n, 1)))
     np.testing.assert_array_equal(act[:, 50:82], 0.0)
     np.testing.assert_allclose(act[0, :9], p9(cams[2] @ cw["right"][2]), atol=1e-12)
     # a side missing from ``valid`` is left as in the state, too
-    act = _world_actions(state, cams, {"right": valid["right"]})
+    act = world_actions(state, cams, {"right": valid["right"]})
     np.testing.assert_array_equal(act[:, 9:18], state[:, 9:18])
     np.testing.assert_array_equal(act[:, 50:82], state[:, 50:82])
-    assert _world_actions(np.zeros((0, 82)), np.zeros((0, 4, 4)), {"right": np.zeros(0, bool)}).shape == (0, 82)
+    assert world_actions(np.zeros((0, 82)), np.zeros((0, 4, 4)), {"right": np.zeros(0, bool)}).shape == (0, 82)
 
 
 # === 3. windows and batches vs the real LeRobot ==================================================================

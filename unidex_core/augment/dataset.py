@@ -300,7 +300,7 @@ def augment_dataset(o: AugmentOptions, progress: Callable[[dict], None] | None =
     """Write the augmented dataset; returns a summary (episodes, frames, per-episode records, seconds)."""
     from unidex_core.exchange import DatasetWriter
     from unidex_core.exchange.features import DEFAULT_KEYS
-    from unidex_core.exchange.writer import _RESERVED_UNIDEX_KEYS
+    from unidex_core.exchange.writer import RESERVED_UNIDEX_KEYS
     from unidex_core.registry import get_registry
 
     t_start = time.perf_counter()
@@ -344,7 +344,7 @@ def augment_dataset(o: AugmentOptions, progress: Callable[[dict], None] | None =
         "images": images_note,
         "episodes": [],
     }
-    extra = {k: v for k, v in ds.unidex.items() if k not in _RESERVED_UNIDEX_KEYS}
+    extra = {k: v for k, v in ds.unidex.items() if k not in RESERVED_UNIDEX_KEYS}
     extra["augmentation"] = augmentation
     writer = DatasetWriter(o.output, fps=ds.fps, features=features, robot_type=ds.info.get("robot_type"),
                            info_extra=extra, overwrite=o.overwrite)

@@ -13,7 +13,7 @@ the table plane does not change the grasp).
 
 State and action are rewritten in their own frames (docs/dataset.md): the state's wrist ``T_camera_wrist``
 gets ``s(t) * R_camera_world[t] @ d``. The action is rebuilt from the new state by the rule's owner
-(:func:`unidex_core.pipeline.episode._world_actions`: the next frame's state, wrists ``T_world_wrist``, absent
+(:func:`unidex_core.pipeline.episode.world_actions`: the next frame's state, wrists ``T_world_wrist``, absent
 sides held) when the input's action follows that rule (:func:`follows_next_frame_rule`: what ``convert`` and
 ``import-robot`` write); otherwise its wrist translation is shifted by ``s(t + 1) * d`` (:func:`shift_action`).
 """
@@ -87,10 +87,10 @@ def shift_action(action: np.ndarray, mask: np.ndarray, s: np.ndarray, d_world: n
 
 def next_frame_actions(state: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
     """``(T, 82)`` the actions of docs/dataset.md for ``state`` / ``mask`` ``(T, 82)``, ``T_world_camera`` ``(T, 4, 4)``."""
-    from unidex_core.pipeline.episode import _world_actions
+    from unidex_core.pipeline.episode import world_actions
 
     valid = {s: mask[:, faas.WRIST[s].start] for s in _sides_with(mask)}
-    return _world_actions(np.asarray(state, dtype=np.float64), T_world_camera, valid)
+    return world_actions(np.asarray(state, dtype=np.float64), T_world_camera, valid)
 
 
 def follows_next_frame_rule(state: np.ndarray, action: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray,

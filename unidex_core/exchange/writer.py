@@ -90,6 +90,7 @@ __all__ = [
     "UNIDEX_PATH",
     "JOURNAL_PATH",
     "SPOOL_DIR",
+    "RESERVED_UNIDEX_KEYS",
     "DatasetWriter",
     "EpisodeSpool",
     "EpisodeWriter",
@@ -108,8 +109,8 @@ SPOOL_DIR = ".unidex-spool"
 LOCK_NAME = ".unidex.lock"
 FORMAT_NAME = "unidex-lerobot"
 FORMAT_VERSION = 1
-_RESERVED_UNIDEX_KEYS = ("format", "format_version", "complete", "library", "library_version",
-                         "codebase_version", "writer", "episodes_committed", "episode_keys")
+RESERVED_UNIDEX_KEYS = ("format", "format_version", "complete", "library", "library_version",
+                        "codebase_version", "writer", "episodes_committed", "episode_keys")
 _META_FILE_BUDGET = 1 << 20  # bytes of stats per episodes-meta file before rolling over
 
 
@@ -496,10 +497,10 @@ class DatasetWriter:
             json.dumps(extra)
         except (TypeError, ValueError) as err:
             raise InputError(f"info_extra must be JSON-serialisable: {err}") from None
-        clash = sorted(set(extra) & set(_RESERVED_UNIDEX_KEYS))
+        clash = sorted(set(extra) & set(RESERVED_UNIDEX_KEYS))
         if clash:
             raise InputError(f"info_extra keys {clash} are reserved in meta/unidex.json; "
-                             f"reserved: {', '.join(_RESERVED_UNIDEX_KEYS)}")
+                             f"reserved: {', '.join(RESERVED_UNIDEX_KEYS)}")
 
         if self.root.exists() and not self.root.is_dir():
             raise InputError(f"output {self.root} exists and is not a folder")
@@ -671,7 +672,7 @@ class DatasetWriter:
                 problems.append(f"features differ ({', '.join(diff)})")
         if robot_type is not None and robot_type != info.get("robot_type"):
             problems.append(f"robot_type {robot_type!r} != {info.get('robot_type')!r}")
-        stored_extra = {k: v for k, v in unidex.items() if k not in _RESERVED_UNIDEX_KEYS}
+        stored_extra = {k: v for k, v in unidex.items() if k not in RESERVED_UNIDEX_KEYS}
         for k, v in extra.items():
             if k in stored_extra and stored_extra[k] != v:
                 problems.append(f"info_extra['{k}'] {v!r} != stored {stored_extra[k]!r}")

@@ -45,7 +45,7 @@ from unidex_core.kinematics.reference import link_poses_numpy
 from unidex_core.specs import HandSpec, Offset
 
 __all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episode",
-           "episode_task", "wrist_link_in_base", "DROP_EDGES", "DROP_CLIP", "MASKED_NO_HAND"]
+           "episode_task", "wrist_link_in_base", "world_actions", "DROP_EDGES", "DROP_CLIP", "MASKED_NO_HAND"]
 
 SIDES = faas.SIDE_ORDER  # ("right", "left"), the FAAS order
 DROP_EDGES = "no valid hand (clip start/end)"
@@ -212,7 +212,7 @@ def retarget_clip(
     masked = {MASKED_NO_HAND: n_masked} if n_masked else {}
     st = state[kept]
     T_wc_kept = T_wc[kept]
-    action = _world_actions(st, T_wc_kept, {side: r["valid"][kept] for side, r in robot.items()})
+    action = world_actions(st, T_wc_kept, {side: r["valid"][kept] for side, r in robot.items()})
     t = len(kept)
     out = {
         "observation.state": st.astype(np.float32),
@@ -237,7 +237,7 @@ def retarget_clip(
                           clip.fps, out, robot_kept, kept, dropped, masked, stats)
 
 
-def _world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str, np.ndarray]) -> np.ndarray:
+def world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str, np.ndarray]) -> np.ndarray:
     """Per-frame actions ``(T, 82)``: the next frame's state with the wrists in the world frame.
 
     Args:

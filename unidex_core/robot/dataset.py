@@ -7,7 +7,7 @@ no OpenGL flip) and hands them to :func:`write_robot_dataset`, which writes the 
 
 - ``observation.state`` (82,): FAAS, the active side's joints and canonical wrist ``T_ref_wrist``;
 - ``action`` (82,): the next frame's state with the wrist in the world frame (the robot base), built
-  by the pipeline's own :func:`unidex_core.pipeline.episode._world_actions`;
+  by the pipeline's own :func:`unidex_core.pipeline.episode.world_actions`;
 - ``observation.T_world_camera`` (9,): ``T_base_camera`` (constant: the robot camera is fixed);
 - ``observation.faas_mask``, optionally ``observation.pointcloud`` (in the reference frame) and
   ``observation.images.<camera>`` video features (kept as recorded).
@@ -315,7 +315,7 @@ def episode_features(spec, side: str, ep: RobotEpisode, T_base_camera: np.ndarra
     Returns:
         ``{feature: (T, ...) array}``: state/action ``(T, 82)``, mask ``(T, 82)``, camera pose ``(T, 9)``.
     """
-    from unidex_core.pipeline.episode import _world_actions
+    from unidex_core.pipeline.episode import world_actions
 
     n = len(ep.q)
     if ep.T_base_wrist.shape != (n, 4, 4):
@@ -326,7 +326,7 @@ def episode_features(spec, side: str, ep: RobotEpisode, T_base_camera: np.ndarra
     T_bc = np.eye(4) if T_base_camera is None else np.asarray(T_base_camera, dtype=np.float64)
     state, mask = faas.encode(spec, {side: ep.q}, {side: invert_transform(T_bc) @ ep.T_base_wrist})
     T_wc = np.broadcast_to(T_bc, (n, 4, 4))
-    action = _world_actions(state, T_wc, {side: np.ones(n, dtype=bool)})
+    action = world_actions(state, T_wc, {side: np.ones(n, dtype=bool)})
     return {
         "observation.state": state.astype(np.float32),
         "action": action.astype(np.float32),
