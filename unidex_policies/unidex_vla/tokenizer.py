@@ -41,9 +41,9 @@ def resolve_tokenizer_path(cfg: UniDexVLAConfig) -> Path | None:
         if p.is_dir():
             p = p / "tokenizer.model"
         elif field == "paligemma_path" and not p.exists():
-            raise TokenizerError(f"unidex-vla tokenizer: paligemma_path {p} does not exist")
+            raise TokenizerError(f"{_owner(cfg)} tokenizer: paligemma_path {p} does not exist")
         if not p.is_file():
-            raise TokenizerError(f"unidex-vla tokenizer: {field} gives {p}, which is not a file "
+            raise TokenizerError(f"{_owner(cfg)} tokenizer: {field} gives {p}, which is not a file "
                                  "(expected a sentencepiece tokenizer.model or a folder holding one)")
         return p
     return None
@@ -66,25 +66,26 @@ class PromptTokenizer:
         try:
             self.sp = spm.SentencePieceProcessor(model_proto=model_proto)
         except Exception as err:  # noqa: BLE001 - sentencepiece raises RuntimeError/OSError variants
-            raise TokenizerError(f"unidex-vla tokenizer: {source} is not a sentencepiece model ({err})") from err
+            raise TokenizerError(f"{_owner(cfg)} tokenizer: {source} is not a sentencepiece model ({err})") from err
         n = self.sp.get_piece_size()
         image_token_id = getattr(cfg, "image_token_id", None)
         if image_token_id is None:  # no placeholder token (pi0 embeds the images directly): pieces = vocabulary
             if n != cfg.vocab_size:
                 raise TokenizerError(
                     f"{_owner(cfg)} tokenizer: {source} has a vocabulary of {n} pieces, but the config (preset "
-                    f"'{cfg.preset}') has vocab_size {cfg.vocab_size}; they must be equal")
+                    f"'{cfg.preset}') has vocab_size {cfg.vocab_size}; they must be equal (set tokenizer_path to the "
+                    "model's sentencepiece tokenizer.model, e.g. PaliGemma's)")
         elif n != image_token_id or cfg.vocab_size < image_token_id + 1:
             raise TokenizerError(
-                f"unidex-vla tokenizer: {source} has a vocabulary of {n} pieces, but the config (preset "
+                f"{_owner(cfg)} tokenizer: {source} has a vocabulary of {n} pieces, but the config (preset "
                 f"'{cfg.preset}') has image_token_id {cfg.image_token_id} and vocab_size {cfg.vocab_size}; "
                 f"the tokenizer needs exactly image_token_id pieces and vocab_size >= image_token_id + 1")
         self.bos_id = self.sp.bos_id()
         if self.bos_id < 0:
-            raise TokenizerError(f"unidex-vla tokenizer: {source} has no <bos> piece")
+            raise TokenizerError(f"{_owner(cfg)} tokenizer: {source} has no <bos> piece")
         self.pad_id = self.sp.pad_id() if self.sp.pad_id() >= 0 else 0
         if self.max_len < 1:
-            raise TokenizerError(f"unidex-vla tokenizer: max_text_tokens must be >= 1, got {self.max_len}")
+            raise TokenizerError(f"{_owner(cfg)} tokenizer: max_text_tokens must be >= 1, got {self.max_len}")
 
     @classmethod
     def from_config(cls, cfg: UniDexVLAConfig) -> PromptTokenizer:
@@ -96,7 +97,7 @@ class PromptTokenizer:
         try:
             data = path.read_bytes()
         except OSError as err:
-            raise TokenizerError(f"unidex-vla tokenizer: cannot read {path}: {err}") from err
+            raise TokenizerError(f"{_owner(cfg)} tokenizer: cannot read {path}: {err}") from err
         return cls(data, cfg, source=str(path))
 
     @property
