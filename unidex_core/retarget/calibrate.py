@@ -148,7 +148,7 @@ def calibrate_offset(
             the solver's ``w_rest``: a rest-pose pull would move the offset toward relaxed joints wherever the
             fingertips do not pin it (many-joint fingers), so those directions are left to the prior.
         huber: fingertip errors above ``huber * noise`` count linearly (Huber loss).
-        n_starts: IK starts per frame for the joints (rest, mid-range, random; the best per finger).
+        n_starts: IK starts per frame for the joints (:meth:`Retargeter.start_poses`; the best per finger).
         iters: outer LM iterations. ``max_frames``: frames sampled (evenly) from valid ones.
     """
     torch = retargeter._torch
@@ -225,21 +225,17 @@ def calibrate_offset(
     groups = None  # per fingertip: its independent joints (decoupled hands), else one group of all
     if ch.decoupled:
         groups = [(i, ch.zidx[i][ch.zvalid[i] > 0]) for i in range(m)]
-    rng = np.random.default_rng(0)
-    starts = [np.broadcast_to(z_rest, (F, k)), np.broadcast_to(lo + 0.5 * (hi - lo), (F, k))]
-    starts += [lo + rng.uniform(0.05, 0.95, (F, k)) * (hi - lo) for _ in range(n_starts - 2)]
 
     def solve_joints(T_off, z_init):
-        """Per-frame joints: the best of several IK starts per finger (from the rest pose alone the IK ends
-        in local minima on far-flexed many-joint fingers, and the offset would then absorb their error)."""
+        """Per-frame joints: the solver's multi-start (``n_starts`` seeds, the best per finger; from the rest pose
+        alone the IK ends in local minima on far-flexed many-joint fingers, and the offset would then absorb their
+        error), and ``z_init`` as one more start when given."""
         yy = retargeter.targets_in_base(x, T_wh, T_off)
-        best_z = best_r = None
-        for z0 in ([z_init] if z_init is not None else []) + starts:
-            res = retargeter.solve_base(yy, q_init=model.mimic.expand(np.array(z0)))
+        res = retargeter.solve_base(yy, n_starts=n_starts)
+        best_z, best_r = model.mimic.reduce(res.q), res.residual
+        if z_init is not None:
+            res = retargeter.solve_base(yy, q_init=model.mimic.expand(np.array(z_init)))
             zz, rr = model.mimic.reduce(res.q), res.residual
-            if best_z is None:
-                best_z, best_r = zz.copy(), rr.copy()
-                continue
             if groups is None:
                 better = np.nansum(rr ** 2, 1) < np.nansum(best_r ** 2, 1)
                 best_z[better], best_r[better] = zz[better], rr[better]

@@ -44,6 +44,10 @@ class RetargetConfig(BaseModel):
     """Converged when an accepted step lowers the cost by less than ``tol + rtol * cost`` (m^2), or the step
     is tiny (1e-10 rad)."""
     rtol: float = Field(1e-3, ge=0)
+    n_starts: int = Field(4, ge=1, le=64)
+    """Cold solves (no ``q_init``: :meth:`Retargeter.solve`, the sequence keyframes) run from this many joint
+    seeds (rest, mid-range, fixed quasi-random) in one batch and keep the lowest cost per frame (per finger where
+    the fingers are decoupled): from the rest pose alone far-flexed many-joint fingers end in local minima."""
     smoothing_s: float = Field(DEFAULT_SMOOTHING_S, ge=0, json_schema_extra={"ik": "setting"})
     """Sequences: std (seconds) of a Gaussian filter in time on the joint trajectory; 0 = off. The default
     (2/30 s, 2 frames at 30 fps) removes keypoint-tracking noise (joint jitter at the ground truth's level

@@ -116,8 +116,27 @@ class Retargeter:
         y = self.targets_in_base(tips, T, T_offset)
         return self.solve_base(y, q_init=q_init, q_prev=q_prev)
 
-    def solve_base(self, targets_base, q_init=None, q_prev=None, iters: int | None = None) -> RetargetResult:
-        """Like :meth:`solve` with targets ``(B, m, 3)`` already in the hand's base frame."""
+    def start_poses(self, n_starts: int) -> np.ndarray:
+        """``(S, k)`` the cold-start joint seeds (independent joints): the rest pose, mid-range, then points of a
+        fixed scrambled Halton sequence over 5-95 % of every range (deterministic, the same for every frame)."""
+        lo, hi = self.model.lower_ind, self.model.upper_ind
+        seeds = [self.z_rest, lo + 0.5 * (hi - lo)]
+        if n_starts > 2:
+            from scipy.stats import qmc
+
+            u = qmc.Halton(d=len(lo), scramble=True, seed=0).random(n_starts - 2)
+            seeds += list(lo + (0.05 + 0.9 * u) * (hi - lo))
+        return np.stack(seeds[:n_starts])
+
+    def solve_base(self, targets_base, q_init=None, q_prev=None, iters: int | None = None,
+                   n_starts: int | None = None) -> RetargetResult:
+        """Like :meth:`solve` with targets ``(B, m, 3)`` already in the hand's base frame.
+
+        Without ``q_init`` every frame is solved from ``n_starts`` seeds (default ``config.n_starts``,
+        :meth:`start_poses`) in one batch, and the lowest-cost solution is kept, per frame (per finger and
+        frame where the fingers are decoupled: the cost is a sum of per-finger terms). With ``q_init`` one
+        start, from it.
+        """
         torch = self._torch
         y_np = np.asarray(targets_base, dtype=np.float64)
         B = y_np.shape[0]
@@ -126,39 +145,50 @@ class Retargeter:
             valid &= np.isfinite(np.asarray(q_init)).all(axis=1)
         cfg = self.config
         td = dict(dtype=self.dtype, device=self.device)
-        y = torch.as_tensor(np.where(valid[:, None, None], y_np, 0.0), **td)
-        z_rest = torch.as_tensor(self.z_rest, **td).expand(B, -1)
+        S = 1 if q_init is not None else max(1, int(n_starts or cfg.n_starts))
+        y = torch.as_tensor(np.where(valid[:, None, None], y_np, 0.0), **td).repeat(S, 1, 1)  # (S*B, m, 3)
+        z_rest = torch.as_tensor(self.z_rest, **td).expand(S * B, -1)
         if q_init is None:
-            z = z_rest.clone()
+            seeds = torch.as_tensor(self.start_poses(S), **td)  # (S, k)
+            z = seeds[:, None, :].expand(S, B, -1).reshape(S * B, -1).clone()
         else:
             z = torch.as_tensor(self.model.mimic.reduce(np.where(valid[:, None], q_init, 0.0)), **td)
             z = torch.minimum(torch.maximum(z, self._lo), self._hi)
-        w_rest = cfg.w_rest
         if q_prev is not None:
             qp = np.asarray(q_prev, dtype=np.float64)
             has_prev = np.isfinite(qp).all(axis=1)
-            z_prev = torch.as_tensor(self.model.mimic.reduce(np.where(has_prev[:, None], qp, 0.0)), **td)
-            w_prev = torch.as_tensor(np.where(has_prev, cfg.w_prev, 0.0), **td)[:, None]
+            z_prev = torch.as_tensor(self.model.mimic.reduce(np.where(has_prev[:, None], qp, 0.0)), **td).repeat(S, 1)
+            w_prev = torch.as_tensor(np.where(has_prev, cfg.w_prev, 0.0), **td)[:, None].repeat(S, 1)
         else:
-            z_prev, w_prev = z_rest, torch.zeros((B, 1), **td)
+            z_prev, w_prev = z_rest, torch.zeros((S * B, 1), **td)
         n_iter = iters or cfg.max_iters
-        if self.model.finger_chains.decoupled:
-            z, res_t, converged = self._solve_fingers(y, z, z_rest, z_prev, w_prev, n_iter)
-            return self._result(z, res_t, converged, valid, n_iter)
+        solve = self._solve_fingers if self.model.finger_chains.decoupled else self._solve_coupled
+        z, res_t, converged = solve(y, z, z_rest, z_prev, w_prev, n_iter, S)
+        return self._result(z, res_t, converged, valid, n_iter)
+
+    def _solve_coupled(self, y, z, z_rest, z_prev, w_prev, n_iter, S):
+        """Projected LM over all independent joints of a frame at once; ``S`` starts stacked start-major in the
+        batch (``(S*B, ...)``), the lowest-cost one kept per frame. Returns ``z (B, k)``, residuals ``(B, m)``,
+        converged ``(B,)``."""
+        torch = self._torch
+        cfg = self.config
+        td = dict(dtype=self.dtype, device=self.device)
+        SB = y.shape[0]
+        w_rest = cfg.w_rest
         A = torch.as_tensor(self.model.mimic.A, **td)
         k = A.shape[1]
         eye = torch.eye(k, **td)
 
         def evaluate(zz):
             p, J = self.model.tips_and_jacobian(self.model.expand(zz))
-            r = (p - y).reshape(B, -1)  # (B, 3m)
-            Jz = J.reshape(B, -1, J.shape[-1]) @ A  # (B, 3m, k)
+            r = (p - y).reshape(SB, -1)  # (SB, 3m)
+            Jz = J.reshape(SB, -1, J.shape[-1]) @ A  # (SB, 3m, k)
             cost = (r * r).sum(-1) + w_rest * ((zz - z_rest) ** 2).sum(-1) + (w_prev * (zz - z_prev) ** 2).sum(-1)
             return r, Jz, cost
 
         r, Jz, cost = evaluate(z)
-        lam = torch.full((B, 1), 1e-4, **td)
-        converged = torch.zeros(B, dtype=torch.bool, device=self.device)
+        lam = torch.full((SB, 1), 1e-4, **td)
+        converged = torch.zeros(SB, dtype=torch.bool, device=self.device)
         for _ in range(n_iter):
             JtJ = Jz.transpose(1, 2) @ Jz
             g = (Jz.transpose(1, 2) @ r.unsqueeze(-1)).squeeze(-1) + w_rest * (z - z_rest) + w_prev * (z - z_prev)
@@ -183,7 +213,11 @@ class Retargeter:
             Jz = torch.where(a[..., None], Jz_c, Jz)
             cost = torch.where(accept, cost_c, cost)
             lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
-        return self._result(z, torch.linalg.vector_norm(r.reshape(B, -1, 3), dim=-1), converged, valid, n_iter)
+        B = SB // S
+        best = cost.reshape(S, B).argmin(0)  # (B,)
+        cols = torch.arange(B, device=self.device)
+        pick = lambda t: t.reshape((S, B) + t.shape[1:])[best, cols]  # noqa: E731
+        return pick(z), torch.linalg.vector_norm(pick(r).reshape(B, -1, 3), dim=-1), pick(converged)
 
     def _result(self, z, res_t, converged, valid, n_iter) -> RetargetResult:
         q = self.model.expand(z).cpu().numpy().astype(np.float64)
@@ -193,17 +227,18 @@ class Retargeter:
         conv = converged.cpu().numpy() & valid
         return RetargetResult(q, res, conv, valid, self.joint_names, n_iter)
 
-    def _solve_fingers(self, y, z0, z_rest, z_prev, w_prev, n_iter):
+    def _solve_fingers(self, y, z0, z_rest, z_prev, w_prev, n_iter, S=1):
         """The same projected LM, decoupled per finger (each independent joint moves one tip).
 
         Exactly the minimiser of the full problem, since the cost is a sum of per-finger terms; every
-        (frame, finger) keeps its own damping and accept/reject. Returns ``z (B, k)``, residuals
-        ``(B, m)`` and the per-frame convergence ``(B,)``.
+        (frame, finger) keeps its own damping and accept/reject. ``S`` starts are stacked start-major in the
+        batch (``(S*B, ...)``); the lowest-cost one is kept per (finger, frame). Returns ``z (B, k)``,
+        residuals ``(B, m)`` and the per-frame convergence ``(B,)``.
         """
         torch = self._torch
         ch = self.model.finger_chains
         td = dict(dtype=self.dtype, device=self.device)
-        B, k = z0.shape
+        SB, k = z0.shape
         zidx = torch.as_tensor(ch.zidx, device=self.device)
         zval = torch.as_tensor(ch.zvalid, **td)[:, None, :]  # (m, 1, S)
 
@@ -212,11 +247,11 @@ class Retargeter:
 
         lo, hi = to_f(self._lo[None]), to_f(self._hi[None])  # (m, 1, S)
         z, zr, zp = to_f(z0), to_f(z_rest), to_f(z_prev)
-        wp = w_prev.reshape(1, B, 1)
+        wp = w_prev.reshape(1, SB, 1)
         w_rest = self.config.w_rest
         y_f = y.permute(1, 0, 2)  # (m, B, 3)
-        S = z.shape[-1]
-        eye = torch.eye(S, **td)
+        m, _, n_s = z.shape
+        eye = torch.eye(n_s, **td)
 
         def evaluate(zz):
             tips, J = ch.tips_and_jacobian(zz)
@@ -249,6 +284,13 @@ class Retargeter:
             J = torch.where(a[..., None], J_c, J)
             cost = torch.where(accept, cost_c, cost)
             lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
+        B = SB // S
+        best = cost.reshape(m, S, B).argmin(1)  # (m, B): per finger and frame, the best start
+        mi, bi = torch.meshgrid(torch.arange(m, device=self.device), torch.arange(B, device=self.device),
+                                indexing="ij")
+        z = z.reshape(m, S, B, -1)[mi, best, bi]  # (m, B, S_dim)
+        r = r.reshape(m, S, B, -1)[mi, best, bi]
+        converged = converged.reshape(m, S, B)[mi, best, bi]
         # back to (B, k): each independent joint belongs to exactly one finger entry
         fi, si = np.nonzero(ch.zvalid)
         out = z0.new_zeros((B, k))
