@@ -11,7 +11,8 @@ Methods:
 * ``ours``: :class:`~unidex_core.retarget.SequenceRetargeter` with the default
   :class:`~unidex_core.retarget.RetargetConfig` (``ours-frame``: the stateless per-frame
   :meth:`Retargeter.solve` on the same batch; ``ours-raw``: the sequence pass with
-  ``smoothing_s=0``, which fits the noisy targets, noise included);
+  ``smoothing_s=0``, which fits the noisy targets, noise included; ``ours-1start``: the sequence pass
+  with ``n_starts=1``, keyframes from the rest pose only, the in-run baseline of the multi-start's cost);
 * ``pybullet``: ``calculateInverseKinematics2`` with the official UniDex settings (1000 iterations,
   residual 1e-3, damping 0.1, warm start from the previous frame, clip afterwards; hands with mimic
   joints use the official loop: 50 outer x 5 inner iterations, slaves overwritten, best kept);
@@ -46,7 +47,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_URDF = REPO.parent / "shared" / "reference" / "unidex-official" / "urdf" / "base"
-METHODS = ("ours", "ours-frame", "ours-raw", "pybullet", "dex")
+METHODS = ("ours", "ours-1start", "ours-frame", "ours-raw", "pybullet", "dex")
 FPS = 30.0
 
 
@@ -161,7 +162,7 @@ def run_ours(spec, prob: Problem, repeats: int, per_frame: bool = False, **confi
     rt.solve(prob.tips[:8], T[:8])  # warm-up: torch kernels, constants (setup, not timed)
     if per_frame:
         res, secs = timed(lambda: rt.solve(prob.tips, T), repeats)
-        note = "Retargeter.solve (stateless, rest-pose start)"
+        note = f"Retargeter.solve (stateless, {rt.config.n_starts} starts)"
     else:
         res, secs = timed(lambda: SequenceRetargeter(rt).process(prob.tips, T), repeats)
         note = "SequenceRetargeter, " + (", ".join(f"{k}={v}" for k, v in config.items()) or "default config")
@@ -450,6 +451,7 @@ def main(argv=None) -> int:
     runners = {
         "ours": lambda s, p, r: run_ours(s, p, r),
         "ours-frame": lambda s, p, r: run_ours(s, p, r, per_frame=True),
+        "ours-1start": lambda s, p, r: run_ours(s, p, r, n_starts=1),
         "ours-raw": lambda s, p, r: run_ours(s, p, r, smoothing_s=0.0),
         "pybullet": run_pybullet,
         "dex": run_dex,
