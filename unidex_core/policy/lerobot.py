@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 import torch
 
@@ -26,6 +26,8 @@ __all__ = ["UniDexRecipeSchedulerConfig", "optimizer_preset", "scheduler_preset"
 REQUIRED_FEATURES = ("observation.state", "observation.faas_mask", "observation.T_world_camera")
 
 try:
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.configs.types import NormalizationMode
     from lerobot.optim.optimizers import AdamWConfig
     from lerobot.optim.schedulers import LRSchedulerConfig
 except ImportError as err:  # pragma: no cover
@@ -111,16 +113,35 @@ class UniDexLeRobotMixin:
         return [p for p in self.parameters() if p.requires_grad]
 
 
+def _identity_normalization() -> dict:
+    return {"VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.IDENTITY,
+            "ACTION": NormalizationMode.IDENTITY}
+
+
+@dataclass
 class UniDexLeRobotConfigMixin:
-    """The LeRobot ``PreTrainedConfig`` methods every UniDex policy type shares (put it first in the bases).
+    """The LeRobot ``PreTrainedConfig`` fields and methods every UniDex policy type shares (put it first in the
+    bases: ``class XLeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, XConfig)``).
 
     The subclass sets ``unidex_config_class`` (the policy's own config dataclass, whose fields it inherits),
-    ``requires_points`` and ``requires_images`` (at least one ``observation.images.<camera>`` video feature).
+    ``requires_points`` and ``requires_images`` (at least one ``observation.images.<camera>`` video feature, and
+    one per name in the config's ``cameras`` when it has that field), and its own ``n_action_steps``.
     """
 
-    unidex_config_class: type
-    requires_points: bool = True
-    requires_images: bool = False
+    unidex_config_class: ClassVar[type]
+    requires_points: ClassVar[bool] = True
+    requires_images: ClassVar[bool] = False
+
+    frame_stride: int = 1
+    """Frames between chunk steps (LeRobot does not know the dataset's fps when it builds windows)."""
+    extra: dict = field(default_factory=dict)
+    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=_identity_normalization)
+    """Identity in LeRobot's processors: a UniDex policy normalises the state and actions with the FAAS
+    normaliser, and its images, itself."""
+
+    def __post_init__(self) -> None:
+        PreTrainedConfig.__post_init__(self)
+        self.unidex_config_class.__post_init__(self)
 
     @property
     def observation_delta_indices(self) -> None:
@@ -152,6 +173,12 @@ class UniDexLeRobotConfigMixin:
                                           (" with --images", self.requires_images)) if need_it]
             raise ValueError(f"{kind} needs the dataset features {missing} (a UniDex dataset from "
                              "`unidex convert`" + " and".join(extra) + " has them)")
+        cameras = tuple(getattr(self, "cameras", None) or ()) if self.requires_images else ()
+        absent = [f"observation.images.{c}" for c in cameras if f"observation.images.{c}" not in feats]
+        if absent:
+            have = sorted(k for k in feats if k.startswith("observation.images."))
+            raise ValueError(f"{kind}: cameras {list(cameras)} need the dataset features {absent}; the dataset has "
+                             f"{have or 'no images: convert with --images'} (set --policy.cameras)")
         if "action" not in (getattr(self, "output_features", None) or {}):
             raise ValueError(f"{kind} needs an 'action' feature")
 

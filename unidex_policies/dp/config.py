@@ -35,24 +35,19 @@ slots, not padding): LeRobot's ``do_mask_loss_for_padding`` masks padding only.
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from unidex_core.policy.config import RecipeConfig
+from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
 __all__ = ["DPConfig", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "BACKBONES", "IMAGENET_MEAN", "IMAGENET_STD",
            "param_counts", "preset_names", "action_dim"]
 
-# Recipes. ``paper``: Diffusion Policy's optimiser as LeRobot's DiffusionConfig presets it (lr 1e-4, betas
-# 0.95/0.999, eps 1e-8, weight decay 1e-6; AdamW here, as the UniDex paper) and its schedule (500 warm-up steps, cosine
-# to 0 over the run); ``posttrain`` is the same (the UniDex paper post-trains DP with it). ``short``: short CPU runs
-# (AdamW 1e-3, warm-up 5 %, cosine to 0.05 x).
-RECIPES: dict[str, dict[str, Any]] = {
-    "paper": dict(lr=1e-4, betas=(0.95, 0.999), eps=1e-8, weight_decay=1e-6, warmup_steps=500,
-                  decay_steps=1.0, decay_lr_ratio=0.0, schedule="cosine"),
-    "short": dict(lr=1e-3, betas=(0.9, 0.95), eps=1e-8, weight_decay=1e-6, warmup_steps=0.05,
-                  decay_steps=1.0, decay_lr_ratio=0.05, schedule="cosine"),
-}
-RECIPES["posttrain"] = dict(RECIPES["paper"])
+# Recipes: Diffusion Policy's, shared with DP3 (unidex_core.policy.diffusion): ``paper`` (= ``posttrain``) is DP's
+# optimiser as LeRobot's DiffusionConfig presets it (AdamW 1e-4, betas 0.95/0.999, weight decay 1e-6, 500 warm-up
+# steps, cosine to 0); ``short`` for short CPU runs.
+RECIPES: dict[str, dict[str, Any]] = DIFFUSION_RECIPES
 
 PRESETS: dict[str, dict[str, Any]] = {
     # the paper's DP: LeRobot's ResNet-18 encoder and U-Net 512/1024/2048 (its defaults), 224 x 224 images (the
@@ -81,10 +76,14 @@ def preset_names() -> list[str]:
 
 
 @dataclass
-class DPConfig:
-    """All DP settings. ``None`` = the preset's value (see the module docstring)."""
+class DPConfig(RecipeConfig):
+    """All DP settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
+    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
-    preset: str = "tiny"
+    policy_name: ClassVar[str] = "dp"
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
+    RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras", "image_size", "down_dims", "sides")
 
     # --- action space
     action_space: str = "native"
@@ -129,46 +128,13 @@ class DPConfig:
     clip_sample: bool = True
     clip_sample_range: float = 1.0
 
-    chunk_size: int | None = None
-
-    # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
-    recipe: str | None = None
-    lr: float | None = None
-    betas: tuple[float, float] | None = None
-    eps: float | None = None
-    weight_decay: float | None = None
-    warmup_steps: float | None = None
-    decay_steps: float | None = None
-    decay_lr_ratio: float | None = None
-    schedule: str | None = None
-    grad_clip_norm: float = 1.0
-
-    # --- data
-    target_fps: float | None = None
-    chunk_frame: str = "camera"
-    mask_loss: bool = True
-
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if self.preset not in PRESETS:
-            raise ValueError(f"dp: unknown preset '{self.preset}'; valid presets: {', '.join(PRESETS)}")
-        self.apply_preset()
-
     def apply_preset(self) -> None:
-        for k, v in PRESETS[self.preset].items():
-            if getattr(self, k, None) is None:
-                setattr(self, k, v)
-        if self.recipe not in RECIPES:
-            raise ValueError(f"dp: unknown recipe '{self.recipe}'; valid recipes: {', '.join(RECIPES)}")
-        for k, v in RECIPES[self.recipe].items():
-            if getattr(self, k) is None:
-                setattr(self, k, v)
-        for k in _TUPLES:
-            if getattr(self, k) is not None:
-                setattr(self, k, tuple(getattr(self, k)))
+        super().apply_preset()
+        self.image_size = tuple(int(d) for d in self.image_size)
+
+    def checks(self) -> list[tuple[bool, str]]:
         levels = len(self.down_dims)
-        checks = [
+        return [
             (self.action_space in ("native", "faas"), f"action_space '{self.action_space}' is not one of: native, faas"),
             (self.vision_backbone in BACKBONES,
              f"vision_backbone '{self.vision_backbone}' is not one of: {', '.join(BACKBONES)}"),
@@ -182,7 +148,6 @@ class DPConfig:
              f"noise_scheduler_type '{self.noise_scheduler_type}' is not one of: DDPM, DDIM"),
             (self.prediction_type in ("epsilon", "sample"),
              f"prediction_type '{self.prediction_type}' is not one of: epsilon, sample"),
-            (self.chunk_frame in ("camera", "official"), f"chunk_frame '{self.chunk_frame}' is not one of: camera, official"),
             (self.n_obs_steps == 1, "n_obs_steps must be 1: the framework's batch holds the current frame only "
                                     "(docs/policies.md, DP)"),
             # LeRobot's DiffusionConfig asks for a multiple of 2^len(down_dims)
@@ -194,31 +159,10 @@ class DPConfig:
             (self.num_inference_steps is None or 1 <= self.num_inference_steps <= self.num_train_timesteps,
              "need 1 <= num_inference_steps <= num_train_timesteps"),
         ]
-        for ok, msg in checks:
-            if not ok:
-                raise ValueError(f"dp: {msg}")
-        self.image_size = tuple(int(d) for d in self.image_size)
 
     @property
     def action_dim(self) -> int:
         return action_dim(self)
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        for k in _TUPLES:
-            d[k] = list(d[k]) if d[k] is not None else None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> DPConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"dp config: unknown fields {unknown}; valid: {sorted(names)}")
-        return cls(**d)
-
-
-_TUPLES = ("cameras", "image_size", "down_dims", "betas", "sides")
 
 
 def action_dim(c: DPConfig) -> int:
@@ -229,18 +173,7 @@ def action_dim(c: DPConfig) -> int:
 
 
 # --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------
-def _linear(i: int, o: int) -> int:
-    return i * o + o
-
-
-def _conv_block(i: int, o: int, k: int) -> int:  # Conv1d + GroupNorm
-    return i * o * k + o + 2 * o
-
-
-def _res_block(i: int, o: int, cond: int, c: DPConfig) -> int:
-    k = c.kernel_size
-    film = _linear(cond, 2 * o if c.use_film_scale_modulation else o)
-    return _conv_block(i, o, k) + film + _conv_block(o, o, k) + (i * o + o if i != o else 0)
+_linear = linear_params
 
 
 def _resnet_backbone(blocks: tuple[int, ...]) -> int:
@@ -264,26 +197,13 @@ def param_counts(c: DPConfig) -> dict[str, int]:
     """Parameters of each part of the model built from ``c`` (one RGB encoder per camera).
 
     RGB encoder (LeRobot's ``DiffusionRgbEncoder``): the ResNet backbone, the spatial softmax's 1x1 conv from 512
-    channels to K keypoints, a Linear ``2K -> 2K``. U-Net (LeRobot's ``DiffusionConditionalUnet1d``): a
-    diffusion-step MLP ``E -> 4E -> E``; per level two FiLM residual blocks (Conv1d + GroupNorm twice, a FiLM
-    Linear from ``E + cond`` to ``2 x`` channels, a 1x1 residual conv where the width changes) and a stride-2 conv
-    (not after the last level); two middle blocks; per upper level two blocks on the skip-concatenated input and a
-    transposed conv; a final conv block and a 1x1 conv to the action width. ``cond`` = state width + 2K per camera.
+    channels to K keypoints, a Linear ``2K -> 2K``. U-Net: :func:`unidex_core.policy.diffusion.unet1d_params`,
+    conditioned on the state and 2K features per camera.
     """
     k = c.spatial_softmax_num_keypoints
     enc = _resnet_backbone(BACKBONES[c.vision_backbone]) + _linear(512, k) + _linear(2 * k, 2 * k)
-    a, e = action_dim(c), c.diffusion_step_embed_dim
-    cond = e + c.n_obs_steps * (a + len(c.cameras) * 2 * k)
-    dims = list(c.down_dims)
-    in_out = [(a, dims[0])] + list(zip(dims[:-1], dims[1:]))
-    unet = _linear(e, 4 * e) + _linear(4 * e, e)
-    for ind, (i, o) in enumerate(in_out):
-        unet += _res_block(i, o, cond, c) + _res_block(o, o, cond, c)
-        if ind < len(in_out) - 1:
-            unet += o * o * 3 + o
-    unet += 2 * _res_block(dims[-1], dims[-1], cond, c)
-    for o, i in reversed(in_out[1:]):
-        unet += _res_block(2 * i, o, cond, c) + _res_block(o, o, cond, c) + o * o * 4 + o
-    unet += _conv_block(dims[0], dims[0], c.kernel_size) + _linear(dims[0], a)
+    a = action_dim(c)
+    unet = unet1d_params(a, c.n_obs_steps * (a + len(c.cameras) * 2 * k), c.down_dims, c.kernel_size,
+                         c.diffusion_step_embed_dim, c.use_film_scale_modulation)
     rgb = len(c.cameras) * enc
     return {"rgb_encoder": rgb, "unet": unet, "total": rgb + unet}

@@ -7,10 +7,9 @@ action space comes from the dataset's ``meta/unidex.json`` when the policy is bu
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from lerobot.configs.policies import PreTrainedConfig
-from lerobot.configs.types import NormalizationMode
 
 from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
 
@@ -23,16 +22,5 @@ __all__ = ["DP3LeRobotConfig"]
 @dataclass
 class DP3LeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, DP3Config):
     unidex_config_class = DP3Config
-    frame_stride: int = 1
-    """Frames between chunk steps (LeRobot does not know the dataset's fps when it builds windows)."""
     n_action_steps: int = 16
     """Actions of a chunk executed by ``select_action`` before the next prediction."""
-    extra: dict = field(default_factory=dict)
-    normalization_mapping: dict[str, NormalizationMode] = field(default_factory=lambda: {
-        "VISUAL": NormalizationMode.IDENTITY, "STATE": NormalizationMode.IDENTITY,
-        "ACTION": NormalizationMode.IDENTITY})
-    """Identity in LeRobot's processors: the policy normalises with the FAAS normaliser itself."""
-
-    def __post_init__(self) -> None:
-        PreTrainedConfig.__post_init__(self)
-        DP3Config.__post_init__(self)

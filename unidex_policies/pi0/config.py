@@ -26,9 +26,10 @@ its ``state_proj``/``action_in_proj``/``action_out_proj`` only load when ``state
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from unidex_core.policy.config import RecipeConfig
 
 from unidex_policies.unidex_vla.config import _gemma_layer, _linear
 
@@ -69,10 +70,14 @@ def preset_names() -> list[str]:
 
 
 @dataclass
-class Pi0Config:
-    """All π0 settings. ``None`` = the preset's value (see the module docstring)."""
+class Pi0Config(RecipeConfig):
+    """All π0 settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
+    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
-    preset: str = "tiny"
+    policy_name: ClassVar[str] = "pi0"  # also names the policy in the shared tokenizer's messages
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
+    RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras",)
 
     # --- SigLIP vision tower (transformers' SiglipVisionModel, no pooling head, as PaliGemma's)
     cameras: tuple[str, ...] = ("ego",)
@@ -127,47 +132,11 @@ class Pi0Config:
     pi0_checkpoint: str | None = None
     """π0 weights as lerobot stores them (``lerobot/pi0_base``: a folder with ``model.safetensors``, or the file)."""
 
-    # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
-    recipe: str | None = None
-    lr: float | None = None
-    betas: tuple[float, float] | None = None
-    eps: float | None = None
-    weight_decay: float | None = None
-    warmup_steps: float | None = None
-    decay_steps: float | None = None
-    decay_lr_ratio: float | None = None
-    schedule: str | None = None
-    grad_clip_norm: float = 1.0
-
-    # --- data
-    target_fps: float | None = None
-    chunk_frame: str = "camera"
     mask_loss: bool = True
     """Mask absent hands and unused slots out of the loss (π0's loss is a plain mean)."""
 
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    policy_name = "pi0"  # class attribute (not a field): names the policy in the shared tokenizer's messages
-
-    def __post_init__(self) -> None:
-        if self.preset not in PRESETS:
-            raise ValueError(f"pi0: unknown preset '{self.preset}'; valid presets: {', '.join(PRESETS)}")
-        self.apply_preset()
-
-    def apply_preset(self) -> None:
-        for k, v in PRESETS[self.preset].items():
-            if getattr(self, k, None) is None:
-                setattr(self, k, v)
-        if self.recipe not in RECIPES:
-            raise ValueError(f"pi0: unknown recipe '{self.recipe}'; valid recipes: {', '.join(RECIPES)}")
-        for k, v in RECIPES[self.recipe].items():
-            if getattr(self, k) is None:
-                setattr(self, k, v)
-        for k in ("betas", "cameras"):
-            if getattr(self, k) is not None:
-                setattr(self, k, tuple(getattr(self, k)))
-        checks = [
-            (self.chunk_frame in ("camera", "official"), f"chunk_frame '{self.chunk_frame}' is not one of: camera, official"),
+    def checks(self) -> list[tuple[bool, str]]:
+        return [
             (self.n_heads % self.n_kv_heads == 0, "n_heads must be a multiple of n_kv_heads"),
             (self.image_size % self.patch_size == 0, f"image_size {self.image_size} must be a multiple of "
                                                      f"patch_size {self.patch_size}"),
@@ -176,9 +145,6 @@ class Pi0Config:
             (self.n_obs_steps == 1, "n_obs_steps must be 1 (the framework's batch holds the current frame only)"),
             (self.num_inference_steps >= 1, "num_inference_steps must be >= 1"),
         ]
-        for ok, msg in checks:
-            if not ok:
-                raise ValueError(f"pi0: {msg}")
 
     @property
     def num_image_tokens(self) -> int:
@@ -188,20 +154,6 @@ class Pi0Config:
     @property
     def prefix_len(self) -> int:
         return len(self.cameras) * self.num_image_tokens + self.max_text_tokens
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        for k in ("betas", "cameras"):
-            d[k] = list(d[k]) if d[k] is not None else None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Pi0Config:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"pi0 config: unknown fields {unknown}; valid: {sorted(names)}")
-        return cls(**d)
 
 
 # --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------

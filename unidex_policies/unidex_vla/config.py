@@ -20,9 +20,10 @@ works). The official dimensions (``paper``) are those of ../shared/docs/research
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from unidex_core.policy.config import RecipeConfig
 
 __all__ = ["UniDexVLAConfig", "PRESETS", "PC_VARIANTS", "RECIPES", "param_counts", "preset_names"]
 
@@ -85,10 +86,14 @@ def preset_names() -> list[str]:
 
 
 @dataclass
-class UniDexVLAConfig:
-    """All UniDex-VLA settings. ``None`` = the preset's value (see the module docstring)."""
+class UniDexVLAConfig(RecipeConfig):
+    """All UniDex-VLA settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and
+    data fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
-    preset: str = "tiny"
+    policy_name: ClassVar[str] = "unidex-vla"
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
+    RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_patch_widths",)
 
     # --- Uni3D point encoder
     pc_variant: str | None = None
@@ -148,56 +153,17 @@ class UniDexVLAConfig:
     paligemma_path: str | None = None
     """A folder with PaliGemma's Hugging Face safetensors (``model*.safetensors``) and its tokenizer."""
 
-    # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
-    recipe: str | None = None
-    lr: float | None = None
-    betas: tuple[float, float] | None = None
-    eps: float | None = None
-    weight_decay: float | None = None
-    warmup_steps: float | None = None
-    """Steps, or a fraction of the run when < 1."""
-    decay_steps: float | None = None
-    """Steps, or a fraction of the run when <= 1.0 and given as a float."""
-    decay_lr_ratio: float | None = None
-    schedule: str | None = None
-    grad_clip_norm: float = 1.0
-
-    # --- data
-    target_fps: float | None = None
-    """Frame rate of the windows (each dataset's stride = its fps / target_fps); ``None`` = the data's own."""
-    chunk_frame: str = "camera"
-    """``camera``: the chunk's wrists relative to the current wrist, all in the current camera frame
-    (SPEC §2). ``official``: each future wrist taken in its own frame's camera (the official code)."""
-    mask_loss: bool = True
-    """Mask absent hands and unused slots out of the loss (the official loss masks nothing)."""
-
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if self.preset not in PRESETS:
-            raise ValueError(f"unidex-vla: unknown preset '{self.preset}'; valid presets: {', '.join(PRESETS)}")
-        self.apply_preset()
-
-    def apply_preset(self) -> None:
+    def preset_values(self) -> dict[str, Any]:
         values = dict(PRESETS[self.preset])
         variant = self.pc_variant or values.get("pc_variant")
         if variant in PC_VARIANTS:
             values.update(PC_VARIANTS[variant])
         elif variant not in (None, "custom"):
             raise ValueError(f"unidex-vla: unknown pc_variant '{variant}'; valid: {', '.join(PC_VARIANTS)}, custom")
-        for k, v in values.items():
-            if getattr(self, k, None) is None:
-                setattr(self, k, v)
-        recipe = self.recipe
-        if recipe not in RECIPES:
-            raise ValueError(f"unidex-vla: unknown recipe '{recipe}'; valid recipes: {', '.join(RECIPES)}")
-        for k, v in RECIPES[recipe].items():
-            if getattr(self, k) is None:
-                setattr(self, k, v)
-        if self.chunk_frame not in ("camera", "official"):
-            raise ValueError(f"unidex-vla: chunk_frame '{self.chunk_frame}' is not one of: camera, official")
-        if self.n_heads % self.n_kv_heads:
-            raise ValueError("unidex-vla: n_heads must be a multiple of n_kv_heads")
+        return values
+
+    def checks(self) -> list[tuple[bool, str]]:
+        return [(self.n_heads % self.n_kv_heads == 0, "n_heads must be a multiple of n_kv_heads")]
 
     @property
     def num_point_tokens(self) -> int:
@@ -207,24 +173,6 @@ class UniDexVLAConfig:
     @property
     def prefix_len(self) -> int:
         return self.num_point_tokens + self.max_text_tokens
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        for k in ("betas", "pc_patch_widths"):
-            d[k] = list(d[k]) if d[k] is not None else None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> UniDexVLAConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"unidex-vla config: unknown fields {unknown}; valid: {sorted(names)}")
-        d = dict(d)
-        for k in ("betas", "pc_patch_widths"):
-            if d.get(k) is not None:
-                d[k] = tuple(d[k])
-        return cls(**d)
 
 
 # --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------

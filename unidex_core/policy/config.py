@@ -1,0 +1,118 @@
+"""What every UniDex policy config shares (pure Python: ``unidex list-policies`` imports it without torch).
+
+A policy's config is a dataclass subclassing :class:`RecipeConfig`. The subclass names its presets and recipes
+(class attributes ``PRESETS`` and ``RECIPES``: name -> field values), lists the tuple-valued fields it adds
+(``TUPLE_FIELDS``) and its own consistency checks (:meth:`RecipeConfig.checks`). This base owns:
+
+- ``preset``: fields left ``None`` take the preset's value; a value given explicitly always wins;
+- the training recipe (``recipe`` names one of ``RECIPES``; explicit ``lr`` etc. override it);
+- the data fields every trainer reads (``chunk_size``, ``target_fps``, ``chunk_frame``, ``mask_loss``);
+- validation with errors that name the policy and the valid choices, and ``to_dict``/``from_dict`` (JSON-safe).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+__all__ = ["RecipeConfig", "CHUNK_FRAMES", "RECIPE_FIELDS"]
+
+CHUNK_FRAMES = ("camera", "official")
+RECIPE_FIELDS = ("lr", "betas", "eps", "weight_decay", "warmup_steps", "decay_steps", "decay_lr_ratio", "schedule")
+"""The fields a recipe sets (``unidex train`` builds AdamW and the schedule from them)."""
+
+
+@dataclass
+class RecipeConfig:
+    """Preset, recipe and data fields of a policy config (module docstring)."""
+
+    policy_name: ClassVar[str] = "policy"
+    """Names the policy in error messages."""
+    PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
+    RECIPES: ClassVar[dict[str, dict[str, Any]]] = {}
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ()
+    """Fields stored as tuples (JSON gives lists; ``to_dict`` writes lists)."""
+
+    preset: str = "tiny"
+
+    chunk_size: int | None = None
+    """Actions per chunk (the horizon ``H``)."""
+
+    # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
+    recipe: str | None = None
+    lr: float | None = None
+    betas: tuple[float, float] | None = None
+    eps: float | None = None
+    weight_decay: float | None = None
+    warmup_steps: float | None = None
+    """Steps, or a fraction of the run when < 1."""
+    decay_steps: float | None = None
+    """Steps, or a fraction of the run when <= 1.0 and given as a float."""
+    decay_lr_ratio: float | None = None
+    schedule: str | None = None
+    grad_clip_norm: float = 1.0
+
+    # --- data
+    target_fps: float | None = None
+    """Frame rate of the windows (each dataset's stride = its fps / target_fps); ``None`` = the data's own."""
+    chunk_frame: str = "camera"
+    """``camera``: the chunk's wrists relative to the current wrist, all in the current camera frame
+    (SPEC §2). ``official``: each future wrist taken in its own frame's camera (the official code)."""
+    mask_loss: bool = True
+    """Mask absent hands and unused slots out of the loss (the official losses mask nothing)."""
+
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.preset not in self.PRESETS:
+            raise ValueError(f"{self.policy_name}: unknown preset '{self.preset}'; valid presets: "
+                             f"{', '.join(self.PRESETS)}")
+        self.apply_preset()
+
+    def preset_values(self) -> dict[str, Any]:
+        """The field values ``preset`` stands for (a subclass may add derived ones)."""
+        return dict(self.PRESETS[self.preset])
+
+    def apply_preset(self) -> None:
+        """Fill the fields left ``None`` from the preset, then from the recipe; normalise tuples; validate."""
+        for k, v in self.preset_values().items():
+            if getattr(self, k, None) is None:
+                setattr(self, k, v)
+        if self.recipe not in self.RECIPES:
+            raise ValueError(f"{self.policy_name}: unknown recipe '{self.recipe}'; valid recipes: "
+                             f"{', '.join(self.RECIPES)}")
+        for k, v in self.RECIPES[self.recipe].items():
+            if getattr(self, k) is None:
+                setattr(self, k, v)
+        for k in ("betas", *self.TUPLE_FIELDS):
+            if getattr(self, k) is not None:
+                setattr(self, k, tuple(getattr(self, k)))
+        checks = [(self.chunk_frame in CHUNK_FRAMES,
+                   f"chunk_frame '{self.chunk_frame}' is not one of: {', '.join(CHUNK_FRAMES)}"), *self.checks()]
+        for ok, msg in checks:
+            if not ok:
+                raise ValueError(f"{self.policy_name}: {msg}")
+
+    def checks(self) -> list[tuple[bool, str]]:
+        """``(ok, message)`` consistency checks of the subclass's own fields (run after the preset is applied)."""
+        return []
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        for k in ("betas", *self.TUPLE_FIELDS):
+            if k in d:
+                d[k] = list(d[k]) if d[k] is not None else None
+        return d
+
+    @classmethod
+    def own_field_names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]):
+        names = set(cls.own_field_names())
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"{cls.policy_name} config: unknown fields {unknown}; valid: {sorted(names)}")
+        return cls(**d)
