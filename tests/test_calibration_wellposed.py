@@ -5,7 +5,9 @@ known offset (smooth joint motion over 10-90 % of every range, 2 mm Gaussian noi
   default sits at pitch pi/2), the fit recovers it within 5 mm / 3 deg from 2 cm / 10 deg away, through
   ``unidex retarget --calibrate`` end to end for Inspire;
 * started at the true offset (each hand's own default, three of them at pitch +-pi/2), it stays within
-  2 mm / 1.5 deg; the hands where it does not are marked with the measured drift (see docs/retargeting.md);
+  1.5 deg on every hand and within 2 mm where the fingertips pin it; the hands where it does not are marked
+  with the measured drift and its cause (see DRIFTS and docs/retargeting.md); on every hand the drift lies
+  inside the reported posterior's 99 % ellipsoid;
 * the prior lets a fit move 5 cm / 30 deg where the data demand it and biases a well-determined fit by
   less than 1 mm / 0.5 deg; the reported 1-sigma shows an undetermined direction as such.
 """
@@ -21,15 +23,19 @@ from unidex_core.geometry import rotation_angle, rpy_from_rotation
 from unidex_core.specs import Offset
 
 HANDS = ["ability", "allegro", "inspire", "leap", "oymotion", "shadow", "wuji", "xhand"]
-# measured drift from the true offset (right side, 60 frames, 2 mm noise), docs/retargeting.md
+# measured translation drift from the true offset (right side, 60 frames, 2 mm noise, seed 0; seeds 1-2 in
+# docs/retargeting.md). Not local minima (16 IK starts = a start at the true joints) nor joint limits: the fingertips
+# left unfitted at the truth sit at the straight-finger singularity (max reach), where noise pushing a target out of
+# reach costs and noise pushing it in is absorbed by the joints, so the fit moves the base toward the fingers (+x);
+# the drift grows with more frames (Xhand 2.8 -> 4.6 mm at 240 frames): a bias of the fingertip-only model.
 DRIFTS = {
-    "leap": "drifts ~10 mm / 4 deg: four-joint fingers absorb the offset, noise fitting near joint limits moves it",
-    "shadow": "drifts ~6 mm along x on some seeds (reported undetermined: sigma ~7 mm)",
-    "xhand": "drifts ~4.5 mm along x",
-    "allegro": "drifts ~2.7 mm (reported undetermined in z/roll/pitch)",
-    "wuji": "drifts ~2 deg (reported undetermined in x/y/rotation)",
+    "leap": "drifts 3.6 mm (2.6-3.6 over seeds 0-2), toward the fingers: straight-finger reach boundary",
+    "xhand": "drifts 2.8 mm (2.3-2.8 over seeds 0-2), toward the fingers: reach boundary",
+    "allegro": "drifts 2.7 mm (2.7-4.0 over seeds 0-2; reported undetermined in y z roll pitch yaw)",
+    "wuji": "drifts 2.5 mm (0.1-2.5 over seeds 0-2; reported undetermined in every axis)",
 }
-
+CHI2_6_99 = 16.81
+"""The 99 % quantile of chi-square with 6 degrees of freedom."""
 
 @pytest.fixture(scope="module")
 def _installed():
@@ -103,18 +109,51 @@ def setup(registry, hand, side="right"):
 
 def _cases():
     for h in HANDS:
-        marks = [pytest.mark.xfail(reason=DRIFTS[h], strict=False)] if h in DRIFTS else []
+        marks = [pytest.mark.xfail(reason=DRIFTS[h], strict=True)] if h in DRIFTS else []
         yield pytest.param(h, marks=marks, id=h)
 
 
-@pytest.mark.parametrize("hand", list(_cases()))
-def test_started_at_the_truth_it_stays(registry, hand):
+@pytest.fixture(scope="module")
+def from_truth(_installed):
+    """hand -> (the fit started at the true offset, the true offset)."""
+    from unidex_core import registry as reg_mod
     from unidex_core.retarget import calibrate_offset
 
-    _, true, rt, x, T = setup(registry, hand)
-    res = calibrate_offset(rt, x, T, initial=true)
+    prev = reg_mod.set_registry(_installed)
+    try:
+        out = {}
+        for h in HANDS:
+            _, true, rt, x, T = setup(_installed, h)
+            out[h] = (calibrate_offset(rt, x, T, initial=true), true)
+        return out
+    finally:
+        reg_mod.set_registry(prev)
+
+
+@pytest.mark.parametrize("hand", list(_cases()))
+def test_started_at_the_truth_it_stays(from_truth, hand):
+    res, true = from_truth[hand]
     mm, deg = errors(res.T, true)
-    assert mm < 2.0 and deg < 1.5, (hand, mm, deg, res.summary()["uncertainty"])
+    assert mm < 2.0, (hand, mm, deg, res.summary()["uncertainty"])
+
+
+@pytest.mark.parametrize("hand", HANDS)
+def test_started_at_the_truth_the_rotation_stays_within_1_5_deg(from_truth, hand):
+    res, true = from_truth[hand]
+    assert errors(res.T, true)[1] < 1.5, hand
+
+
+@pytest.mark.parametrize("hand", HANDS)
+def test_the_reported_uncertainty_covers_the_drift(from_truth, hand):
+    """The error from the truth, in the fit's tangent space (``t``, ``log(R_fit^T R_true)``), against the
+    posterior covariance: inside its 99 % ellipsoid, so a drift shows as uncertainty, not as a confident number."""
+    from unidex_core.retarget.calibrate import so3_log
+
+    res, true = from_truth[hand]
+    Tt = true.matrix()
+    e = np.r_[Tt[:3, 3] - res.T[:3, 3], so3_log(res.T[:3, :3].T @ Tt[:3, :3])]
+    d2 = float(e @ np.linalg.solve(res.covariance, e))
+    assert d2 < CHI2_6_99, (hand, d2, errors(res.T, true))
 
 
 @pytest.mark.parametrize("hand", ["ability", "oymotion"])
