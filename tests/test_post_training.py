@@ -25,10 +25,11 @@
    5 fps stride, 3 for every dataset).
 5. ``unidex eval --json --dataset HELD_OUT``: finite fingertip errors per hand and side on the held-out demos.
 
-Reference for the learning check: the same command run for 1 step; the 40-step run must have a lower mean loss
-over its last 10 steps than over its first 10 and a lower fingertip error on the held-out demos than the
-1-step run. At this size (a few dozen steps on 87 frames) only the gross improvement is reliable, so no ratio is
-asserted (tests/test_policy_acceptance.py asserts the 2x / 10x factors on a 300-step run).
+Reference for the learning check: the same command run for 1 step. The 40-step run must at least halve the mean
+loss (last 10 logged steps against the first 10) and at least halve the 1-step run's fingertip error on the
+held-out demos. Measured with seeds 0, 1, 2 (CPU): loss 0.152 -> 0.011, 0.100 -> 0.020, 0.143 -> 0.022; held-out
+fingertip error 60.7 / 69.1 / 58.9 mm after 40 steps against 493 / 658 / 796 mm after 1 step; factor 2 leaves a
+wide margin. The absolute error is not asserted (40 steps of a tiny model).
 """
 
 from __future__ import annotations
@@ -47,8 +48,6 @@ pytest.importorskip("torch")
 pytest.importorskip("lerobot")
 pytest.importorskip("zarr")
 pytest.importorskip("unidex_sources.unidex_cap", reason="the unidex-sources-unidex-cap plugin is not importable")
-
-pytestmark = pytest.mark.integration
 
 HAND = "inspire"
 POINTS = 512
@@ -71,6 +70,41 @@ def _meta(root: Path) -> dict:
 
 def _info(root: Path) -> dict:
     return json.loads((root / "meta" / "info.json").read_text())
+
+
+def test_scene_teleop_zarr_reads_back_as_the_scene(tmp_path):
+    """``write_teleop_zarr(scene=True)`` in the official layout: the importer's reader gives back the scene's wrist,
+    joints and camera-frame cloud (the reference: :func:`scene_data.scene_episode` of the same seed)."""
+    from convert_support import installed_registry
+
+    from unidex_core.errors import InputError
+    from unidex_core.geometry import invert_transform, transform_points
+    from unidex_core.robot.official_zarr import read_official_zarr
+    from unidex_core.testing.robot_data import write_teleop_zarr
+    from unidex_core.testing.scene_data import scene_episode
+
+    reg = installed_registry()
+    if HAND not in reg.hands.names():
+        pytest.skip(f"needs the installed hand '{HAND}'")
+    spec = reg.hands.get(HAND)
+    fx = write_teleop_zarr(tmp_path / "s.zarr", spec, episodes=1, frames=5, points=128, image=24, seed=3, scene=True)
+    n_j = len(fx.joint_names)
+    shapes = {k: (v.shape, v.dtype) for k, v in fx.arrays.items()}
+    assert shapes["camera0_pointcloud"] == ((5, 128, 6), np.float32) and shapes["camera0_rgb"] == ((5, 24, 24, 3),
+                                                                                                  np.uint8)
+    assert shapes["gripper0_gripper_pose"][0] == (5, n_j) and shapes["robot0_eef_pos"][0] == (5, 3)
+    assert shapes["robot0_eef_rot_axis_angle"][0] == (5, 3) and shapes["camera0_intrinsic"][0] == (5, 3, 3)
+    ref, truth = scene_episode(spec, frames=5, points=128, seed=3, moving_camera=False)
+    (ep,) = list(read_official_zarr(fx.path, spec, "right").episodes())
+    np.testing.assert_allclose(ep.T_base_wrist, truth.T_world_wrist, atol=1e-6)
+    np.testing.assert_allclose(ep.q, np.tile(truth.q, (5, 1)), atol=1e-9)
+    cloud = ep.frames(ep.cloud, 0, 5)
+    cam = transform_points(invert_transform(fx.T_base_camera), cloud[..., :3])
+    np.testing.assert_allclose(cam, ref["observation.pointcloud"][..., :3], atol=1e-5)  # float32 storage
+    np.testing.assert_allclose(cloud[..., 3:], ref["observation.pointcloud"][..., 3:], atol=1e-6)
+    np.testing.assert_allclose(fx.T_base_camera, truth.T_world_camera[0], atol=1e-12)
+    with pytest.raises(InputError, match="right hand"):
+        write_teleop_zarr(tmp_path / "l.zarr", spec, side="left", episodes=1, frames=3, scene=True)
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +150,7 @@ def data(tmp_path_factory) -> dict[str, Path]:
     return out
 
 
+@pytest.mark.integration
 def test_the_datasets_agree_in_hand_points_rate_and_frames(data):
     info = {k: _info(v) for k, v in data.items()}
     meta = {k: _meta(v) for k, v in data.items()}
@@ -131,6 +166,7 @@ def test_the_datasets_agree_in_hand_points_rate_and_frames(data):
     assert [info[k]["total_episodes"] for k in ("robot", "held_out", "augmented", "human")] == [4, 2, 4 * COPIES, H]
 
 
+@pytest.mark.integration
 def test_cotrain_human_robot_augmented_then_eval_on_held_out_robot_demos(data, tmp_path):
     from unidex_core.exchange import load_dataset
 
@@ -163,7 +199,7 @@ def test_cotrain_human_robot_augmented_then_eval_on_held_out_robot_demos(data, t
     rows = [json.loads(line) for line in (runs[STEPS] / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in rows] == list(range(1, STEPS + 1))
     first, last = (float(np.mean([r["loss"] for r in part])) for part in (rows[:10], rows[-10:]))
-    assert last < first, (first, last)
+    assert last <= 0.5 * first, (first, last)
     err = {}
     for steps, path in runs.items():
         res = json.loads(_unidex("eval", "--run", path, "--dataset", data["held_out"], "--json"))
@@ -173,4 +209,4 @@ def test_cotrain_human_robot_augmented_then_eval_on_held_out_robot_demos(data, t
         assert all(math.isfinite(v) for v in (res["fingertip_error_mm"], res["fingertip_error_mm_by_hand"][HAND],
                                               res["fingertip_error_mm_by_side"]["right"], res["action_mse"]))
         err[steps] = res["fingertip_error_mm"]
-    assert err[STEPS] < err[1], err
+    assert err[STEPS] <= 0.5 * err[1], err
