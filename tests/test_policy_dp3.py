@@ -16,7 +16,8 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("diffusers")
 pytest.importorskip("lerobot")
 
-from policy_support import write_policy_dataset  # noqa: E402
+from policy_support import (  # noqa: E402
+    hands_normalizer, installed_registry, lerobot_train, load_lerobot_policy, use_registry, write_policy_dataset)
 
 BIN = Path(sys.executable).parent
 HAND = "inspire"  # mimic joints: 12 URDF joints, 6 degrees of freedom per side
@@ -24,27 +25,17 @@ HAND = "inspire"  # mimic joints: 12 URDF joints, 6 degrees of freedom per side
 
 @pytest.fixture(scope="module")
 def reg():
-    from unidex_core.registry import build_registry
-
-    r = build_registry(discover=True)
-    if HAND not in r.hands.names() or "dp3" not in r.policies.names():
-        pytest.skip(f"needs the installed hand '{HAND}' and policy 'dp3'")
-    return r
+    return installed_registry("dp3", HAND)
 
 
 @pytest.fixture
 def use_reg(reg):
-    from unidex_core import registry
-
-    registry.set_registry(reg)
-    return reg
+    return use_registry(reg)
 
 
 @pytest.fixture(scope="module")
 def norm(reg):
-    from unidex_core import faas
-
-    return faas.Normalizer.from_hands([reg.hands.get(n) for n in reg.hands.names()])
+    return hands_normalizer(reg)
 
 
 @pytest.fixture(scope="module")
@@ -292,29 +283,9 @@ def test_unidex_train_and_eval(use_reg, ds, tmp_path):
 @pytest.mark.integration
 @pytest.mark.lerobot
 def test_lerobot_train(ds, tmp_path, reg):
-    if not (BIN / "lerobot-train").is_file():
-        pytest.skip("lerobot-train is not installed in this environment")
-    import os
-
-    env = {k: v for k, v in os.environ.items() if k != "UNIDEX_LOAD_PLUGINS"}
-    env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", HF_HUB_OFFLINE="1", WANDB_MODE="disabled", MPLBACKEND="Agg")
-    out = tmp_path / "OUT"
-    cwd = tmp_path / "cwd"
-    cwd.mkdir()
-    cmd = [BIN / "lerobot-train", "--policy.type=unidex_dp3", "--policy.preset=tiny", "--dataset.repo_id=local/x",
-           f"--dataset.root={ds}", "--steps=2", "--batch_size=2", "--policy.device=cpu", "--policy.push_to_hub=false",
-           f"--output_dir={out}", "--save_freq=2", "--num_workers=0", "--wandb.enable=false"]
-    res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, env=env, timeout=300, cwd=cwd)
-    assert res.returncode == 0, f"{res.stdout[-3000:]}\n{res.stderr[-6000:]}"
-    pretrained = out / "checkpoints" / "last" / "pretrained_model"
+    pretrained = lerobot_train("unidex_dp3", ds, tmp_path)
     saved = json.loads((pretrained / "config.json").read_text())
     assert saved["type"] == "unidex_dp3" and saved["hand"] == HAND and saved["native_dim"] == 15
 
-    from lerobot.policies.factory import get_policy_class
-
-    import unidex_policies.dp3.configuration_unidex_dp3  # noqa: F401
-    from unidex_core import registry
-
-    registry.set_registry(reg)
-    policy = get_policy_class("unidex_dp3").from_pretrained(str(pretrained))
+    policy = load_lerobot_policy("unidex_dp3", pretrained, reg)
     assert policy.config.hand == HAND and tuple(policy.config.sides) == ("right",)

@@ -16,7 +16,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-__all__ = ["RecipeConfig", "CHUNK_FRAMES", "RECIPE_FIELDS"]
+__all__ = ["RecipeConfig", "NativeActionConfig", "CHUNK_FRAMES", "RECIPE_FIELDS", "REFERENCE_NATIVE_DIM",
+           "policy_presets"]
 
 CHUNK_FRAMES = ("camera", "official")
 RECIPE_FIELDS = ("lr", "betas", "eps", "weight_decay", "warmup_steps", "decay_steps", "decay_lr_ratio", "schedule")
@@ -116,3 +117,57 @@ class RecipeConfig:
         if unknown:
             raise ValueError(f"{cls.policy_name} config: unknown fields {unknown}; valid: {sorted(names)}")
         return cls(**d)
+
+
+def policy_presets(config_class: type[RecipeConfig], param_counts, descriptions: dict[str, str],
+                   note: str = "") -> tuple:
+    """The :class:`~unidex_core.specs.PolicyPreset` list of a policy's spec: one per ``config_class.PRESETS``
+    entry, with its parameter count (``param_counts(config)["total"]``, pure arithmetic), its recipe and
+    ``descriptions[name] + note``."""
+    from unidex_core.specs import PolicyPreset
+
+    out = []
+    for name in config_class.PRESETS:
+        cfg = config_class(preset=name)
+        out.append(PolicyPreset(name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
+                                description=descriptions.get(name, "") + note))
+    return tuple(out)
+
+
+REFERENCE_NATIVE_DIM = 30
+"""Native action width the listed parameter counts of native-action policies assume before a dataset fixes it: a
+two-sided hand with six independent joints per side (Inspire, the demo dataset): 2 x (9 + 6). The counts of a run
+are in its config."""
+
+ACTION_SPACES = ("native", "faas")
+
+
+@dataclass
+class NativeActionConfig(RecipeConfig):
+    """A policy that models the hand's own joints (DP, DP3): the action-space fields on top of the recipe.
+
+    ``native`` (the default; the paper's DP and DP3 output the robot's own joint vector) models, per side the
+    dataset holds, the 9-D relative wrist and the hand's independent joints (:mod:`unidex_core.policy.native`);
+    ``faas`` models the 82-D FAAS chunk. ``hand``/``sides`` name the dataset's hand; ``unidex train`` and
+    ``lerobot-train`` fill them from the dataset's metadata (``meta/unidex.json``).
+    """
+
+    action_space: str = "native"
+    """``native``: per side the 9-D relative wrist + the hand's independent joints; ``faas``: the 82-D chunk."""
+    hand: str | None = None
+    """The dataset's hand (native action space); filled from the dataset by ``unidex train``/``lerobot-train``."""
+    sides: tuple[str, ...] | None = None
+    """The sides the dataset holds (native); default: from the dataset, else all the hand's sides."""
+    native_dim: int | None = None
+    """Width of the native action vector (set with ``hand``/``sides``)."""
+
+    @property
+    def action_dim(self) -> int:
+        """Width of the modelled action vector (82 for FAAS; the native width, or the reference before a dataset)."""
+        if self.action_space == "faas":
+            return 82
+        return int(self.native_dim or REFERENCE_NATIVE_DIM)
+
+    def checks(self) -> list[tuple[bool, str]]:
+        return [(self.action_space in ACTION_SPACES,
+                 f"action_space '{self.action_space}' is not one of: {', '.join(ACTION_SPACES)}")]

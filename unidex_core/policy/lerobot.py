@@ -88,6 +88,29 @@ class UniDexLeRobotMixin:
     inner: Any
     chunk: ChunkSpec
 
+    def init_unidex(self, config, family, dataset_meta=None) -> None:
+        """Build the UniDex policy of a LeRobot config (call after ``PreTrainedPolicy.__init__``).
+
+        A family with ``configure_for_data`` (a native-action policy needs the dataset's hand) reads the dataset's
+        ``meta/unidex.json`` through LeRobot's ``dataset_meta`` (``lerobot-train``) or keeps what the config already
+        holds (``from_pretrained``); fields the build fills (the native sides and width) go back into the config, so
+        they are saved in ``config.json``.
+        """
+        from unidex_core.policy.native import lerobot_dataset_unidex_meta
+        from unidex_core.policy.train import make_normalizer
+
+        config.validate_features()
+        configure = getattr(family, "configure_for_data", None)
+        if configure is not None:
+            configure(config, [lerobot_dataset_unidex_meta(dataset_meta)] if dataset_meta is not None else [])
+        own = config.to_unidex()
+        self.inner = family.build(own, make_normalizer())
+        for f in dataclasses.fields(own):
+            if getattr(config, f.name) != getattr(own, f.name):
+                setattr(config, f.name, getattr(own, f.name))
+        self.chunk = chunk_spec(config)
+        self.reset()
+
     def forward(self, batch: dict[str, Any]) -> tuple[torch.Tensor, dict]:
         prepared = prepare_batch(batch, self.inner.normalizer, self.chunk)
         loss = self.inner.loss(prepared)

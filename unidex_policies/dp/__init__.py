@@ -6,9 +6,10 @@ from :mod:`.config`.
 """
 
 from unidex_core import hookimpl
-from unidex_core.specs import PolicyPreset, PolicySpec
+from unidex_core.policy.config import policy_presets
+from unidex_core.specs import PolicySpec
 
-from unidex_policies.dp.config import PRESETS, REFERENCE_NATIVE_DIM, DPConfig, param_counts
+from unidex_policies.dp.config import REFERENCE_NATIVE_DIM, DPConfig, param_counts
 
 _DESCRIPTIONS = {
     "tiny": "tests and the CPU: ResNet-18 on 96x96 images, U-Net 64/128, sample prediction, recipe short",
@@ -18,13 +19,8 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = []
-    for name in PRESETS:
-        cfg = DPConfig(preset=name)
-        presets.append(PolicyPreset(
-            name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
-            description=_DESCRIPTIONS.get(name, "") + f" (count for a {REFERENCE_NATIVE_DIM}-D native action, "
-                                                      "one camera)"))
+    presets = policy_presets(DPConfig, param_counts, _DESCRIPTIONS,
+                             f" (count for a {REFERENCE_NATIVE_DIM}-D native action, one camera)")
     return PolicySpec(
         name="dp",
         display_name="DP",
@@ -32,7 +28,7 @@ def policy_spec() -> PolicySpec:
                     "conditional 1D U-Net, DDPM (the hand's native joints and wrist; FAAS as an option)",
         inputs=("image", "state"),
         action_space="native",
-        presets=tuple(presets),
+        presets=presets,
         lerobot_type="unidex_dp",
         factory="unidex_policies.dp.policy:FAMILY",
     )

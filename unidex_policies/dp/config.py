@@ -38,11 +38,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import RecipeConfig
+from unidex_core.policy.config import REFERENCE_NATIVE_DIM, NativeActionConfig
 from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
 __all__ = ["DPConfig", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "BACKBONES", "IMAGENET_MEAN", "IMAGENET_STD",
-           "param_counts", "preset_names", "action_dim"]
+           "param_counts", "preset_names"]
 
 # Recipes: Diffusion Policy's, shared with DP3 (unidex_core.policy.diffusion): ``paper`` (= ``posttrain``) is DP's
 # optimiser as LeRobot's DiffusionConfig presets it (AdamW 1e-4, betas 0.95/0.999, weight decay 1e-6, 500 warm-up
@@ -60,9 +60,6 @@ PRESETS: dict[str, dict[str, Any]] = {
                  prediction_type="sample", recipe="short"),
 }
 
-REFERENCE_NATIVE_DIM = 30
-"""Native action width the listed parameter counts assume before a dataset fixes it: a two-sided hand with six
-independent joints per side (Inspire, the demo dataset): 2 x (9 + 6). The counts of a run are in its config."""
 
 BACKBONES: dict[str, tuple[int, ...]] = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}
 """torchvision's basic-block ResNets (blocks per stage); their 512-channel feature map feeds the spatial softmax."""
@@ -76,7 +73,7 @@ def preset_names() -> list[str]:
 
 
 @dataclass
-class DPConfig(RecipeConfig):
+class DPConfig(NativeActionConfig):
     """All DP settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
     fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
@@ -84,16 +81,6 @@ class DPConfig(RecipeConfig):
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras", "image_size", "down_dims", "sides")
-
-    # --- action space
-    action_space: str = "native"
-    """``native``: per side the 9-D relative wrist + the hand's independent joints; ``faas``: the 82-D chunk."""
-    hand: str | None = None
-    """The dataset's hand (native action space); filled from the dataset by ``unidex train``/``lerobot-train``."""
-    sides: tuple[str, ...] | None = None
-    """The sides the dataset holds (native); default: from the dataset, else all the hand's sides."""
-    native_dim: int | None = None
-    """Width of the native action vector (set with ``hand``/``sides``)."""
 
     # --- vision (LeRobot's DiffusionRgbEncoder, one per camera)
     cameras: tuple[str, ...] = ("ego",)
@@ -134,8 +121,7 @@ class DPConfig(RecipeConfig):
 
     def checks(self) -> list[tuple[bool, str]]:
         levels = len(self.down_dims)
-        return [
-            (self.action_space in ("native", "faas"), f"action_space '{self.action_space}' is not one of: native, faas"),
+        return [*super().checks(),
             (self.vision_backbone in BACKBONES,
              f"vision_backbone '{self.vision_backbone}' is not one of: {', '.join(BACKBONES)}"),
             (self.image_normalization in ("imagenet", "none"),
@@ -160,16 +146,6 @@ class DPConfig(RecipeConfig):
              "need 1 <= num_inference_steps <= num_train_timesteps"),
         ]
 
-    @property
-    def action_dim(self) -> int:
-        return action_dim(self)
-
-
-def action_dim(c: DPConfig) -> int:
-    """Width of the modelled action vector (82 for FAAS; the native width, or the reference before a dataset)."""
-    if c.action_space == "faas":
-        return 82
-    return int(c.native_dim or REFERENCE_NATIVE_DIM)
 
 
 # --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------
@@ -202,7 +178,7 @@ def param_counts(c: DPConfig) -> dict[str, int]:
     """
     k = c.spatial_softmax_num_keypoints
     enc = _resnet_backbone(BACKBONES[c.vision_backbone]) + _linear(512, k) + _linear(2 * k, 2 * k)
-    a = action_dim(c)
+    a = c.action_dim
     unet = unet1d_params(a, c.n_obs_steps * (a + len(c.cameras) * 2 * k), c.down_dims, c.kernel_size,
                          c.diffusion_step_embed_dim, c.use_film_scale_modulation)
     rgb = len(c.cameras) * enc

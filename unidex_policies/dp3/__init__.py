@@ -4,9 +4,10 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 """
 
 from unidex_core import hookimpl
-from unidex_core.specs import PolicyPreset, PolicySpec
+from unidex_core.policy.config import policy_presets
+from unidex_core.specs import PolicySpec
 
-from unidex_policies.dp3.config import PRESETS, REFERENCE_NATIVE_DIM, DP3Config, param_counts
+from unidex_policies.dp3.config import REFERENCE_NATIVE_DIM, DP3Config, param_counts
 
 _DESCRIPTIONS = {
     "tiny": "tests and the CPU: U-Net 32/64, 256 points, recipe short",
@@ -15,12 +16,8 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = []
-    for name in PRESETS:
-        cfg = DP3Config(preset=name)
-        presets.append(PolicyPreset(
-            name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
-            description=_DESCRIPTIONS.get(name, "") + f" (count for a {REFERENCE_NATIVE_DIM}-D native action)"))
+    presets = policy_presets(DP3Config, param_counts, _DESCRIPTIONS,
+                             f" (count for a {REFERENCE_NATIVE_DIM}-D native action)")
     return PolicySpec(
         name="dp3",
         display_name="DP3",
@@ -28,7 +25,7 @@ def policy_spec() -> PolicySpec:
                     "(the hand's native joints and wrist; FAAS as an option)",
         inputs=("pointcloud", "state"),
         action_space="native",
-        presets=tuple(presets),
+        presets=presets,
         lerobot_type="unidex_dp3",
         factory="unidex_policies.dp3.policy:FAMILY",
     )

@@ -32,10 +32,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import RecipeConfig
+from unidex_core.policy.config import REFERENCE_NATIVE_DIM, NativeActionConfig
 from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
-__all__ = ["DP3Config", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "param_counts", "preset_names", "action_dim"]
+__all__ = ["DP3Config", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "param_counts", "preset_names"]
 
 # Recipes: DP's (unidex_core.policy.diffusion): ``paper`` (= ``posttrain``) is DP3's optimiser and schedule, AdamW
 # 1e-4, betas 0.95/0.999, weight decay 1e-6, 500 warm-up steps, cosine to 0; ``short`` for short CPU runs.
@@ -50,9 +50,6 @@ PRESETS: dict[str, dict[str, Any]] = {
                  down_dims=(32, 64), diffusion_step_embed_dim=32, chunk_size=32, recipe="short"),
 }
 
-REFERENCE_NATIVE_DIM = 30
-"""Native action width the listed parameter counts assume before a dataset fixes it: a two-sided hand with six
-independent joints per side (Inspire, the demo dataset): 2 x (9 + 6). The counts of a run are in its config."""
 
 
 def preset_names() -> list[str]:
@@ -60,7 +57,7 @@ def preset_names() -> list[str]:
 
 
 @dataclass
-class DP3Config(RecipeConfig):
+class DP3Config(NativeActionConfig):
     """All DP3 settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
     fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
@@ -68,16 +65,6 @@ class DP3Config(RecipeConfig):
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_widths", "state_widths", "down_dims", "sides")
-
-    # --- action space
-    action_space: str = "native"
-    """``native``: per side the 9-D relative wrist + the hand's independent joints; ``faas``: the 82-D chunk."""
-    hand: str | None = None
-    """The dataset's hand (native action space); filled from the dataset by ``unidex train``/``lerobot-train``."""
-    sides: tuple[str, ...] | None = None
-    """The sides the dataset holds (native); default: from the dataset, else all the hand's sides."""
-    native_dim: int | None = None
-    """Width of the native action vector (set with ``hand``/``sides``)."""
 
     # --- point encoder
     pc_num_points: int | None = None
@@ -112,8 +99,7 @@ class DP3Config(RecipeConfig):
     clip_sample_range: float = 1.0
 
     def checks(self) -> list[tuple[bool, str]]:
-        return [
-            (self.action_space in ("native", "faas"), f"action_space '{self.action_space}' is not one of: native, faas"),
+        return [*super().checks(),
             (self.pc_sampling in ("fps", "random", "none"), f"pc_sampling '{self.pc_sampling}' is not one of: fps, random, none"),
             (self.prediction_type in ("sample", "epsilon"), f"prediction_type '{self.prediction_type}' is not one of: sample, epsilon"),
             (self.n_obs_steps == 1, "n_obs_steps must be 1: the framework's batch holds the current frame only "
@@ -126,16 +112,6 @@ class DP3Config(RecipeConfig):
             (1 <= self.num_inference_steps <= self.num_train_timesteps, "need 1 <= num_inference_steps <= num_train_timesteps"),
         ]
 
-    @property
-    def action_dim(self) -> int:
-        return action_dim(self)
-
-
-def action_dim(c: DP3Config) -> int:
-    """Width of the modelled action vector (82 for FAAS; the native width, or the reference before a dataset)."""
-    if c.action_space == "faas":
-        return 82
-    return int(c.native_dim or REFERENCE_NATIVE_DIM)
 
 
 # --- parameter counts (pure arithmetic; tests compare them with the built models) -----------------
@@ -154,12 +130,12 @@ def param_counts(c: DP3Config) -> dict[str, int]:
         enc += _linear(w_prev, w) + 2 * w
         w_prev = w
     enc += _linear(w_prev, c.pc_out_dim) + (2 * c.pc_out_dim if c.pc_final_norm else 0)
-    state_in = 82 if c.action_space == "faas" else action_dim(c)
+    state_in = 82 if c.action_space == "faas" else c.action_dim
     st, w_prev = 0, state_in
     for w in c.state_widths:
         st += _linear(w_prev, w)
         w_prev = w
     cond = c.n_obs_steps * (c.pc_out_dim + c.state_widths[-1])
-    unet = unet1d_params(action_dim(c), cond, c.down_dims, c.kernel_size, c.diffusion_step_embed_dim,
+    unet = unet1d_params(c.action_dim, cond, c.down_dims, c.kernel_size, c.diffusion_step_embed_dim,
                          c.use_film_scale_modulation)
     return {"point_encoder": enc, "state_mlp": st, "unet": unet, "total": enc + st + unet}

@@ -5,9 +5,10 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 """
 
 from unidex_core import hookimpl
-from unidex_core.specs import PolicyPreset, PolicySpec
+from unidex_core.policy.config import policy_presets
+from unidex_core.specs import PolicySpec
 
-from unidex_policies.pi0.config import PRESETS, Pi0Config, param_counts
+from unidex_policies.pi0.config import Pi0Config, param_counts
 
 _DESCRIPTIONS = {
     "tiny": "tests and the CPU: 32x32 images, 2-layer 64-wide vlm and expert, the shipped tokenizer, recipe short",
@@ -17,11 +18,7 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = []
-    for name in PRESETS:
-        cfg = Pi0Config(preset=name)
-        presets.append(PolicyPreset(name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
-                                    description=_DESCRIPTIONS.get(name, "")))
+    presets = policy_presets(Pi0Config, param_counts, _DESCRIPTIONS)
     return PolicySpec(
         name="pi0",
         display_name="π0",
@@ -29,7 +26,7 @@ def policy_spec() -> PolicySpec:
                     "matching (Beta time sampling), FAAS chunks; imports lerobot's pi0 weights",
         inputs=("image", "state", "language"),
         action_space="faas",
-        presets=tuple(presets),
+        presets=presets,
         lerobot_type="unidex_pi0",
         factory="unidex_policies.pi0.policy:FAMILY",
     )

@@ -4,9 +4,10 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 """
 
 from unidex_core import hookimpl
-from unidex_core.specs import PolicyPreset, PolicySpec
+from unidex_core.policy.config import policy_presets
+from unidex_core.specs import PolicySpec
 
-from unidex_policies.unidex_vla.config import PRESETS, UniDexVLAConfig, param_counts
+from unidex_policies.unidex_vla.config import UniDexVLAConfig, param_counts
 
 _DESCRIPTIONS = {
     "tiny": "tests and the CPU; no external file",
@@ -16,18 +17,14 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = []
-    for name in PRESETS:
-        cfg = UniDexVLAConfig(preset=name)
-        presets.append(PolicyPreset(name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
-                                    description=_DESCRIPTIONS.get(name, "")))
+    presets = policy_presets(UniDexVLAConfig, param_counts, _DESCRIPTIONS)
     return PolicySpec(
         name="unidex-vla",
         display_name="UniDex-VLA",
         description="Uni3D point-cloud encoder + PaliGemma mixture of transformers, flow matching (FAAS chunks)",
         inputs=("pointcloud", "state", "language"),
         action_space="faas",
-        presets=tuple(presets),
+        presets=presets,
         lerobot_type="unidex_vla",
         factory="unidex_policies.unidex_vla.policy:FAMILY",
     )
