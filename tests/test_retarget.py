@@ -456,3 +456,34 @@ def test_cli_retarget_nan_frames_are_marked(cli_hand, tmp_path):
     got = np.load(out)
     assert not got["converged"][3] and np.isnan(got["q"][3]).all()
     assert np.isfinite(np.delete(got["q"], 3, axis=0)).all()
+
+
+@pytest.mark.parametrize("name", ["leap", "wuji"])
+def test_multi_start_reaches_reachable_targets_where_the_rest_start_stalls(name):
+    """Targets are the fingertips of uniform in-limit configurations, so each is reachable exactly (the reference);
+    from the rest pose alone the IK stalls in local minima on these many-joint fingers, the 4-start default does not."""
+    from unidex_core import registry
+
+    reg = registry.build_registry(discover=True)
+    if name not in reg.hands.names():
+        pytest.skip(f"the {name} hand plugin is not installed")
+    spec = reg.hands.get(name)
+    rt = build(spec)
+    assert rt.config.n_starts == 4
+    q = random_configurations(spec, "right", 100, seed=0)
+    y = rt.model.fingertips(torch.as_tensor(q)).numpy()
+    one = rt.solve_base(y, n_starts=1).residual_mm
+    res = rt.solve_base(y)
+    assert one.mean() > 2.0 and (one > 1).mean() > 0.1  # the local minima exist (measured 17 / 2.4 mm mean)
+    assert res.residual_mm.mean() < 0.5 and (res.residual_mm > 1).mean() < 0.02, res.residual_mm.mean()
+    lo, hi = rt.model.lower_ind, rt.model.upper_ind
+    z = rt.model.mimic.reduce(res.q)
+    assert (z >= lo - 1e-12).all() and (z <= hi + 1e-12).all()
+    # every frame is its own problem: a frame solved alone gives the same joints as in the batch
+    for i in (0, 99):
+        np.testing.assert_allclose(rt.solve_base(y[i:i + 1]).q[0], res.q[i], atol=1e-9)
+    # the seeds: rest pose first, mid-range second, all inside the limits
+    s = rt.start_poses(6)
+    np.testing.assert_allclose(s[0], rt.z_rest)
+    np.testing.assert_allclose(s[1], (lo + hi) / 2)
+    assert (s >= lo).all() and (s <= hi).all() and len(np.unique(s.round(9), axis=0)) == 6
