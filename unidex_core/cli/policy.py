@@ -24,8 +24,10 @@ from unidex_core.cli.sources import _parse_options
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Run folder.")
 @click.option("--seed", default=0, show_default=True)
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its last checkpoint.")
-@click.option("--recipe", type=click.Choice(["pretrain", "posttrain", "short"]), default=None,
-              help="Override the preset's recipe with the paper's pre- or post-training recipe.")
+@click.option("--init-from", "init_from", default=None, type=click.Path(exists=True, file_okay=False),
+              help="Start from this run's (or checkpoint's) weights: post-training a pre-trained policy.")
+@click.option("--recipe", default=None,
+              help="A named recipe of the policy (e.g. posttrain: the paper's post-training; list-policies shows them).")
 @click.option("--lr", type=float, default=None, help="Override the learning rate.")
 @click.option("--save-every", default=100, show_default=True, type=click.IntRange(1), help="Checkpoint every K steps.")
 @click.option("--log-every", default=1, show_default=True, type=click.IntRange(1), help="Log every K steps.")
@@ -33,8 +35,8 @@ from unidex_core.cli.sources import _parse_options
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Set a policy config field (repeatable).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def train_cmd(policy, preset, datasets, weights, episodes, steps, batch_size, grad_accum, out, seed, resume, recipe,
-              lr, save_every, log_every, val_fraction, sets, as_json, no_progress) -> None:
+def train_cmd(policy, preset, datasets, weights, episodes, steps, batch_size, grad_accum, out, seed, resume, init_from,
+              recipe, lr, save_every, log_every, val_fraction, sets, as_json, no_progress) -> None:
     """Train a policy on UniDex datasets (see docs/policies.md)."""
     from unidex_core.policy.train import TrainOptions, train
 
@@ -43,7 +45,7 @@ def train_cmd(policy, preset, datasets, weights, episodes, steps, batch_size, gr
         policy=policy, datasets=list(datasets), out=out, preset=preset, steps=steps, batch_size=batch_size,
         weights=list(weights), episodes=list(episodes), seed=seed, resume=resume, recipe=recipe, lr=lr,
         grad_accum=grad_accum, save_every=save_every, log_every=log_every, val_fraction=val_fraction,
-        overrides=overrides, progress=not no_progress and not as_json))
+        overrides=overrides, progress=not no_progress and not as_json, init_from=init_from))
     if as_json:
         emit_json(summary)
     else:

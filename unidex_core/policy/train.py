@@ -47,6 +47,48 @@ class TrainOptions:
     overrides: dict[str, Any] = field(default_factory=dict)
     """Extra policy config fields (``--set KEY=VALUE``)."""
     progress: bool = True
+    init_from: str | None = None
+    """A run folder (its latest checkpoint) or a checkpoint folder whose weights start this run (post-training
+    a pre-trained policy): same policy and architecture; the recipe, data and step count are this run's."""
+
+
+def init_checkpoint(path: str | Path) -> Path:
+    """The complete checkpoint ``path`` names: a checkpoint folder, or a run folder's latest checkpoint."""
+    from unidex_core.policy.checkpoint import latest_checkpoint, read_json
+
+    p = Path(path)
+    if (p / "meta.json").is_file() and (p / "model.safetensors").is_file():
+        if not read_json(p / "meta.json").get("complete"):
+            raise InputError(f"{p}: the checkpoint is not complete (meta.json has no \"complete\": true)")
+        return p
+    ckpt = latest_checkpoint(p) if p.is_dir() else None
+    if ckpt is None:
+        raise InputError(f"--init-from {p}: neither a checkpoint folder (meta.json + model.safetensors) nor a run "
+                         f"folder with a complete checkpoint under {p / 'checkpoints'}")
+    return ckpt
+
+
+def _initial_config(family, opts: TrainOptions, init: Path | None):
+    """The config of a new run: the preset with the overrides, or (``--init-from``) the pre-trained run's config
+    with the overrides (a new ``--recipe`` replaces the old recipe's values, not only its name)."""
+    from unidex_core.policy.checkpoint import read_json
+    from unidex_core.policy.config import RECIPE_FIELDS
+
+    over = dict(opts.overrides)
+    if opts.recipe:
+        over["recipe"] = opts.recipe
+    if opts.lr is not None:
+        over["lr"] = opts.lr
+    if init is None:
+        return family.make_config(opts.preset, **over)
+    meta = read_json(init / "meta.json")
+    if meta.get("policy") != opts.policy:
+        raise InputError(f"--init-from {init}: a '{meta.get('policy')}' checkpoint, not '{opts.policy}'")
+    base = dict(read_json(init / "config.json"))
+    if "recipe" in over:
+        for k in RECIPE_FIELDS:
+            base.pop(k, None)
+    return family.config_from_dict({**base, **over})
 
 
 def make_normalizer():
@@ -158,16 +200,17 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     if run.exists() and any(run.iterdir()) and not opts.resume:
         raise InputError(f"{run} exists and is not empty: use --resume to continue it, or another --out")
     family = _family(opts.policy)
+    init = init_checkpoint(opts.init_from) if opts.init_from and ckpt is None else None
     if ckpt is not None:
         cfg = family.config_from_dict(read_json(ckpt / "config.json"))
     else:
-        over = dict(opts.overrides)
-        if opts.recipe:
-            over["recipe"] = opts.recipe
-        if opts.lr is not None:
-            over["lr"] = opts.lr
-        cfg = family.make_config(opts.preset, **over)
-    norm = make_normalizer()
+        cfg = _initial_config(family, opts, init)
+    if init is not None:  # the pre-trained weights hold their normaliser's buffers: keep the same one
+        from unidex_core import faas
+
+        norm = faas.Normalizer.from_dict(read_json(init / "normalizer.json"))
+    else:
+        norm = make_normalizer()
     views = [DatasetView(d) for d in opts.datasets]
     _check_frames(views)
     configure = getattr(family, "configure_for_data", None)
@@ -192,6 +235,15 @@ def train(opts: TrainOptions) -> dict[str, Any]:
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: lr_multiplier(s, cfg.schedule, warm, decay, cfg.decay_lr_ratio))
     start = 0
+    if init is not None:
+        from safetensors.torch import load_file
+
+        try:
+            model.load_state_dict(load_file(str(init / "model.safetensors")))
+        except RuntimeError as err:
+            raise InputError(f"--init-from {init}: its weights do not fit the model built from the config "
+                             f"({str(err).splitlines()[0]}); the config may change the recipe and data fields, "
+                             "not the architecture") from None
     if ckpt is not None:
         from safetensors.torch import load_file
 
@@ -208,6 +260,8 @@ def train(opts: TrainOptions) -> dict[str, Any]:
                  "grad_accum": opts.grad_accum, "world_size": acc.num_processes}
     run_info = {"policy": opts.policy, "preset": cfg.preset, "lerobot_type": getattr(family, "lerobot_type", None),
                 "config": cfg.to_dict(), "data": data_spec, "steps": opts.steps, "unidex_version": __version__,
+                "init_from": None if init is None else {"checkpoint": str(init.resolve()),
+                                                        "step": read_json(init / "meta.json").get("step")},
                 "parameters": sum(p.numel() for p in raw_model.parameters()),
                 "trainable_parameters": sum(p.numel() for p in raw_model.parameters() if p.requires_grad),
                 "recipe": {"lr": cfg.lr, "betas": list(cfg.betas), "eps": cfg.eps, "weight_decay": cfg.weight_decay,
