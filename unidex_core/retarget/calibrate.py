@@ -176,7 +176,6 @@ def calibrate_offset(
     lo, hi = model.lower_ind, model.upper_ind
     z_rest = retargeter.z_rest
     w_rest = w_joint
-    cfg_iters = retargeter.config.max_iters
     # targets in the wrist frame: ||T_wh T_off p - x|| = ||T_off p - inv(T_wh) x||
     y = np.einsum("fji,fnj->fni", T_wh[:, :3, :3], x - T_wh[:, None, :3, 3])
     s_n = 1.0 / noise

@@ -216,7 +216,10 @@ class Retargeter:
         B = SB // S
         best = cost.reshape(S, B).argmin(0)  # (B,)
         cols = torch.arange(B, device=self.device)
-        pick = lambda t: t.reshape((S, B) + t.shape[1:])[best, cols]  # noqa: E731
+
+        def pick(t):  # (S*B, ...) -> (B, ...), the best start of each frame
+            return t.reshape((S, B) + t.shape[1:])[best, cols]
+
         return pick(z), torch.linalg.vector_norm(pick(r).reshape(B, -1, 3), dim=-1), pick(converged)
 
     def _result(self, z, res_t, converged, valid, n_iter) -> RetargetResult:
