@@ -376,27 +376,49 @@ def _run_processes(cfg, tasks, window, spool_args):
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _ray_task(cwd: str, cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
+    """:func:`run_task` in the driver's working directory ``cwd`` where the node has it.
+
+    A Ray worker starts in its raylet's folder, not the driver's, so a relative path left in the
+    config (a reader option such as ``mano_dir``) would name another file there.
+    """
+    import os
+
+    with contextlib.suppress(OSError):
+        os.chdir(cwd)
+    return run_task(cfg, task, spool_args)
+
+
 def _run_ray(cfg, tasks, window, spool_args):
+    import os
+    import sys
+
     from unidex_core._optional import require
 
     ray = require("ray", "the Ray executor (--executor ray)")
-    started = False
-    if not ray.is_initialized():
-        import os
-
-        address = os.environ.get("RAY_ADDRESS")
-        if address:  # an existing cluster (e.g. RAY_ADDRESS=auto or ray://head:10001)
-            ray.init(address=address, log_to_driver=False)
-        else:  # a local Ray with --workers CPUs
-            ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False)
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1)(run_task)
+    # the input, output and spool folder as absolute paths: every node opens them (a shared file system)
+    cfg = replace(cfg, input=os.path.abspath(cfg.input), output=os.path.abspath(cfg.output))
+    spool_args = {**spool_args, "spool_dir": os.path.abspath(spool_args["spool_dir"])}
+    with contextlib.ExitStack() as stack:
+        if not ray.is_initialized():
+            # this driver's Ray prints the raylet's messages ("A worker died ...") on stdout: they go to
+            # stderr while it runs, since stdout is the command's (``--json``)
+            stack.enter_context(contextlib.redirect_stdout(sys.stderr))
+            address = os.environ.get("RAY_ADDRESS")
+            if address:  # an existing cluster (e.g. RAY_ADDRESS=auto or ray://head:10001)
+                ray.init(address=address, log_to_driver=False)
+            else:  # a local Ray with --workers CPUs
+                ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False)
+            stack.callback(ray.shutdown)  # before stdout is given back
+        # a task whose worker process or node dies is run again, up to 3 times (Ray's default, stated):
+        # the attempt that died leaves at most a spool file, which no result names and close() removes
+        remote = ray.remote(num_cpus=1, max_retries=3, name="run_task")(_ray_task)
+        cwd = os.getcwd()
         cfg_ref = ray.put(cfg)
         pending: deque = deque()
         it = iter(tasks)
         for t in it:
-            pending.append((t, remote.remote(cfg_ref, t, spool_args)))
+            pending.append((t, remote.remote(cwd, cfg_ref, t, spool_args)))
             if len(pending) >= window:
                 break
         while pending:
@@ -404,11 +426,8 @@ def _run_ray(cfg, tasks, window, spool_args):
             res = ray.get(ref)
             nxt = next(it, None)
             if nxt is not None:
-                pending.append((nxt, remote.remote(cfg_ref, nxt, spool_args)))
+                pending.append((nxt, remote.remote(cwd, cfg_ref, nxt, spool_args)))
             yield t, res
-    finally:
-        if started:
-            ray.shutdown()
 
 
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}
