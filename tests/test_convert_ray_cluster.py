@@ -198,7 +198,8 @@ def test_cli_on_ray_cluster_survives_a_killed_worker_and_equals_local(tmp_path, 
         on_ray = subprocess.Popen([*CLI, *_convert_args("ray", "ray")], cwd=tmp_path,
                                   env={**env, "RAY_ADDRESS": cluster.address}, text=True,
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-        # kill a worker a moment into a task (it is still running the task when the signal goes)
+        # kill a worker 1 s into a task: a worker's first task runs for seconds (imports, the hand's meshes,
+        # then the clip), and the worker is checked to be still in it when the signal goes
         killed = None
         seen: dict[int, float] = {}
         deadline = time.monotonic() + 150
@@ -207,13 +208,16 @@ def test_cli_on_ray_cluster_survives_a_killed_worker_and_equals_local(tmp_path, 
             running = cluster.workers_running_task()
             seen = {pid: seen.get(pid, now) for pid in running}
             for pid, since in seen.items():
-                if now - since >= 0.3 and pid in cluster.workers_running_task():
+                if now - since >= 1.0 and pid in cluster.workers_running_task():
                     os.kill(pid, signal.SIGKILL)
                     killed = pid
                     break
             time.sleep(0.05)
         t_kill = time.monotonic() - t0
-        assert killed is not None, "no Ray worker was seen running a task before the conversion ended"
+        if killed is None:
+            out, err = on_ray.communicate(timeout=60) if on_ray.poll() is not None else ("", "(still running)")
+            pytest.fail(f"no Ray worker was seen running a task for 1 s before the conversion ended "
+                        f"(exit {on_ray.returncode}):\n{out[-2000:]}\n{err[-2000:]}")
         summary_ray = _finish(on_ray, "unidex convert --executor ray", timeout=180)
         summary_local = _finish(local, "unidex convert --executor local", timeout=120)
         t_done = time.monotonic() - t0
