@@ -12,7 +12,7 @@ from unidex_core.specs import PolicySpec
 from unidex_policies.dp.config import REFERENCE_NATIVE_DIM, DPConfig, param_counts
 
 _DESCRIPTIONS = {
-    "tiny": "tests and the CPU: ResNet-18 on 96x96 images, U-Net 64/128, sample prediction, recipe short",
+    "tiny": "tests and the CPU: ResNet-18 on 64x64 images, U-Net 64/128, sample prediction, recipe short",
     "paper": "the paper's DP: ResNet-18 (random init, GroupNorm) on 224x224, U-Net 512/1024/2048, horizon 32, "
              "AdamW 1e-4 (batch 32)",
 }

@@ -54,9 +54,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     # datasets' default size), horizon 32, lr 1e-4 (batch 32)
     "paper": dict(image_size=(224, 224), down_dims=(512, 1024, 2048), diffusion_step_embed_dim=128, chunk_size=32,
                   prediction_type="epsilon", recipe="paper"),
-    # tests and the CPU: 96 x 96 images, a small U-Net; the denoiser predicts the clean chunk (``sample``, as DP3):
+    # tests and the CPU: 64 x 64 images (96 x 96 learns as well, 1.35x slower), a small U-Net; the denoiser
+    # predicts the clean chunk (``sample``, as DP3):
     # with ``epsilon`` the loss of a 300-step CPU run does not fall (measured: 1.14 -> 0.98 in 100 steps on one batch)
-    "tiny": dict(image_size=(96, 96), down_dims=(64, 128), diffusion_step_embed_dim=64, chunk_size=32,
+    "tiny": dict(image_size=(64, 64), down_dims=(64, 128), diffusion_step_embed_dim=64, chunk_size=32,
                  prediction_type="sample", recipe="short"),
 }
 
