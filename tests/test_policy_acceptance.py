@@ -25,10 +25,25 @@ pytestmark = pytest.mark.integration
 
 
 def _unidex(*args, timeout=1500) -> str:
+    """``unidex ARGS`` in a fresh process (the demo: rendering and conversion, as a user runs it)."""
     proc = subprocess.run([sys.executable, "-c", "from unidex_core.cli import main; main()", *map(str, args)],
                           capture_output=True, text=True, timeout=timeout, env={**os.environ, "HF_HUB_OFFLINE": "1"})
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-4000:]
     return proc.stdout
+
+
+def _cli(*args) -> str:
+    """``unidex ARGS`` through the same click app in this process (train and eval: saves a torch/lerobot import
+    per command; the registry is the installed plugins')."""
+    from click.testing import CliRunner
+
+    from unidex_core import registry
+    from unidex_core.cli import cli
+
+    registry.set_registry(registry.build_registry(discover=True))
+    res = CliRunner().invoke(cli, [str(a) for a in args])
+    assert res.exit_code == 0, res.output[-4000:] + repr(res.exception)
+    return res.stdout
 
 
 POLICIES = ("unidex-vla", "dp3", "dp", "pi0")
@@ -48,7 +63,7 @@ def test_tiny_policy_learns_the_demo(policy: str, demo: Path, tmp_path: Path):
     runs = {}
     for steps in (300, 1):
         out = tmp_path / f"run{steps}"
-        _unidex("train", "--policy", policy, "--preset", "tiny", "--dataset", data, "--steps", steps,
+        _cli("train", "--policy", policy, "--preset", "tiny", "--dataset", data, "--steps", steps,
                 "--batch-size", 8, "--out", out, "--no-progress")
         runs[steps] = out
     rows = [json.loads(line) for line in (runs[300] / "metrics.jsonl").read_text().splitlines()]
@@ -60,7 +75,7 @@ def test_tiny_policy_learns_the_demo(policy: str, demo: Path, tmp_path: Path):
     assert (runs[300] / "loss.png").stat().st_size > 1000
     err = {}
     for steps, run in runs.items():
-        res = json.loads(_unidex("eval", "--run", run, "--dataset", data, "--json", "--max-windows", 45))
+        res = json.loads(_cli("eval", "--run", run, "--dataset", data, "--json", "--max-windows", 45))
         assert res["windows"] == 45 and res["checkpoint"] == f"step-{steps:06d}"
         assert EVAL_FIELDS <= set(res), sorted(res)
         err[steps] = res["fingertip_error_mm"]
