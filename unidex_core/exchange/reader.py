@@ -95,6 +95,7 @@ class LocalDataset:
         upath = self.root / UNIDEX_PATH
         self.unidex: dict | None = json.loads(upath.read_text()) if upath.is_file() else None
         self.keys: dict[str, int] = self._load_keys()
+        self._key_of_index: dict[int, str] = {i: k for k, i in self.keys.items()}
 
     def _load_keys(self) -> dict[str, int]:
         if self.unidex is None:
@@ -199,10 +200,7 @@ class LocalDataset:
         hand in ``registered``, else the dataset's only hand (``meta/unidex.json`` ``hands``), else its
         ``robot_type``; ``None`` when none of them is a registered hand."""
         registered = set(registered)
-        by_index = getattr(self, "_key_of_index", None)
-        if by_index is None:
-            by_index = self._key_of_index = {i: k for k, i in self.keys.items()}
-        last = by_index.get(index, "").rsplit("/", 1)[-1]
+        last = self._key_of_index.get(index, "").rsplit("/", 1)[-1]
         if last in registered:
             return last
         hands = list((self.unidex or {}).get("hands") or [])

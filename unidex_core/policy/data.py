@@ -93,6 +93,9 @@ class DatasetView:
         self._cache_size = int(cache_row_groups)
         self._pq: dict[Path, Any] = {}
         self.video_keys = list(self.ds.video_keys)
+        # per video feature, each episode's start time in its MP4 (read once: ``ds.episodes`` copies every row)
+        self._video_from = {k: np.array([float(r[f"videos/{k}/from_timestamp"]) for r in rows])
+                            for k in self.video_keys}
         self._videos: OrderedDict = OrderedDict()
 
     @property
@@ -159,7 +162,7 @@ class DatasetView:
             while len(self._videos) > max(2, 2 * len(self.video_keys)):
                 self._videos.popitem(last=False)[1].close()
         self._videos.move_to_end(path)
-        t = float(self.ds.episodes[e][f"videos/{key}/from_timestamp"]) + float(self.cols["timestamp"][index])
+        t = float(self._video_from[key][e]) + float(self.cols["timestamp"][index])
         rgb = reader.frame(t, self.fps)
         return np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32) / np.float32(255)
 
