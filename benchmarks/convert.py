@@ -95,19 +95,18 @@ class _ChildWatcher:
 
 def child(args) -> None:
     """One conversion in this process; prints a JSON line of its measurements."""
+    import torch  # noqa: F401  (imported before the clock starts, as the workers do in their initializer)
+
     from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
     from unidex_core.pipeline.convert import _open_reader
-
-    import torch  # noqa: F401  (imported before the clock starts, as the workers do in their initializer)
 
     if args.workers == 1:
         torch.set_num_threads(1)  # one core: the per-core figure is the single-process one
     _open_reader("h2o", {})  # plugin discovery, imports and mesh loading before the clock
-    from unidex_core.kinematics.meshes import hand_geometry
-    from unidex_core.registry import get_registry
-
     import unidex_core.pointcloud  # noqa: F401
     import unidex_core.retarget  # noqa: F401
+    from unidex_core.kinematics.meshes import hand_geometry
+    from unidex_core.registry import get_registry
 
     for h in args.hand:
         spec = get_registry().hands.get(h)

@@ -10,8 +10,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import pytest
-from hands_support import hands
 
+from hands_support import hands
 from unidex_core.specs import HandSpec, load_hand_spec
 
 EXAMPLE_TOML = Path(__file__).resolve().parents[1] / "plugins/unidex-hands-example/src/unidex_hands_example/hand.toml"

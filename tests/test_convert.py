@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import base64
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +18,6 @@ pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 
 from convert_support import HOT3D_SAMPLE, check_episodes, installed, write_synthetic_h2o  # noqa: E402,F401
-
 from unidex_core import faas  # noqa: E402
 
 

@@ -33,10 +33,9 @@ def _config(inp, out, **kw):
 @pytest.fixture(scope="module")
 def baseline(tmp_path_factory):
     """Three synthetic sequences and their in-process, single-worker conversion."""
+    from convert_support import installed_registry
     from unidex_core import registry
     from unidex_core.pipeline import convert
-
-    from convert_support import installed_registry
 
     base = tmp_path_factory.mktemp("executors")
     inp = write_synthetic_h2o(base / "in", sequences=3, frames=6, size=(48, 36))

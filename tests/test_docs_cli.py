@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 from conftest import REPO
-
 from unidex_core import faas, hookspecs
 
 DOCS = REPO / "docs"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from kinematics_support import hand_side_params
 
+from kinematics_support import hand_side_params
 from unidex_core.cli import cli
 from unidex_core.errors import SpecError, UnknownNameError
 from unidex_core.kinematics.reference import link_poses_numpy

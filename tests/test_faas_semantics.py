@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hands_support import decode_slots, hand_params, link_positions, open_pose
 
+from hands_support import decode_slots, hand_params, link_positions, open_pose
 from unidex_core import faas
 from unidex_core.faas import FINGER_BASE
 

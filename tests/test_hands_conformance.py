@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from hands_support import (
     FIRST_PARTY_DOF,
     finger_chain,
@@ -17,7 +18,6 @@ from hands_support import (
     open_pose,
     registry,
 )
-
 from unidex_core import faas
 from unidex_core.faas import EXTRA_SLOTS, FINGER_BASE, RESERVED_SLOTS, SLOTS_PER_HAND
 from unidex_core.testing import check_hand

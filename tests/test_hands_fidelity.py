@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from conftest import SHARED
 from hands_support import hand_side_params
-
 from unidex_core.kinematics.reference import fk_numpy, link_poses_numpy
 from unidex_core.testing.conformance import random_configurations
 from unidex_core.urdf_info import read_urdf_info

@@ -21,7 +21,6 @@ torch = pytest.importorskip("torch")
 pk = pytest.importorskip("pytorch_kinematics")
 
 from hands_support import FIRST_PARTY_DOF, hand_side_params, hands  # noqa: E402
-
 from unidex_core.kinematics.model import HandModel  # noqa: E402
 from unidex_core.kinematics.reference import fk_numpy  # noqa: E402
 from unidex_core.specs import Offset  # noqa: E402

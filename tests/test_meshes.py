@@ -7,8 +7,8 @@ import textwrap
 
 import numpy as np
 import pytest
-from kinematics_support import hand_side_params
 
+from kinematics_support import hand_side_params
 from unidex_core.errors import InputError, SpecError
 from unidex_core.geometry import transform_from_xyz_rpy, transform_points
 from unidex_core.kinematics.meshes import (

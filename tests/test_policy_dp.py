@@ -21,7 +21,13 @@ pytest.importorskip("lerobot")
 pytest.importorskip("av")
 
 from policy_support import (  # noqa: E402
-    hands_normalizer, installed_registry, lerobot_train, load_lerobot_policy, use_registry, write_policy_dataset)
+    hands_normalizer,
+    installed_registry,
+    lerobot_train,
+    load_lerobot_policy,
+    use_registry,
+    write_policy_dataset,
+)
 
 BIN = Path(sys.executable).parent
 HAND = "inspire"  # mimic joints: 12 URDF joints, 6 degrees of freedom per side
@@ -124,9 +130,8 @@ def test_paper_preset_is_lerobots_diffusion_policy(use_reg, norm):
 
 
 def test_lerobot_type_does_not_collide():
-    from lerobot.configs.policies import PreTrainedConfig
-
     import lerobot.policies  # noqa: F401  (lerobot's own types)
+    from lerobot.configs.policies import PreTrainedConfig
 
     assert "unidex_dp" not in [c for c in PreTrainedConfig.get_known_choices() if c != "unidex_dp"]
     import unidex_policies.dp.configuration_unidex_dp  # noqa: F401

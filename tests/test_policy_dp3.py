@@ -17,7 +17,13 @@ pytest.importorskip("diffusers")
 pytest.importorskip("lerobot")
 
 from policy_support import (  # noqa: E402
-    hands_normalizer, installed_registry, lerobot_train, load_lerobot_policy, use_registry, write_policy_dataset)
+    hands_normalizer,
+    installed_registry,
+    lerobot_train,
+    load_lerobot_policy,
+    use_registry,
+    write_policy_dataset,
+)
 
 BIN = Path(sys.executable).parent
 HAND = "inspire"  # mimic joints: 12 URDF joints, 6 degrees of freedom per side
@@ -79,9 +85,8 @@ def test_param_counts_match_built_models(use_reg, norm, preset, space):
 
 
 def test_lerobot_type_does_not_collide():
-    from lerobot.configs.policies import PreTrainedConfig
-
     import lerobot.policies  # noqa: F401  (lerobot's own types)
+    from lerobot.configs.policies import PreTrainedConfig
 
     assert "unidex_dp3" not in [c for c in PreTrainedConfig.get_known_choices() if c != "unidex_dp3"]
     import unidex_policies.dp3.configuration_unidex_dp3  # noqa: F401

@@ -14,7 +14,6 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("av")
 
 from policy_support import write_policy_dataset  # noqa: E402
-
 from unidex_core.policy.batch import ChunkSpec, TorchNormalizer, prepare_batch  # noqa: E402
 from unidex_core.policy.data import DatasetView, WindowDataset, collate  # noqa: E402
 

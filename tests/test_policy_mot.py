@@ -8,11 +8,22 @@ import pytest
 import torch
 
 from unidex_policies.unidex_vla.config import UniDexVLAConfig
-from unidex_policies.unidex_vla.flow import (euler_integrate, flow_interpolate, flow_target, guided_velocity,
-                                             rtc_guidance_coefficient, rtc_prefix_weights,
-                                             sinusoidal_time_embedding)
-from unidex_policies.unidex_vla.mot import (GeGLU, GemmaRMSNorm, MixtureOfTransformers, block_attention_mask,
-                                            position_ids)
+from unidex_policies.unidex_vla.flow import (
+    euler_integrate,
+    flow_interpolate,
+    flow_target,
+    guided_velocity,
+    rtc_guidance_coefficient,
+    rtc_prefix_weights,
+    sinusoidal_time_embedding,
+)
+from unidex_policies.unidex_vla.mot import (
+    GeGLU,
+    GemmaRMSNorm,
+    MixtureOfTransformers,
+    block_attention_mask,
+    position_ids,
+)
 
 
 # --- (b) block mask and position ids ---------------------------------------------------------------------------

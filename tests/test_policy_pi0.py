@@ -21,7 +21,13 @@ pytest.importorskip("transformers")
 pytest.importorskip("lerobot")
 
 from policy_support import (  # noqa: E402
-    hands_normalizer, installed_registry, lerobot_train, load_lerobot_policy, use_registry, write_policy_dataset)
+    hands_normalizer,
+    installed_registry,
+    lerobot_train,
+    load_lerobot_policy,
+    use_registry,
+    write_policy_dataset,
+)
 
 BIN = Path(sys.executable).parent
 HAND = "inspire"
@@ -77,9 +83,9 @@ def test_param_counts_match_built_models(preset):
 
 
 def test_lerobot_type_does_not_collide():
+    import lerobot.policies  # noqa: F401  (lerobot's own types)
     from lerobot.configs.policies import PreTrainedConfig
 
-    import lerobot.policies  # noqa: F401  (lerobot's own types)
     import unidex_policies.pi0.configuration_unidex_pi0  # noqa: F401
 
     choices = PreTrainedConfig.get_known_choices()

@@ -76,7 +76,6 @@ def test_scene_teleop_zarr_reads_back_as_the_scene(tmp_path):
     """``write_teleop_zarr(scene=True)`` in the official layout: the importer's reader gives back the scene's wrist,
     joints and camera-frame cloud (the reference: :func:`scene_data.scene_episode` of the same seed)."""
     from convert_support import installed_registry
-
     from unidex_core.errors import InputError
     from unidex_core.geometry import invert_transform, transform_points
     from unidex_core.robot.official_zarr import read_official_zarr
@@ -111,7 +110,6 @@ def test_scene_teleop_zarr_reads_back_as_the_scene(tmp_path):
 def data(tmp_path_factory) -> dict[str, Path]:
     """The four datasets of the loop, each made by the CLI from files."""
     from convert_support import installed_registry
-
     from unidex_core import registry
     from unidex_core.testing.robot_data import write_teleop_zarr
     from unidex_sources.unidex_cap.fixtures import SIZE, write_cap_session

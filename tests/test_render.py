@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from kinematics_support import hand_params
 
+from kinematics_support import hand_params
 from unidex_core.cli import cli
 from unidex_core.errors import UnknownNameError
 from unidex_core.kinematics.mimic import MimicMap

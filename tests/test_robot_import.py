@@ -203,7 +203,6 @@ def pair(tmp_path_factory):
     """A robot dataset (official zarr -> import, with extrinsics, 64 points) and a human one of the same hand."""
     pytest.importorskip("zarr")
     from convert_support import installed_registry
-
     from unidex_core import registry
     from unidex_core.testing.robot_data import write_teleop_zarr
 

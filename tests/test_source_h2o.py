@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("unidex_sources.h2o", reason="the unidex-sources-h2o plugin is not importable")
 
 from unidex_core.sources import SourceReader  # noqa: E402
-from unidex_core.sources.inspect import sequence_frames  # noqa: E402
 from unidex_core.sources.images import write_png  # noqa: E402
+from unidex_core.sources.inspect import sequence_frames  # noqa: E402
 from unidex_sources.h2o.fixtures import SIZE, write_h2o  # noqa: E402
 from unidex_sources.h2o.reader import ACTION_LABELS, H2OReader  # noqa: E402
 

@@ -6,9 +6,9 @@ import pickle
 import sys
 
 import numpy as np
+import pytest
 
 from unidex_sources.taco.reader import taco_wrist_frame
-import pytest
 
 pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugin is not importable")
 

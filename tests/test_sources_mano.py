@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from optional_support import require_optional
-
 from unidex_core.errors import InputError
 from unidex_core.sources.mano import (
     ENV_MANO_DIR,

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from optional_support import require_optional
-
 from unidex_core.errors import InputError
 from unidex_core.sources.mp4 import mp4_info, write_mp4_header
 

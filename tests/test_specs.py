@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from conftest import EXAMPLE_TOML, write_toy_hand
 
+from conftest import EXAMPLE_TOML, write_toy_hand
 from unidex_core.errors import SpecError, UnknownNameError
 from unidex_core.specs import HandSpec, Offset, load_hand_spec
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from optional_support import in_ci, require_optional
 
+from optional_support import in_ci, require_optional
 from unidex_core import faas
 from unidex_core.errors import InputError
 

@@ -20,9 +20,10 @@ All functions are numpy, batch dimensions first (``(..., 82)``).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import TYPE_CHECKING, Iterable, Literal, Mapping
+from functools import cache
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -207,7 +208,7 @@ class FaasMap:
         return m
 
 
-@lru_cache(maxsize=None)
+@cache
 def _faas_map_cached(spec: HandSpec, side: str) -> FaasMap:
     hs = spec.side(side)
     info = spec.urdf_info(side)  # type: ignore[arg-type]

@@ -9,9 +9,10 @@ canonical wrist frame is drawn as an X/Y/Z triad, and a key lists slot -> joint.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 

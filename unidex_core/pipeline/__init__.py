@@ -4,7 +4,7 @@
 on an executor (in-process, local processes or Ray) and commits each episode atomically.
 """
 
-from unidex_core.pipeline.episode import EpisodeData, build_episode, EpisodeOptions
 from unidex_core.pipeline.convert import ConvertConfig, ConvertSummary, convert
+from unidex_core.pipeline.episode import EpisodeData, EpisodeOptions, build_episode
 
 __all__ = ["EpisodeData", "EpisodeOptions", "build_episode", "ConvertConfig", "ConvertSummary", "convert"]

@@ -13,9 +13,9 @@ See docs/pointcloud.md.
 """
 
 from unidex_core.pointcloud.fps import available_fps_backends, farthest_point_indices, farthest_point_sample
+from unidex_core.pointcloud.image import aligned_image, square_intrinsics, to_square
 from unidex_core.pointcloud.mask import hand_mask_from_keypoints, human_hand_mask, load_mask_file
 from unidex_core.pointcloud.merge import backproject, box_gl_to_cv, crop_box, merge_depth, transform
-from unidex_core.pointcloud.image import aligned_image, square_intrinsics, to_square
 from unidex_core.pointcloud.pipeline import align_frame, points_from_aligned, robot_depth_image, scene_point_cloud
 from unidex_core.pointcloud.render import concat_meshes, render_depth
 

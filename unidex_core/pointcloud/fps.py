@@ -21,7 +21,7 @@ repetition when there are fewer than ``n`` points and returns how many are real.
 from __future__ import annotations
 
 import importlib.util
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -33,7 +33,7 @@ FPS_BACKENDS = ("fpsample", "numpy", "open3d")
 """Names accepted by ``backend`` (besides ``"auto"``), fastest first."""
 
 
-@lru_cache(maxsize=None)
+@cache
 def _importable(module: str) -> bool:
     try:
         if importlib.util.find_spec(module) is None:

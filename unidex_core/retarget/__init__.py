@@ -5,10 +5,10 @@
 :func:`calibrate_offset` fits the 6-DoF dummy-base offset of a (source, hand) pair.
 """
 
-from unidex_core.retarget.config import RetargetConfig
-from unidex_core.retarget.solver import RetargetResult, Retargeter
-from unidex_core.retarget.sequence import SequenceRetargeter
 from unidex_core.retarget.calibrate import CalibrationResult, calibrate_offset
+from unidex_core.retarget.config import RetargetConfig
+from unidex_core.retarget.sequence import SequenceRetargeter
+from unidex_core.retarget.solver import Retargeter, RetargetResult
 
 __all__ = [
     "RetargetConfig",

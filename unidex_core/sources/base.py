@@ -30,13 +30,12 @@ Most readers subclass :class:`BaseSourceReader`, which turns per-sequence failur
 
 from __future__ import annotations
 
+import os
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
-
-import os
 
 import numpy as np
 

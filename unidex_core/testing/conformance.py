@@ -64,8 +64,8 @@ def check_hand(spec: HandSpec, n_samples: int = 64, kinematics: bool = False) ->
             if not np.allclose(q[:, j], follow[:, j]):
                 problems.append(f"{side}: mimic joint {fm.joint_names[j]} does not follow {fm.joint_names[m]}")
         rng = np.random.default_rng(1)
-        from unidex_core.geometry import make_transform
         from unidex_core.faas import matrix_from_rot6d
+        from unidex_core.geometry import make_transform
 
         T = make_transform(matrix_from_rot6d(rng.normal(size=(n_samples, 6))), rng.normal(size=(n_samples, 3)))
         vec, mask = faas.encode(spec, {side: q}, {side: T})
@@ -133,7 +133,7 @@ def check_policy(spec: PolicySpec, build_presets: tuple[str, ...] = ("tiny",), b
     for name in build_presets:
         preset = spec.preset(name)
         cfg = family.make_config(name)
-        if hasattr(cfg, "hand") and getattr(cfg, "hand") is None:
+        if hasattr(cfg, "hand") and cfg.hand is None:
             cfg = family.make_config(name, hand=hand)
         again = family.config_from_dict(cfg.to_dict())
         if again.to_dict() != cfg.to_dict():

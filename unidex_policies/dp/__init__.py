@@ -8,7 +8,6 @@ from :mod:`.config`.
 from unidex_core import hookimpl
 from unidex_core.policy.config import policy_presets
 from unidex_core.specs import PolicySpec
-
 from unidex_policies.dp.config import REFERENCE_NATIVE_DIM, DPConfig, param_counts
 
 _DESCRIPTIONS = {

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from lerobot.configs.policies import PreTrainedConfig
 
 from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
-
 from unidex_policies.dp.config import DPConfig
 
 __all__ = ["DPLeRobotConfig"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 from lerobot.policies.pretrained import PreTrainedPolicy
 
 from unidex_core.policy.lerobot import UniDexLeRobotMixin
-
 from unidex_policies.dp.configuration_unidex_dp import DPLeRobotConfig
 from unidex_policies.dp.policy import FAMILY
 

@@ -22,9 +22,7 @@ import torch
 from unidex_core import faas
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
-from unidex_core.policy.native import (build_native, hand_from_metadata, model_chunk_to_faas, model_state,
-                                      model_targets)
-
+from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp.config import DPConfig
 from unidex_policies.dp.model import diffusion_config, lerobot_observation
 

@@ -6,7 +6,6 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 from unidex_core import hookimpl
 from unidex_core.policy.config import policy_presets
 from unidex_core.specs import PolicySpec
-
 from unidex_policies.dp3.config import REFERENCE_NATIVE_DIM, DP3Config, param_counts
 
 _DESCRIPTIONS = {

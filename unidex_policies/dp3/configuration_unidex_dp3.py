@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from lerobot.configs.policies import PreTrainedConfig
 
 from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
-
 from unidex_policies.dp3.config import DP3Config
 
 __all__ = ["DP3LeRobotConfig"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 from lerobot.policies.pretrained import PreTrainedPolicy
 
 from unidex_core.policy.lerobot import UniDexLeRobotMixin
-
 from unidex_policies.dp3.configuration_unidex_dp3 import DP3LeRobotConfig
 from unidex_policies.dp3.policy import FAMILY
 

@@ -17,9 +17,7 @@ import torch
 from unidex_core import faas
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
-from unidex_core.policy.native import (build_native, hand_from_metadata, model_chunk_to_faas, model_state,
-                                      model_targets)
-
+from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp3.config import DP3Config
 from unidex_policies.dp3.model import DP3Net
 

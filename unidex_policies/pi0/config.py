@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from unidex_core.policy.config import RecipeConfig
-
 from unidex_policies.unidex_vla.config import _gemma_layer, _linear
 
 __all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts", "preset_names"]

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from lerobot.configs.policies import PreTrainedConfig
 
 from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
-
 from unidex_policies.pi0.config import Pi0Config
 
 __all__ = ["Pi0LeRobotConfig"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 from lerobot.policies.pretrained import PreTrainedPolicy
 
 from unidex_core.policy.lerobot import UniDexLeRobotMixin
-
 from unidex_policies.pi0.configuration_unidex_pi0 import Pi0LeRobotConfig
 from unidex_policies.pi0.policy import FAMILY
 

@@ -14,7 +14,6 @@ import torch
 
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
-
 from unidex_policies.pi0.config import Pi0Config
 from unidex_policies.pi0.model import Pi0Model, sample_pi0_time
 from unidex_policies.unidex_vla.tokenizer import PromptTokenizer

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from lerobot.configs.policies import PreTrainedConfig
 
 from unidex_core.policy.lerobot import UniDexLeRobotConfigMixin
-
 from unidex_policies.unidex_vla.config import UniDexVLAConfig
 
 __all__ = ["UniDexVLALeRobotConfig"]

@@ -14,8 +14,14 @@ import math
 import torch
 from torch import nn
 
-from .flow import (euler_integrate, flow_interpolate, flow_target, rtc_prefix_weights, sample_time,
-                   sinusoidal_time_embedding)
+from .flow import (
+    euler_integrate,
+    flow_interpolate,
+    flow_target,
+    rtc_prefix_weights,
+    sample_time,
+    sinusoidal_time_embedding,
+)
 from .mot import MixtureOfTransformers, block_attention_mask, position_ids
 
 __all__ = ["UniDexVLAModel", "ActionEncoder"]

@@ -5,7 +5,6 @@ from __future__ import annotations
 from lerobot.policies.pretrained import PreTrainedPolicy
 
 from unidex_core.policy.lerobot import UniDexLeRobotMixin
-
 from unidex_policies.unidex_vla.configuration_unidex_vla import UniDexVLALeRobotConfig
 from unidex_policies.unidex_vla.policy import FAMILY
 

@@ -14,7 +14,6 @@ import torch
 
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
-
 from unidex_policies.unidex_vla.config import UniDexVLAConfig
 from unidex_policies.unidex_vla.model import UniDexVLAModel
 from unidex_policies.unidex_vla.tokenizer import PromptTokenizer

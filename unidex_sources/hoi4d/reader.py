@@ -51,6 +51,7 @@ from unidex_core.sources.mano import (
     read_param_pickle,
     resolve_mano_dir,
 )
+from unidex_sources.hoi4d import SPEC
 from unidex_sources.hoi4d.tasks import (
     CATEGORIES,
     LEFT_HAND_LABEL,
@@ -58,8 +59,6 @@ from unidex_sources.hoi4d.tasks import (
     palette_colour,
     task_sentence,
 )
-from unidex_sources.hoi4d import SPEC
-
 
 __all__ = ["Hoi4dReader", "MANO_SETTINGS", "DEPTH_UNITS_PER_METRE", "DECODE_FPS", "looks_like_hoi4d"]
 

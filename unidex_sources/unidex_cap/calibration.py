@@ -20,8 +20,6 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from unidex_core.errors import SpecError
-
 __all__ = ["FORMAT", "VERSION", "MOUNTS", "CapCalibration", "load_cap_calibration", "save_cap_calibration",
            "default_cap_calibration_path", "identity_calibration"]
 

@@ -59,7 +59,6 @@ from unidex_core.sources.base import (
 )
 from unidex_sources.unidex_cap import SPEC
 
-
 __all__ = ["UnidexCapReader", "NAME", "VP_PATTERNS", "SyncedSession", "find_vision_pro_file"]
 
 NAME = SPEC.name  # the source id has one owner: the spec in unidex_sources/unidex_cap/__init__.py

@@ -95,8 +95,8 @@ def reproject_rgbd(depth, rgb, K_src, T_dst_src, K_dst, size_dst: tuple[int, int
     Returns:
         depth ``(h, w) float32`` (0 where nothing lands), rgb ``(h, w, 3) uint8`` (0 there), mask or ``None``.
     """
-    from unidex_core.pointcloud import backproject
     from unidex_core.geometry import transform_points
+    from unidex_core.pointcloud import backproject
 
     d = np.asarray(depth, dtype=np.float32)
     h0, w0 = d.shape
