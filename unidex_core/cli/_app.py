@@ -1,11 +1,16 @@
+"""The ``unidex`` click group: lazy plugin commands, one-line errors, and the built-in commands (added through
+the same ``register_commands`` hook plugins implement).
+"""
+
 from __future__ import annotations
 
-import json
+import importlib
 import sys
-from typing import Any
 
 import click
+import pluggy
 
+from unidex_core import hookspecs
 from unidex_core.errors import UnidexError
 
 
@@ -80,10 +85,6 @@ def cli(ctx: click.Context, debug: bool) -> None:
     ctx.obj["debug"] = debug
 
 
-def emit_json(data: Any) -> None:
-    click.echo(json.dumps(data, indent=2, sort_keys=True, default=str))
-
-
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point."""
     debug = "--debug" in (argv if argv is not None else sys.argv[1:])
@@ -96,15 +97,34 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(1)
 
 
-# register the built-in command modules (import has no side effect beyond adding commands)
-from unidex_core.cli import listing as _listing  # noqa: E402,F401
-from unidex_core.cli import sources as _sources  # noqa: E402,F401
-from unidex_core.cli import retarget as _retarget  # noqa: E402,F401
-from unidex_core.cli import demo as _demo  # noqa: E402,F401
-from unidex_core.cli import convert as _convert  # noqa: E402,F401
-from unidex_core.cli import urdf as _urdf  # noqa: E402,F401
-from unidex_core.cli import calibrate as _calibrate  # noqa: E402,F401
-from unidex_core.cli import policy as _policy  # noqa: E402,F401
-from unidex_core.cli import robot as _robot  # noqa: E402,F401
-from unidex_core.cli import view as _view  # noqa: E402,F401
-from unidex_core.cli import augment as _augment  # noqa: E402,F401
+
+BUILTIN_COMMAND_MODULES: tuple[str, ...] = (
+    "unidex_core.cli.listing",
+    "unidex_core.cli.sources",
+    "unidex_core.cli.retarget",
+    "unidex_core.cli.demo",
+    "unidex_core.cli.convert",
+    "unidex_core.cli.urdf",
+    "unidex_core.cli.calibrate",
+    "unidex_core.cli.policy",
+    "unidex_core.cli.robot",
+    "unidex_core.cli.view",
+    "unidex_core.cli.augment",
+)
+"""The modules of unidex-core's own commands: each implements the ``register_commands`` hook, as a plugin does."""
+
+
+def add_builtin_commands(group: click.Group) -> None:
+    """Add unidex-core's own commands to ``group`` through the ``register_commands`` hook.
+
+    The built-in modules are plugins of a plugin manager of their own (not of the registry, so that they
+    are there before, and without, plugin discovery); none of them imports this module.
+    """
+    pm = pluggy.PluginManager(hookspecs.PROJECT)
+    pm.add_hookspecs(hookspecs)
+    for name in BUILTIN_COMMAND_MODULES:
+        pm.register(importlib.import_module(name), name=name)
+    pm.hook.register_commands(cli=group)
+
+
+add_builtin_commands(cli)

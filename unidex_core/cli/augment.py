@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json
 
 
-@cli.command("augment")
+@click.command("augment")
 @click.option("--dataset", required=True, type=click.Path(file_okay=False), help="Input UniDex dataset (with point clouds).")
 @click.option("--output", required=True, type=click.Path(file_okay=False), help="New dataset: the augmented episodes only.")
 @click.option("--translate", required=True, nargs=4, type=float, metavar="XMIN XMAX YMIN YMAX",
@@ -37,3 +38,9 @@ def augment_cmd(dataset, output, translate, copies, seed, contact_threshold, ove
         return
     click.echo(f"{summary['episodes']} episode(s) ({summary['source_episodes']} x {summary['copies']} copies), "
                f"{summary['frames']} frames written to {summary['output']} in {summary['seconds']:.1f}s")
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(augment_cmd)

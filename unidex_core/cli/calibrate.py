@@ -7,13 +7,14 @@ from pathlib import Path
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json
 
 
 def _session(source, hand, input_dir, side, clip, frames, mano_dir):
     from unidex_core.gui.session import CalibrationSession, load_session_frames
-    from unidex_core.sources import open_reader
     from unidex_core.registry import get_registry
+    from unidex_core.sources import open_reader
 
     reg = get_registry()
     spec = reg.hands.get(hand)
@@ -28,7 +29,7 @@ def _session(source, hand, input_dir, side, clip, frames, mano_dir):
     return CalibrationSession(spec, side, source, data)
 
 
-@cli.command("calibrate")
+@click.command("calibrate")
 @click.option("--source", required=True)
 @click.option("--hand", required=True)
 @click.option("--input", "input_dir", required=True, type=click.Path())
@@ -63,7 +64,7 @@ def calibrate_cmd(source, hand, input_dir, side, clip, frames, host, port, save_
     serve_gui(lambda: CalibrationApp(session, host=host, port=port, save_to=save_to), host, "calibration GUI")
 
 
-@cli.group("calibrations")
+@click.group("calibrations")
 def calibrations_group():
     """List, export and import saved calibrations."""
 
@@ -125,3 +126,10 @@ def calibrations_import(file):
     c = load_calibration(file)
     p = save_calibration(c, default_calibration_path(c.source, c.hand, c.side))
     click.echo(f"imported {file} -> {p}")
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(calibrate_cmd)
+    cli.add_command(calibrations_group)

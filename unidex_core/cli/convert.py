@@ -7,8 +7,8 @@ from pathlib import Path
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
-from unidex_core.cli.sources import _parse_options
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json, parse_options
 
 
 def _progress_printer(enabled: bool):
@@ -55,7 +55,7 @@ def print_summary(s) -> None:
         click.echo(f"  problem: {p}")
 
 
-@cli.command("convert")
+@click.command("convert")
 @click.option("--source", required=True, help="Registered source (unidex list-sources).")
 @click.option("--hand", "hands", required=True, multiple=True,
               help="Hand name; repeat or comma-separate for several, or 'all'.")
@@ -128,7 +128,7 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, ima
         use(cal, f)
     cfg = ConvertConfig(
         source=source, hands=tuple(names), input=input_dir, output=output,
-        reader_options={**_parse_options(options), **({"mano_dir": mano_dir} if mano_dir else {})},
+        reader_options={**parse_options(options), **({"mano_dir": mano_dir} if mano_dir else {})},
         calibrations=calibs, calibration_ik={h: d for h, d in ik.items() if d}, calibration_files=files,
         episode=EpisodeOptions(points=points, image_size=image_size if images else 0, raw_images=images and raw_images),
         workers=workers, executor=executor, resume=resume, overwrite=overwrite,
@@ -148,3 +148,9 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, ima
         click.echo(f"Error: {len(summary.failed)} task(s) failed (listed above); the dataset holds the others. "
                    f"Fix the input and rerun with --resume to convert them.", err=True)
         sys.exit(1)
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(convert_cmd)

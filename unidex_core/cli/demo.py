@@ -17,10 +17,10 @@ import textwrap
 import click
 import numpy as np
 
-from unidex_core.cli._app import cli
+from unidex_core import hookimpl
 
 
-@cli.command("demo")
+@click.command("demo")
 @click.option("--output", "out_dir", default="unidex-demo", show_default=True, type=click.Path(file_okay=False),
               help="Folder for the synthetic input, the dataset and the report (replaced if it holds an earlier demo).")
 @click.option("--source", default=None, help="Source layout to write (default: h2o if installed, else the first "
@@ -89,7 +89,7 @@ def demo(out_dir, source, hands, frames, points, two_hands, images, image_size, 
                f"print(load_dataset('{out / 'dataset'}'))\"")
 
 
-@cli.command("faas-demo")
+@click.command("faas-demo")
 @click.option("--hand", "hands", multiple=True, help="Only this hand (repeatable). Default: every installed hand.")
 @click.option("--seed", default=0, show_default=True, help="Seed of the random joints and wrist poses.")
 @click.option("--samples", default=64, show_default=True, help="Random configurations per hand and side.")
@@ -156,3 +156,10 @@ def faas_demo(hands: tuple[str, ...], seed: int, samples: int) -> None:
     click.echo(f"\nround trip {status}: largest error {worst:.2e}")
     if worst >= 1e-9:
         raise SystemExit(1)
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(demo)
+    cli.add_command(faas_demo)

@@ -7,7 +7,8 @@ import sys
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json
 
 
 def _registry():
@@ -41,7 +42,7 @@ def _table(rows: list[dict], cols: list[str]) -> None:
         click.echo("  ".join(str(r[c]).ljust(widths[c]) for c in cols).rstrip())
 
 
-@cli.command("list-hands")
+@click.command("list-hands")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def list_hands(as_json: bool) -> None:
     """List the installed robot hands (sorted by name)."""
@@ -60,7 +61,7 @@ def list_hands(as_json: bool) -> None:
     _table(rows, ["name", "display_name", "vendor", "sides_", "fingers_", "dof", "distribution"])
 
 
-@cli.command("list-sources")
+@click.command("list-sources")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def list_sources(as_json: bool) -> None:
     """List the installed human-data sources."""
@@ -81,7 +82,7 @@ def list_sources(as_json: bool) -> None:
     _table(rows, ["name", "display_name", "modalities_", "distribution"])
 
 
-@cli.command("list-policies")
+@click.command("list-policies")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def list_policies(as_json: bool) -> None:
     """List the installed policy families."""
@@ -144,12 +145,28 @@ def hand_details(spec, sides) -> dict:
                 }
                 for i, n in enumerate(info.actuated_joints)
             ],
-            "calibrations": {k: {"xyz": list(v.xyz), "rpy": list(v.rpy)} for k, v in sorted(hs.retarget.items())},
+            "calibrations": calibrations(spec, side),
         }
     return out
 
 
-@cli.command("show-hand")
+def calibrations(spec, side: str) -> dict[str, dict]:
+    """Every dummy-base offset ``side`` has, by source id: the hand's own entries and those installed
+    sources contribute; ``from`` says where the one in use comes from (``HandSpec.offset_origin``),
+    ``overrides`` names a contributed one the hand's own entry wins over."""
+    hs = spec.side(side)
+    contributed = {k: c for k, c in spec.source_offsets.items() if side in c.sides}
+    out = {}
+    for key in sorted(set(hs.retarget) | set(contributed)):
+        off, origin = spec.offset_origin(side, key)
+        row = {"xyz": list(off.xyz), "rpy": list(off.rpy), "from": origin}
+        if key in hs.retarget and key in contributed:
+            row["overrides"] = contributed[key].by
+        out[key] = row
+    return out
+
+
+@click.command("show-hand")
 @click.argument("name")
 @click.option("--side", type=click.Choice(["left", "right"]), default=None, help="Only this side.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
@@ -187,10 +204,12 @@ def show_hand(name: str, side: str | None, as_json: bool, image: str | None) -> 
         _table(rows, ["joint", "lower", "upper", "mimic", "slot", "scale/offset"])
         click.echo("  calibrations (dummy-base offset xyz m / rpy rad):")
         for src, c in sd["calibrations"].items():
-            click.echo(f"    {src:8s} {c['xyz']} / {c['rpy']}")
+            by = "" if src in spec.side(s).retarget else f"  from {c['from']}"
+            over = f"  (the hand's entry; {c['overrides']} gives another)" if "overrides" in c else ""
+            click.echo(f"    {src:8s} {c['xyz']} / {c['rpy']}{by}{over}")
 
 
-@cli.command("plugins")
+@click.command("plugins")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def plugins_cmd(as_json: bool) -> None:
     """List loaded plugins, what they provide, and plugins that failed to load."""
@@ -216,7 +235,7 @@ def plugins_cmd(as_json: bool) -> None:
         click.echo("No plugins loaded.")
 
 
-@cli.command("doctor")
+@click.command("doctor")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def doctor(as_json: bool) -> None:
     """Check the environment: versions, optional extras, plugin load errors, hand assets."""
@@ -265,3 +284,14 @@ def doctor(as_json: bool) -> None:
             click.echo(f"hand {n}: {p}")
     if not report["plugin_failures"] and not hand_problems:
         click.echo("no problems found")
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(list_hands)
+    cli.add_command(list_sources)
+    cli.add_command(list_policies)
+    cli.add_command(show_hand)
+    cli.add_command(plugins_cmd)
+    cli.add_command(doctor)

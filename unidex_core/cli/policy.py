@@ -6,11 +6,11 @@ import json
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
-from unidex_core.cli.sources import _parse_options
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json, parse_options
 
 
-@cli.command("train")
+@click.command("train")
 @click.option("--policy", required=True, help="Policy name (unidex list-policies).")
 @click.option("--preset", default="tiny", show_default=True, help="Model size and its default recipe.")
 @click.option("--dataset", "datasets", multiple=True, required=True, type=click.Path(exists=True, file_okay=False),
@@ -40,7 +40,7 @@ def train_cmd(policy, preset, datasets, weights, episodes, steps, batch_size, gr
     """Train a policy on UniDex datasets (see docs/policies.md)."""
     from unidex_core.policy.train import TrainOptions, train
 
-    overrides = {k: _value(v) for k, v in _parse_options(sets).items()}
+    overrides = {k: _value(v) for k, v in parse_options(sets).items()}
     summary = train(TrainOptions(
         policy=policy, datasets=list(datasets), out=out, preset=preset, steps=steps, batch_size=batch_size,
         weights=list(weights), episodes=list(episodes), seed=seed, resume=resume, recipe=recipe, lr=lr,
@@ -59,7 +59,7 @@ def _value(v: str):
         return v
 
 
-@cli.command("eval")
+@click.command("eval")
 @click.option("--run", required=True, type=click.Path(exists=True, file_okay=False), help="Run folder.")
 @click.option("--dataset", default=None, type=click.Path(exists=True, file_okay=False),
               help="Evaluate on every episode of this dataset (default: the run's held-out episodes).")
@@ -83,3 +83,10 @@ def eval_cmd(run, dataset, hand, batch_size, seed, max_windows, as_json) -> None
     click.echo(f"  action MSE (normalised): {res['action_mse']:.4g}")
     for k, v in res["action_mse_by_group"].items():
         click.echo(f"    {k}: {v:.4g}" if v is not None else f"    {k}: n/a")
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(train_cmd)
+    cli.add_command(eval_cmd)

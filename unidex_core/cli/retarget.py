@@ -7,7 +7,8 @@ from pathlib import Path
 import click
 import numpy as np
 
-from unidex_core.cli._app import cli, emit_json
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json
 from unidex_core.errors import InputError
 
 
@@ -62,7 +63,7 @@ def _weight_options(f):
     return f
 
 
-@cli.command("retarget")
+@click.command("retarget")
 @click.option("--hand", "hand_name", required=True, help="Registered hand (see unidex list-hands).")
 @click.option("--side", type=click.Choice(["left", "right"]), required=True)
 @click.option("--keypoints", "keypoints", required=True, type=click.Path(dir_okay=False),
@@ -158,3 +159,9 @@ def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, smo
         click.echo("1-sigma: " + ", ".join(f"{a} {u[a]:.1f} {'mm' if a in 'xyz' else 'deg'}" for a in u)
                    + (f"; undetermined (prior only): {' '.join(cs['undetermined'])}" if cs["undetermined"] else ""))
     click.echo(f"wrote {out}")
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(retarget_cmd)

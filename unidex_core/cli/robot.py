@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json
 
 FORMATS = ("lerobot", "zarr-teleop", "zarr-retarget")
 
@@ -22,7 +23,7 @@ def _detect_format(path: Path) -> str | None:
                      f"give --format ({', '.join(FORMATS)})")
 
 
-@cli.command("import-robot")
+@click.command("import-robot")
 @click.option("--hand", required=True, help="The robot hand (unidex list-hands), e.g. inspire, wuji.")
 @click.option("--side", required=True, type=click.Choice(["right", "left"], case_sensitive=False),
               help="The active side (one hand per dataset).")
@@ -85,3 +86,9 @@ def import_robot_cmd(hand, side, input_path, output, fmt, map_file, extrinsics, 
                + (f"; {summary.skipped_existing} already there" if summary.skipped_existing else ""))
     for note in summary.notes:
         click.echo(f"note: {note}", err=True)
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(import_robot_cmd)

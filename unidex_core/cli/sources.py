@@ -6,23 +6,14 @@ from pathlib import Path
 
 import click
 
-from unidex_core.cli._app import cli, emit_json
+from unidex_core import hookimpl
+from unidex_core.cli.helpers import emit_json, parse_options
 
 
 def _registry():
     from unidex_core.registry import get_registry
 
     return get_registry()
-
-
-def _parse_options(pairs: tuple[str, ...]) -> dict[str, str]:
-    out = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise click.BadParameter(f"'{pair}' is not KEY=VALUE", param_hint="--option")
-        out[key.strip().replace("-", "_")] = value
-    return out
 
 
 def _fmt_size(report_row: dict) -> str:
@@ -33,7 +24,7 @@ def _fmt_size(report_row: dict) -> str:
     return f"K fx={K[0][0]:.2f} fy={K[1][1]:.2f} cx={K[0][2]:.2f} cy={K[1][2]:.2f} for {w}x{h}"
 
 
-@cli.command("detect")
+@click.command("detect")
 @click.argument("directory", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def detect(directory: Path, as_json: bool) -> None:
@@ -51,7 +42,7 @@ def detect(directory: Path, as_json: bool) -> None:
         raise SystemExit(1)
 
 
-@cli.command("inspect")
+@click.command("inspect")
 @click.option("--source", "source", default=None, metavar="NAME",
               help="Source name (see 'unidex list-sources'); detected from the folder when omitted.")
 @click.option("--input", "input_dir", required=True, metavar="DIR",
@@ -79,7 +70,7 @@ def inspect_cmd(source: str | None, input_dir: Path, as_json: bool, keypoints_ou
                              f"(installed: {installed})")
     else:
         reg.sources.get(source)  # UnknownNameError with did-you-mean
-    kwargs = _parse_options(options)
+    kwargs = parse_options(options)
     if mano_dir is not None:
         kwargs["mano_dir"] = mano_dir
     if keypoints_out is not None and keypoints_out.suffix != ".npz":
@@ -117,3 +108,10 @@ def inspect_cmd(source: str | None, input_dir: Path, as_json: bool, keypoints_ou
         click.echo("\nno problems found")
     if keypoints_out is not None:
         click.echo(f"wrote {keypoints_out} ({len(report['keypoints_out']['frames'])} sequence(s))", err=True)
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(detect)
+    cli.add_command(inspect_cmd)

@@ -6,11 +6,11 @@ from pathlib import Path
 
 import click
 
-from unidex_core.cli._app import cli
+from unidex_core import hookimpl
 from unidex_core.errors import InputError
 
 
-@cli.command("export-urdf")
+@click.command("export-urdf")
 @click.option("--hand", "hand_name", required=True, help="Registered hand (see unidex list-hands).")
 @click.option("--side", type=click.Choice(["left", "right"]), required=True)
 @click.option("-o", "--out", "out", required=True, type=click.Path(dir_okay=False, allow_dash=True),
@@ -34,3 +34,9 @@ def export_urdf_cmd(hand_name: str, side: str, out: str, source: str | None) -> 
     path.write_text(xml, encoding="utf-8")
     where = f" (dummy base: {source})" if source else ""
     click.echo(f"wrote {out}{where}", err=True)
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(export_urdf_cmd)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import click
 
-from unidex_core.cli._app import cli
+from unidex_core import hookimpl
 
 
-@cli.command("view")
+@click.command("view")
 @click.argument("dataset", type=click.Path(file_okay=False))
 @click.option("--episode", default=0, show_default=True, type=int, help="Episode shown first (0-based).")
 @click.option("--host", default="127.0.0.1", show_default=True)
@@ -49,3 +49,9 @@ def view_cmd(dataset, episode, host, port, open_browser, max_points):
     except KeyboardInterrupt:
         app.stop()
         click.echo("viewer stopped")
+
+
+@hookimpl
+def register_commands(cli):
+    """The built-in commands of this module, added through the plugins' hook."""
+    cli.add_command(view_cmd)

@@ -3,16 +3,15 @@
 
 from __future__ import annotations
 
-
 import click
 
 __all__ = ["add_commands"]
 
 
 def _options(pairs) -> dict:
-    from unidex_core.cli.sources import _parse_options
+    from unidex_core.cli.helpers import parse_options
 
-    return _parse_options(tuple(pairs))
+    return parse_options(pairs)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -42,7 +41,7 @@ def _size(text: str) -> tuple[int, int]:
 def cap_calibrate(input_dir, session, auto, init, save_to, frames, max_frames, options, host, port, as_json):
     """Estimate the rig calibration T_RS_VP: sliders move the Vision Pro skeleton onto the RealSense hand points
     in a web GUI, or --auto fits it (robust, coarse-to-fine ICP)."""
-    from unidex_core.cli._app import emit_json
+    from unidex_core.cli.helpers import emit_json
     from unidex_sources.unidex_cap.calib_session import open_session
 
     s = open_session(input_dir, _options(options), init=init, frames=frames, max_frames=max_frames, sequence=session)
