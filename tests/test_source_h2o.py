@@ -153,7 +153,8 @@ def test_plugin_registers_and_detects(fx, unidex_registry):
     assert reg.sources.names() == ["h2o"]
     from unidex_core.testing import check_source
 
-    assert check_source(reg.sources.get("h2o")) == {"source": "h2o"}
+    rt = check_source(reg.sources.get("h2o"))["round_trip"]  # the reader on its own synthetic writer's data
+    assert rt["frames"] == 6 and rt["max_keypoint_error_m"] < TOL and rt["max_depth_error_m"] <= 0.0005 + 1e-6
     assert reg.detect_source(fx.root) == "h2o"
     assert reg.detect_source(fx.cam4.parent) == "h2o"
 

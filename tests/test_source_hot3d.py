@@ -158,7 +158,8 @@ def test_plugin_registers_and_detects(fx, unidex_registry, tmp_path):
     assert reg.sources.names() == ["hot3d"]
     from unidex_core.testing import check_source
 
-    assert check_source(reg.sources.get("hot3d")) == {"source": "hot3d"}
+    report = check_source(reg.sources.get("hot3d"))
+    assert report["round_trip"] is None and "no synthetic writer" in report["skipped"]
     assert reg.detect_source(fx.root) == "hot3d"
     (tmp_path / "other").mkdir()
     assert reg.detect_source(tmp_path / "other") is None

@@ -330,7 +330,8 @@ def test_source_spec_conforms_and_detects(sessions, tmp_path):
     import unidex_sources.unidex_cap as plugin
     from unidex_core.testing.conformance import check_source
 
-    assert check_source(plugin.SPEC) == {"source": "unidex-cap"}
+    rt = check_source(plugin.SPEC)["round_trip"]  # the reader on its own synthetic writer's session
+    assert rt["frames"] == 6 and rt["max_keypoint_error_m"] < 1e-9 and rt["max_depth_error_m"] < 2.6e-4
     assert plugin.detect_source(sessions["npz"].root.parent) == "unidex-cap"  # sessions found below a root
     assert plugin.detect_source(tmp_path) is None
     reader = UnidexCapReader()

@@ -13,7 +13,7 @@ entry-point group; this package names no dataset. Typical use::
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from unidex_core.sources.base import (
     BONES,
@@ -44,6 +44,9 @@ from unidex_core.sources.base import (
     wrist_frame_from_keypoints,
 )
 
+if TYPE_CHECKING:
+    from unidex_core.specs import SourceSpec
+
 __all__ = [
     "BONES",
     "CV_FROM_GL",
@@ -67,6 +70,7 @@ __all__ = [
     "camera_gl_to_cv",
     "intrinsics_matrix",
     "open_reader",
+    "reader_from_spec",
     "points_gl_to_cv",
     "reorder_keypoints",
     "scale_intrinsics",
@@ -83,16 +87,27 @@ def open_reader(name: str, **options: Any) -> SourceReader:
         SpecError: the source's ``reader`` target cannot be imported, or its reader's ``name`` is not the spec's.
         InputError: an option the reader does not take.
     """
-    from unidex_core.errors import SpecError
     from unidex_core.registry import get_source
 
-    spec = get_source(name)
+    return reader_from_spec(get_source(name), **options)
+
+
+def reader_from_spec(spec: SourceSpec, **options: Any) -> SourceReader:
+    """Build the reader of the source ``spec`` (registered or not) with keyword ``options``.
+
+    Raises:
+        SpecError: the ``reader`` target cannot be imported, returns no :class:`SourceReader`, or its reader's
+            ``name`` is not the spec's.
+        InputError: an option the reader does not take.
+    """
+    from unidex_core.errors import SpecError
+
     factory = spec.load()
     reader = factory(**options)
     if not isinstance(reader, SourceReader):
-        raise SpecError(f"source '{name}'", f"reader {spec.reader} returned {type(reader).__name__}, "
+        raise SpecError(f"source '{spec.name}'", f"reader {spec.reader} returned {type(reader).__name__}, "
                         "which lacks sequences/clips/problems/can_read")
     if reader.name != spec.name:
-        raise SpecError(f"source '{name}'", f"reader {spec.reader} is named '{reader.name}', the spec '{spec.name}'; "
-                        "the spec owns the id: set the reader's name from it (NAME = SPEC.name)")
+        raise SpecError(f"source '{spec.name}'", f"reader {spec.reader} is named '{reader.name}', the spec "
+                        f"'{spec.name}'; the spec owns the id: set the reader's name from it (NAME = SPEC.name)")
     return reader
