@@ -62,9 +62,14 @@ def example_spec():
 
 
 @pytest.fixture
-def example_plugin():
-    """The template plugin's module, imported from its file (the template is not pip-installed)."""
-    return load_module_from_file("unidex_hands_example_under_test", EXAMPLE_PACKAGE / "__init__.py")
+def example_plugin(monkeypatch):
+    """The template plugin as the registry loads it from its manifest entry point, its package folder put
+    on ``sys.path`` (the template is not pip-installed)."""
+    from unidex_core.registry import HandManifest
+
+    monkeypatch.syspath_prepend(str(EXAMPLE_PACKAGE.parent))
+    return HandManifest("unidex_hands_example:hand.toml", name="unidex_hands_example_under_test",
+                        distribution="unidex-hands-example")
 
 
 def load_module_from_file(name: str, path: Path):

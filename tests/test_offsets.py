@@ -1,5 +1,6 @@
 """HandSpec.resolve_offset, the one rule for which dummy-base offset applies, against the documented precedence
-(user override > the hand's entry for the source > its ``default`` entry) and the example hand's TOML values."""
+(user override > the hand's entry for the source > the source's entry for the hand > the hand's ``default``)
+and the example hand's TOML values; the source's entries are written here by hand."""
 
 from __future__ import annotations
 
@@ -36,3 +37,93 @@ def test_retarget_config_uses_the_same_rule(example_spec):
 def test_an_unknown_side_names_the_valid_ones(example_spec):
     with pytest.raises(UnknownNameError, match="Unknown side 'middle' of hand 'example'.*left, right"):
         example_spec.resolve_offset("middle", "hot3d")
+
+
+# --- offsets a source contributes for hands it knows (SourceSpec.hand_offsets) --------------------
+CONTRIBUTED = Offset(xyz=(0.1, 0.2, 0.3), rpy=(0.0, 0.0, 0.5))
+
+
+def _registry(*hand_specs, sources=()):
+    import types
+
+    from unidex_core import hookimpl
+    from unidex_core.registry import build_registry
+
+    hands, srcs = types.ModuleType("hands"), types.ModuleType("srcs")
+
+    @hookimpl
+    def register_hands(register):
+        for s in hand_specs:
+            register(s)
+
+    @hookimpl
+    def register_sources(register):
+        for s in sources:
+            register(s)
+
+    hands.register_hands, srcs.register_sources = register_hands, register_sources
+    return build_registry(discover=False, extra_plugins=[("hands", hands), ("srcs", srcs)])
+
+
+def _source(name, hand_offsets):
+    from unidex_core.specs import SourceSpec
+
+    return SourceSpec(name=name, display_name=name, reader="json:loads", hand_offsets=hand_offsets)
+
+
+def test_a_source_contributes_an_offset_for_a_known_hand(example_spec):
+    src = _source("foo", {"example": {"right": {"xyz": [0.1, 0.2, 0.3], "rpy": [0.0, 0.0, 0.5]}},
+                          "not_installed": {"left": {}}})  # unused: that hand is not installed
+    reg = _registry(example_spec, sources=[src])
+    assert reg.failures == []
+    spec = reg.hands.get("example")
+    assert spec.resolve_offset("right", "foo") == CONTRIBUTED
+    off, origin = spec.offset_origin("right", "foo")
+    assert origin == "source 'foo' (plugin 'srcs' (distribution unknown))"
+    assert spec.resolve_offset("left", "foo") == DEFAULT  # none given for the left side: the hand's default
+    assert spec.resolve_offset("right", "taco") == DEFAULT  # other sources unchanged
+    user = Offset(xyz=(0.0, 0.0, 0.01))
+    assert spec.resolve_offset("right", "foo", user) == user  # an override still wins
+    assert RetargetConfig(hand=spec, side="right", source="foo").resolved_offset() == CONTRIBUTED
+
+
+def test_the_hands_own_entry_wins_over_the_sources(example_spec):
+    # the example hand's right side has its own hot3d entry, its left side none
+    src = _source("hot3d", {"example": {"right": CONTRIBUTED, "left": CONTRIBUTED}})
+    spec = _registry(example_spec, sources=[src]).hands.get("example")
+    assert spec.resolve_offset("right", "hot3d") == HOT3D
+    assert spec.offset_origin("right", "hot3d")[1].startswith("hand 'example' entry 'hot3d' (")
+    assert spec.resolve_offset("left", "hot3d") == CONTRIBUTED
+    assert spec.offset_origin("left", "hot3d")[1].startswith("source 'hot3d'")
+
+
+def test_show_hand_says_which_offset_is_used_and_where_it_comes_from(example_spec, unidex_registry):
+    import json
+
+    from click.testing import CliRunner
+
+    from unidex_core import registry
+    from unidex_core.cli import cli
+
+    registry.set_registry(_registry(example_spec, sources=[
+        _source("hot3d", {"example": {"right": CONTRIBUTED, "left": CONTRIBUTED}})]))
+    res = CliRunner().invoke(cli, ["show-hand", "example", "--json"])
+    assert res.exit_code == 0, res.output
+    sides = json.loads(res.output)["sides"]
+    right, left = sides["right"]["calibrations"], sides["left"]["calibrations"]
+    assert right["hot3d"]["xyz"] == list(HOT3D.xyz) and right["hot3d"]["from"].startswith("hand 'example'")
+    assert right["hot3d"]["overrides"].startswith("source 'hot3d'")
+    assert left["hot3d"]["xyz"] == list(CONTRIBUTED.xyz) and left["hot3d"]["from"].startswith("source 'hot3d'")
+    text = CliRunner().invoke(cli, ["show-hand", "example"]).output
+    assert "(the hand's entry; source 'hot3d'" in text and "from source 'hot3d'" in text
+
+
+def test_offsets_for_a_side_the_hand_lacks_are_a_recorded_failure(toy_specs):
+    # toy4 has only a right side
+    src = _source("foo", {"toy4": {"right": CONTRIBUTED, "left": CONTRIBUTED}})
+    reg = _registry(toy_specs["toy4"], sources=[src])
+    (fail,) = reg.failures
+    assert (fail.name, fail.stage) == ("srcs", "hand_offsets")
+    assert "side(s) ['left'] of hand 'toy4', which has only right" in fail.error
+    assert reg.hands.get("toy4").resolve_offset("right", "foo") == CONTRIBUTED  # the valid entry is used
+    assert reg.sources.names() == ["foo"]  # the source itself still loads

@@ -39,9 +39,9 @@ class FakeDist:
 
 
 class FakeEntryPoint:
-    def __init__(self, name, obj, dist, group="unidex"):
+    def __init__(self, name, obj, dist, group="unidex", value=None):
         self.name, self.group, self.dist, self._obj = name, group, FakeDist(dist) if dist else None, obj
-        self.value = f"{name}_module"
+        self.value = value or f"{name}_module"
 
     def load(self):
         if isinstance(self._obj, BaseException):
@@ -51,12 +51,12 @@ class FakeEntryPoint:
 
 @pytest.fixture
 def fake_entry_points(monkeypatch):
-    """``install(*eps)`` makes ``importlib.metadata.entry_points(group='unidex')`` return ``eps``."""
+    """``install(*eps)`` makes ``importlib.metadata.entry_points(group=G)`` return those of ``eps`` in group G."""
 
     def install(*eps):
         def entry_points(**kw):
-            assert kw == {"group": "unidex"}
-            return list(eps)
+            assert set(kw) == {"group"} and kw["group"] in ("unidex", "unidex.manifests"), kw
+            return [ep for ep in eps if ep.group == kw["group"]]
 
         monkeypatch.setattr(metadata, "entry_points", entry_points)
 
@@ -256,3 +256,98 @@ def test_unknown_policy_message_is_plural_correct():
     reg = registry.build_registry(discover=False)
     with pytest.raises(UnknownNameError, match=r"^Unknown policy 'dp'. Registered policies: \(none installed\)$"):
         reg.policies.get("dp")
+
+
+# --- hand manifests: entry points of the group unidex.manifests ----------------------------------
+@pytest.fixture
+def manifest_package(tmp_path, monkeypatch):
+    """``make(text) -> (package, path)``: an importable package folder (no Python in it) holding
+    ``hand.toml`` = ``text`` and the two-finger URDFs of tests/test_manifests.py."""
+    from test_manifests import write_hand
+
+    made = []
+
+    def make(text):
+        package = f"acme_hands_{len(made)}_{tmp_path.name.replace('-', '_')}"
+        path = write_hand(tmp_path / package / "twin", text)
+        made.append(package)
+        return f"{package}.twin", path
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    yield make
+    for package in made:
+        for mod in [m for m in sys.modules if m == package or m.startswith(package + ".")]:
+            del sys.modules[mod]
+
+
+def test_a_manifest_entry_point_registers_a_hand_without_python(fake_entry_points, manifest_package):
+    from test_manifests import SHARED
+
+    package, path = manifest_package(SHARED)
+    fake_entry_points(FakeEntryPoint("twin", None, "acme-hands", group="unidex.manifests",
+                                     value=f"{package}:hand.toml"))
+    reg = registry.build_registry(discover=True)
+    assert reg.failures == []
+    spec = reg.hands.get("twin")
+    assert (spec.plugin, spec.distribution, spec.source_file) == ("twin", "acme-hands", str(path))
+    assert spec.side("left").faas["index_abd"].scale == -1.0  # the manifest's per-side override
+    (info,) = reg.plugins()
+    assert (info.name, info.distribution, info.hooks, info.provides) == (
+        "twin", "acme-hands", ("register_hands",), {"hands": ("twin",)})
+
+
+def test_a_bad_manifest_names_distribution_file_field_and_choices(fake_entry_points, manifest_package,
+                                                                  example_spec):
+    from test_manifests import SHARED
+
+    package, path = manifest_package(SHARED.replace('fingers = ["thumb", "index"]', 'fingers = ["thumb", "pinky"]'))
+    fake_entry_points(FakeEntryPoint("twin", None, "acme-hands", group="unidex.manifests",
+                                     value=f"{package}:hand.toml"),
+                      FakeEntryPoint("other", hand_plugin(example_spec), "dist-other"))
+    reg = registry.build_registry(discover=True)
+    assert reg.hands.names() == ["example"]  # the others still load
+    (fail,) = reg.failures
+    assert (fail.name, fail.distribution, fail.stage) == ("twin", "acme-hands", "register_hands")
+    assert fail.error.startswith(f"SpecError: {path}, the hand manifest '{package}:hand.toml' (entry point "
+                                 "'twin' (group unidex.manifests) of distribution acme-hands): "), fail.error
+    assert "fingers: unknown finger(s) ['pinky']; valid: thumb, index, middle, ring, little" in fail.error
+
+
+@pytest.mark.parametrize("value, expected", [
+    ("{package}", "is not of the form 'package:file.toml'"),
+    ("no_such_package_xyz:hand.toml", "package 'no_such_package_xyz' of 'no_such_package_xyz:hand.toml' cannot be "
+                                      "imported (No module named 'no_such_package_xyz')"),
+    ("{package}:hands.toml", "has no file 'hands.toml' ({folder}/hands.toml); TOML files there: hand.toml"),
+])
+def test_a_manifest_entry_point_that_names_no_manifest(fake_entry_points, manifest_package, value, expected):
+    from test_manifests import SHARED
+
+    package, path = manifest_package(SHARED)
+    fake_entry_points(FakeEntryPoint("twin", None, "acme-hands", group="unidex.manifests",
+                                     value=value.format(package=package)))
+    (fail,) = registry.build_registry(discover=True).failures
+    assert "entry point 'twin' (group unidex.manifests) of distribution acme-hands" in fail.error
+    assert expected.format(folder=path.parent) in fail.error, fail.error
+
+
+def test_manifest_and_hook_entry_points_share_one_name_space(fake_entry_points, manifest_package, example_spec):
+    from test_manifests import SHARED
+
+    package, _ = manifest_package(SHARED)
+    fake_entry_points(FakeEntryPoint("same", hand_plugin(example_spec), "dist-hook"),
+                      FakeEntryPoint("same", None, "dist-manifest", group="unidex.manifests",
+                                     value=f"{package}:hand.toml"))
+    reg = registry.build_registry(discover=True)
+    assert reg.hands.names() == ["example"]
+    (fail,) = reg.failures
+    assert fail.distribution == "dist-manifest" and "already used by distribution dist-hook" in fail.error
+
+
+def test_the_allow_list_applies_to_manifests(fake_entry_points, manifest_package):
+    from test_manifests import SHARED
+
+    package, _ = manifest_package(SHARED)
+    fake_entry_points(FakeEntryPoint("twin", None, "acme-hands", group="unidex.manifests",
+                                     value=f"{package}:hand.toml"))
+    assert registry.build_registry(discover=True, allow=["other"]).hands.names() == []
+    assert registry.build_registry(discover=True, allow=["acme-hands"]).hands.names() == ["twin"]

@@ -1,4 +1,10 @@
-"""Plugin discovery (entry points, group ``unidex``) and the registry of hands, sources and policies.
+"""Plugin discovery (entry points) and the registry of hands, sources and policies.
+
+Two entry-point groups:
+    ``unidex``: a module (or object) implementing hooks (:mod:`unidex_core.hookspecs`).
+    ``unidex.manifests``: a hand manifest, ``name = "package:file.toml"`` (a TOML resource of the
+    package, read through :mod:`importlib.resources`): a hand plugin without Python. It is
+    registered as a :class:`HandManifest` plugin, through the same ``register_hands`` path.
 
 Nothing is loaded at import. The first call to :func:`get_registry` discovers the installed
 plugins, isolates the ones that fail (recorded in :attr:`Registry.failures`, shown by
@@ -24,10 +30,12 @@ import pluggy
 
 from unidex_core import hookspecs
 from unidex_core.errors import DuplicateNameError, SpecError, UnidexError, UnknownNameError
-from unidex_core.specs import HandSpec, PolicySpec, SourceSpec
+from unidex_core.specs import HandSpec, PolicySpec, SourceOffsets, SourceSpec, load_hand_manifest
 
 __all__ = [
     "ENV_ALLOW",
+    "MANIFEST_GROUP",
+    "HandManifest",
     "PluginFailure",
     "PluginInfo",
     "Registry",
@@ -40,7 +48,30 @@ __all__ = [
 ]
 
 ENV_ALLOW = "UNIDEX_LOAD_PLUGINS"
+MANIFEST_GROUP = f"{hookspecs.PROJECT}.manifests"
 T = TypeVar("T", HandSpec, SourceSpec, PolicySpec)
+
+
+class HandManifest:
+    """A plugin that is one hand manifest: an entry point of :data:`MANIFEST_GROUP`.
+
+    Its ``register_hands`` hook loads ``value`` (``"package:file.toml"``) with
+    :func:`~unidex_core.specs.load_hand_manifest`; the registry then treats it like any plugin
+    (failures isolated, the spec stamped with the entry-point and distribution names).
+    """
+
+    def __init__(self, value: str, name: str | None = None, distribution: str | None = None):
+        self.value = value
+        self.__name__ = name or value  # the name unidex_registry() and pluggy use when none is given
+        self.distribution = distribution
+
+    def __repr__(self) -> str:
+        return f"HandManifest({self.value!r})"
+
+    @hookspecs.hookimpl
+    def register_hands(self, register: hookspecs.RegisterHand) -> None:
+        register(load_hand_manifest(self.value, what=f"entry point '{self.__name__}' (group {MANIFEST_GROUP}) "
+                                                     f"of distribution {self.distribution or 'unknown'}"))
 
 
 @dataclass(frozen=True)
@@ -123,9 +154,11 @@ class Registry:
         return True
 
     def discover(self, allow: Iterable[str] | None = None) -> None:
-        """Load every entry point of the ``unidex`` group (restricted to ``allow`` when given)."""
+        """Load every entry point of the ``unidex`` and ``unidex.manifests`` groups (restricted to
+        ``allow`` when given). Entry-point names are plugin names, one namespace for both groups."""
         allowed = set(allow) if allow is not None else None
-        eps = sorted(metadata.entry_points(group=hookspecs.PROJECT), key=lambda e: e.name)
+        eps = sorted([*metadata.entry_points(group=hookspecs.PROJECT), *metadata.entry_points(group=MANIFEST_GROUP)],
+                     key=lambda e: (e.name, e.group))
         for ep in eps:
             dist = ep.dist.name if ep.dist is not None else None
             version = ep.dist.version if ep.dist is not None else None
@@ -139,7 +172,8 @@ class Registry:
                 )
                 continue
             try:
-                obj = ep.load()
+                # a manifest is not imported here: its package is read when its hook runs
+                obj = HandManifest(ep.value, ep.name, dist) if ep.group == MANIFEST_GROUP else ep.load()
             except Exception as err:  # a broken plugin must not break the others
                 self.failures.append(
                     PluginFailure(ep.name, dist, "import", f"{type(err).__name__}: {err}", traceback.format_exc())
@@ -177,6 +211,29 @@ class Registry:
                     continue
                 for spec in staged:
                     table.add(spec, pname, dist)
+        self._add_source_offsets()
+
+    def _add_source_offsets(self) -> None:
+        """Hand each installed hand the offsets installed sources contribute for it
+        (:attr:`SourceSpec.hand_offsets` -> :attr:`HandSpec.source_offsets`; the rule that picks one
+        is :meth:`HandSpec.resolve_offset`). Entries for hands that are not installed are unused."""
+        for sname in self.sources.names():
+            src = self.sources.items[sname]
+            for hname, offsets in sorted(src.hand_offsets.items()):
+                hand = self.hands.items.get(hname)
+                if hand is None:
+                    continue
+                extra = sorted(set(offsets) - set(hand.sides))
+                if extra:
+                    self.failures.append(PluginFailure(
+                        src.plugin or sname, src.distribution, "hand_offsets",
+                        f"source '{sname}' gives offsets for side(s) {extra} of hand '{hname}', which has "
+                        f"only {', '.join(sorted(hand.sides))}; those entries are ignored"))
+                kept = {s: o for s, o in offsets.items() if s in hand.sides}
+                if kept:
+                    given = SourceOffsets(by=f"source '{sname}' ({_who(src.plugin, src.distribution)})", sides=kept)
+                    self.hands.items[hname] = hand.model_copy(
+                        update={"source_offsets": {**hand.source_offsets, sname: given}})
 
     def _check_source_id(self, plugin: str, staged: list[Any]) -> None:
         """A source's id has one owner, its spec's ``name``: a plugin loaded from an entry point that

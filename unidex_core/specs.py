@@ -1,8 +1,10 @@
 """Declarative, validated specs for hands, sources and policies (frozen pydantic models).
 
-A hand is described by one TOML file next to its URDFs (see ``docs/plugins.md``); mimic
+A hand is described by one TOML manifest next to its URDFs (see ``docs/plugins.md``); mimic
 relations, joint limits and the actuated-joint order are *not* repeated there: they are read
-from the URDF, the one source of truth.
+from the URDF, the one source of truth. Fields of a side (:class:`HandSide`) written at the top
+level of the manifest are shared by every side; a ``[sides.<side>]`` table overrides them
+(:func:`merge_shared_side_fields`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,10 @@ __all__ = [
     "HandSpec",
     "SourceSpec",
     "PolicySpec",
+    "SourceOffsets",
     "load_hand_spec",
+    "load_hand_manifest",
+    "merge_shared_side_fields",
     "format_validation_error",
     "import_object",
 ]
@@ -150,10 +155,22 @@ class HandSide(_Frozen):
         return self
 
     def offset_for(self, source: str | None) -> Offset:
-        """The dummy-base offset for ``source`` (the ``default`` entry when none is declared)."""
+        """The hand's own dummy-base offset for ``source`` (its ``default`` entry when it declares none).
+
+        Offsets a source contributes are not seen here: :meth:`HandSpec.resolve_offset` is the rule.
+        """
         if source is not None and source in self.retarget:
             return self.retarget[source]
         return self.retarget["default"]
+
+
+class SourceOffsets(_Frozen):
+    """Dummy-base offsets one source contributes for one hand (set by the registry from
+    :attr:`SourceSpec.hand_offsets`)."""
+
+    by: str
+    """Who contributed them, e.g. ``source 'foo' (distribution unidex-sources-foo)``."""
+    sides: dict[Side, Offset]
 
 
 class HandSpec(_Frozen):
@@ -176,6 +193,9 @@ class HandSpec(_Frozen):
     source_file: str = "<memory>"
     plugin: str | None = None
     distribution: str | None = None
+    source_offsets: dict[str, SourceOffsets] = {}
+    """Offsets installed sources contribute for this hand, by source id (set by the registry, not
+    by the manifest). The hand's own ``retarget`` entry for a source wins over them."""
 
     @field_validator("fingers")
     @classmethod
@@ -231,9 +251,23 @@ class HandSpec(_Frozen):
         """The dummy-base offset ``T_offset`` that applies to ``side`` for data from ``source``.
 
         The one rule, in order: ``override`` (the user's ``--offset``, a calibration file, a GUI session)
-        when given; else the side's ``retarget`` entry for ``source``; else its ``default`` entry.
+        when given; else the hand's own ``retarget`` entry for ``source``; else the offset the source
+        contributes for this hand (:attr:`source_offsets`); else the hand's ``default`` entry.
         """
-        return override if override is not None else self.side(side).offset_for(source)
+        return override if override is not None else self.offset_origin(side, source)[0]
+
+    def offset_origin(self, side: str, source: str | None = None) -> tuple[Offset, str]:
+        """``(offset, where it comes from)`` without an override; see :meth:`resolve_offset`.
+
+        The origin is ``hand 'NAME' entry 'KEY' (FILE)`` or the contributing source's
+        :attr:`SourceOffsets.by`.
+        """
+        hs = self.side(side)
+        contributed = self.source_offsets.get(source) if source is not None else None
+        if source is not None and source not in hs.retarget and contributed is not None and side in contributed.sides:
+            return contributed.sides[side], contributed.by  # type: ignore[index]
+        entry = source if source is not None and source in hs.retarget else "default"
+        return hs.offset_for(source), f"hand '{self.name}' entry '{entry}' ({self.source_file})"
 
     def urdf_info(self, side: Side) -> UrdfInfo:
         return read_urdf_info(self.urdf_path(side))
@@ -294,6 +328,10 @@ class SourceSpec(_Frozen):
     synthetic: str | None = None
     """Optional ``"module:attr"`` of ``write(recording, root) -> Path`` that stores a
     :class:`unidex_core.synthetic.SyntheticRecording` in this source's own layout (used by ``unidex demo``)."""
+    hand_offsets: dict[Id, dict[Side, Offset]] = {}
+    """Dummy-base offsets for data of this source on hands it knows: hand name -> side -> offset.
+    Used for a hand whose manifest has no ``retarget`` entry for this source (the hand's own entry
+    wins; see :meth:`HandSpec.resolve_offset`); entries for hands that are not installed are unused."""
     plugin: str | None = None
     distribution: str | None = None
 
@@ -379,39 +417,130 @@ def import_object(target: str, what: str) -> Any:
         raise SpecError(what, f"module '{mod_name}' has no attribute '{attr}'") from err
 
 
-def format_validation_error(err: ValidationError) -> list[str]:
-    """Render pydantic errors as ``field.path: message (got value)`` lines."""
-    lines = []
+def format_validation_error(err: ValidationError,
+                            shared: dict[tuple[str, ...], tuple[str, ...]] | None = None) -> list[str]:
+    """Render pydantic errors as ``field.path: message (got value)`` lines.
+
+    Args:
+        shared: merged location -> the shared location it came from (see
+            :func:`merge_shared_side_fields`); such errors name the shared field, once.
+    """
+    lines: list[str] = []
     for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        loc = tuple(str(p) for p in e["loc"])
+        where = ".".join(loc) or "(top level)"
+        for n in range(len(loc), 0, -1):
+            if shared and loc[:n] in shared:
+                where = ".".join(shared[loc[:n]] + loc[n:]) + " (shared by the sides)"
+                break
         msg = e["msg"].removeprefix("Value error, ")
         got = e.get("input")
         shown = repr(got) if not isinstance(got, dict) and len(repr(got)) < 80 else None
-        lines.append(f"{loc}: {msg}" + (f" (got {shown})" if shown and e["type"] != "missing" else ""))
+        line = f"{where}: {msg}" + (f" (got {shown})" if shown and e["type"] != "missing" else "")
+        if line not in lines:
+            lines.append(line)
     return lines
 
 
-def load_hand_spec(path: str | Path, **provenance: Any) -> HandSpec:
-    """Load and validate a hand TOML spec; URDF paths are resolved relative to its folder.
+SIDE_FIELDS: tuple[str, ...] = tuple(HandSide.model_fields)
+"""The fields of a side; written at a manifest's top level they are shared by its sides."""
+
+
+def merge_shared_side_fields(data: dict[str, Any]) -> dict[tuple[str, ...], tuple[str, ...]]:
+    """Move the side fields written at the top level of a hand manifest into each ``[sides.<side>]``.
+
+    The rule: a side's own value replaces the shared one; for tables (``faas``, ``retarget``) the
+    side's table overrides the shared one entry by entry (a joint or a source id), the other
+    entries are shared. Sides are the ones the manifest declares with a ``[sides.<side>]`` table.
+
+    Changes ``data`` in place; returns, for error messages, each merged location (e.g.
+    ``("sides", "left", "faas", "j1")``) -> the shared location it came from (``("faas", "j1")``).
+    """
+    shared = {k: data.pop(k) for k in SIDE_FIELDS if k in data}
+    sides = data.get("sides")
+    origin: dict[tuple[str, ...], tuple[str, ...]] = {}
+    if not shared or not isinstance(sides, dict):
+        data.update(shared)  # nothing to share them with: validation names them as unknown fields
+        return origin
+    for side, own in sides.items():
+        if not isinstance(own, dict):
+            continue
+        for key, value in shared.items():
+            if isinstance(value, dict) and isinstance(own.get(key, {}), dict):
+                mine = own.get(key, {})
+                own[key] = {**value, **mine}
+                origin.update({("sides", side, key, k): (key, k) for k in value if k not in mine})
+            elif key not in own:
+                own[key] = value
+                origin[("sides", side, key)] = (key,)
+    return origin
+
+
+def load_hand_spec(path: str | Path, *, where: str | None = None, **provenance: Any) -> HandSpec:
+    """Load and validate a hand manifest (TOML); URDF paths are resolved relative to its folder.
+
+    Args:
+        where: how errors name the file (default: its path).
+        provenance: fields set on the spec (``plugin``, ``distribution``).
 
     Raises:
         SpecError: naming the file and each bad field, or a URDF mismatch.
     """
     p = Path(path)
+    where = where or str(p)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as err:
-        raise SpecError(str(p), f"cannot read hand spec ({err.strerror})") from err
+        raise SpecError(where, f"cannot read hand spec ({err.strerror})") from err
     except tomllib.TOMLDecodeError as err:
-        raise SpecError(str(p), f"not valid TOML ({err})") from err
+        raise SpecError(where, f"not valid TOML ({err})") from err
+    if "source_offsets" in data:
+        raise SpecError(where, "source_offsets: is set by the registry from the sources' hand_offsets, "
+                               "not by a hand manifest (a hand gives its own offsets in 'retarget')")
+    shared = merge_shared_side_fields(data)
     data.setdefault("asset_dir", str(p.parent.resolve()))
     data["source_file"] = str(p)
     data.update(provenance)
     try:
         spec = HandSpec.model_validate(data)
     except ValidationError as err:
-        raise SpecError(str(p), format_validation_error(err)) from None
+        raise SpecError(where, format_validation_error(err, shared)) from None
     problems = spec.check_assets()
     if problems:
-        raise SpecError(str(p), problems)
+        raise SpecError(where, problems)
     return spec
+
+
+def load_hand_manifest(value: str, *, what: str = "", **provenance: Any) -> HandSpec:
+    """Load the hand manifest an entry point of the ``unidex.manifests`` group names.
+
+    Args:
+        value: ``"package:file.toml"``, the file a resource of the (regular or namespace) package
+            (:mod:`importlib.resources`; the package must be installed as files, not zipped).
+        what: who names it, for errors (e.g. ``entry point 'x' of distribution d``).
+
+    Raises:
+        SpecError: naming the file, ``value``, ``what`` and each bad field.
+    """
+    from importlib import resources
+
+    who = f"hand manifest '{value}'" + (f" ({what})" if what else "")
+    package, sep, resource = value.partition(":")
+    package, resource = package.strip(), resource.strip()
+    if not sep or not package or not resource.endswith(".toml"):
+        raise SpecError(who, f"value '{value}' is not of the form 'package:file.toml' (e.g. 'my_hands.foo:hand.toml')")
+    try:
+        root = resources.files(package)
+    except ModuleNotFoundError as err:
+        raise SpecError(who, f"package '{package}' of '{value}' cannot be imported ({err})") from None
+    res = root
+    for part in resource.split("/"):  # Traversable.joinpath takes one part on Python 3.10
+        res = res / part
+    if not isinstance(res, Path):
+        raise SpecError(who, f"'{value}' is not a file on disk ({type(res).__name__}); install the "
+                             "distribution unzipped (its URDFs are read as files)")
+    if not res.is_file():
+        found = sorted(f.name for f in root.iterdir() if f.name.endswith(".toml")) if root.is_dir() else []
+        raise SpecError(who, f"package '{package}' has no file '{resource}' ({res}); TOML files there: "
+                             f"{', '.join(found) or '(none)'}")
+    return load_hand_spec(res, where=f"{res}, the {who}", **provenance)
