@@ -375,12 +375,12 @@ CHILD = textwrap.dedent("""
     sys.path.insert(0, {tests!r})
     from test_exchange import make_episode, POINTS
     from unidex_core import atomic as _io
-    from unidex_core.exchange import DatasetWriter, faas_features, writer as W
+    from unidex_core.exchange import DatasetWriter, EpisodeSpool, faas_features
 
     root, n, crash = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     if crash != "none":  # kill -9 ourselves at the k-th call of a commit step
         where, k = crash.split(":"); k = int(k); calls = [0]
-        owner = {{"replace": _io, "journal": W.DatasetWriter, "flush": W.EpisodeSpool}}[where]
+        owner = {{"replace": _io, "journal": DatasetWriter, "flush": EpisodeSpool}}[where]
         name = {{"replace": "replace_durably", "journal": "_journal", "flush": "_flush"}}[where]
         orig = getattr(owner, name)
         def hooked(*a, **kw):

@@ -300,7 +300,7 @@ def augment_dataset(o: AugmentOptions, progress: Callable[[dict], None] | None =
     """Write the augmented dataset; returns a summary (episodes, frames, per-episode records, seconds)."""
     from unidex_core.exchange import DatasetWriter
     from unidex_core.exchange.features import DEFAULT_KEYS
-    from unidex_core.exchange.writer import RESERVED_UNIDEX_KEYS
+    from unidex_core.exchange.layout import RESERVED_UNIDEX_KEYS
     from unidex_core.registry import get_registry
 
     t_start = time.perf_counter()

@@ -4,7 +4,11 @@
   UniDex features (:func:`faas_features`);
 - :mod:`~unidex_core.exchange.writer`: :class:`DatasetWriter` (streaming, atomic, resumable),
   ``begin_episode(key) -> EpisodeWriter``, ``add_frame``/``add_frames``, ``commit(task)``,
-  ``finalize()``; :class:`EpisodeSpool` + ``commit_spooled`` for worker processes;
+  ``finalize()``; ``commit_spooled`` for worker processes;
+- :mod:`~unidex_core.exchange.spool`: :class:`EpisodeSpool` (an episode being recorded, in any
+  process) and the :class:`SpooledEpisode` it finishes into;
+- :mod:`~unidex_core.exchange.recovery`: reopening a dataset after a crash (``resume=True``);
+- :mod:`~unidex_core.exchange.layout`: the paths and names of the dataset's files;
 - :mod:`~unidex_core.exchange.reader`: :func:`load_dataset` (numpy per episode, ``validate()``).
 
 Written natively with pyarrow (no ``lerobot`` import: its torch pins conflict with ours) and proven
@@ -26,7 +30,8 @@ from unidex_core.exchange.features import (
     video_feature,
 )
 from unidex_core.exchange.reader import LocalDataset, load_dataset
-from unidex_core.exchange.writer import DatasetWriter, EpisodeSpool, EpisodeWriter, SpooledEpisode
+from unidex_core.exchange.spool import EpisodeSpool, SpooledEpisode
+from unidex_core.exchange.writer import DatasetWriter, EpisodeWriter
 
 __all__ = [
     "ACTION",

@@ -24,16 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
-from unidex_core.errors import InputError, UnknownNameError
 from unidex_core import atomic as _io
+from unidex_core.errors import InputError, UnknownNameError
 from unidex_core.exchange.features import DEFAULT_KEYS, FeatureSpec
-from unidex_core.exchange.writer import (
+from unidex_core.exchange.layout import (
     CODEBASE_VERSION,
     INFO_PATH,
     JOURNAL_PATH,
     STATS_PATH,
     TASKS_PATH,
     UNIDEX_PATH,
+    episode_meta_files,
+    read_episode_rows,
 )
 
 __all__ = ["LocalDataset", "load_dataset", "column_to_numpy"]
@@ -87,11 +89,7 @@ class LocalDataset:
             names = t.get("__index_level_0__") or t.get("task") or []
             order = sorted(zip(t["task_index"], names))
             self.tasks = [name for _, name in order]
-        self._episodes: list[dict] = []
-        for path in sorted((self.root / "meta" / "episodes").glob("*/*.parquet")):
-            table = pq.read_table(path)
-            keep = [c for c in table.column_names if not c.startswith("stats/")]
-            self._episodes.extend(table.select(keep).to_pylist())
+        self._episodes: list[dict] = read_episode_rows(episode_meta_files(self.root))
         upath = self.root / UNIDEX_PATH
         self.unidex: dict | None = json.loads(upath.read_text()) if upath.is_file() else None
         self.keys: dict[str, int] = self._load_keys()
@@ -226,7 +224,7 @@ class LocalDataset:
         import pyarrow.parquet as pq
 
         self._row(index)
-        for path in sorted((self.root / "meta" / "episodes").glob("*/*.parquet")):
+        for path in episode_meta_files(self.root):
             t = pq.read_table(path, filters=[("episode_index", "=", index)])
             if t.num_rows:
                 row = t.to_pylist()[0]

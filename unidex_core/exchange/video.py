@@ -29,11 +29,11 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.exchange.layout import VIDEO_PATH
 
 __all__ = ["VIDEO_PATH", "IMAGE_PREFIX", "VideoEncoder", "default_encoder", "video_info", "VideoStreamWriter",
            "decode_video", "VideoFrameReader", "video_duration_s", "video_stats_sample"]
 
-VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 IMAGE_PREFIX = "observation.images."
 STATS_STRIDE = 4
 """Image statistics use every ``STATS_STRIDE``-th pixel in both directions of every frame."""

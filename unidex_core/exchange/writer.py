@@ -26,6 +26,9 @@ Workers (other processes) can build episodes without the writer: ``EpisodeSpool(
 key=key)`` ... ``spool.finish(task)`` returns a picklable :class:`SpooledEpisode` that the parent
 commits with ``w.commit_spooled(spooled)``.
 
+This module holds the dataset writer and its commit; the paths are :mod:`.layout`'s, an episode
+being recorded is :mod:`.spool`'s and reopening after a crash (``resume=True``) is :mod:`.recovery`'s.
+
 Layout and guarantees (docs/dataset.md):
 
 - every committed episode becomes its own ``data/chunk-CCC/file-FFF.parquet`` (episode ``i`` in
@@ -50,27 +53,23 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from unidex_core import atomic as _io
 from unidex_core._version import __version__
 from unidex_core.errors import InputError
-from unidex_core import atomic as _io
+from unidex_core.exchange import recovery
 from unidex_core.exchange._stats import (
     STAT_KEYS,
-    RunningStats,
     StatsAggregate,
     episode_stats_for_indices,
     stats_to_json,
 )
-from unidex_core.exchange.video import VIDEO_PATH, VideoStreamWriter, encoder_from_info, video_duration_s, \
-    video_stats_sample
 from unidex_core.exchange.features import (
     DEFAULT_KEYS,
     FeatureSpec,
@@ -79,274 +78,28 @@ from unidex_core.exchange.features import (
     feature_specs,
     lerobot_features,
 )
+from unidex_core.exchange.layout import (
+    CODEBASE_VERSION,
+    DATA_PATH,
+    EPISODES_PATH,
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    INFO_PATH,
+    JOURNAL_PATH,
+    LOCK_NAME,
+    RESERVED_UNIDEX_KEYS,
+    SPOOL_DIR,
+    STATS_PATH,
+    TASKS_PATH,
+    UNIDEX_PATH,
+    VIDEO_PATH,
+)
+from unidex_core.exchange.spool import EpisodeSpool, SpooledEpisode, _check_key
+from unidex_core.exchange.video import video_duration_s
 
-__all__ = [
-    "CODEBASE_VERSION",
-    "DATA_PATH",
-    "EPISODES_PATH",
-    "INFO_PATH",
-    "STATS_PATH",
-    "TASKS_PATH",
-    "UNIDEX_PATH",
-    "JOURNAL_PATH",
-    "SPOOL_DIR",
-    "RESERVED_UNIDEX_KEYS",
-    "DatasetWriter",
-    "EpisodeSpool",
-    "EpisodeWriter",
-    "SpooledEpisode",
-]
+__all__ = ["DatasetWriter", "EpisodeWriter"]
 
-CODEBASE_VERSION = "v3.0"
-DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
-EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
-INFO_PATH = "meta/info.json"
-STATS_PATH = "meta/stats.json"
-TASKS_PATH = "meta/tasks.parquet"
-UNIDEX_PATH = "meta/unidex.json"
-JOURNAL_PATH = "meta/unidex_progress.jsonl"
-SPOOL_DIR = ".unidex-spool"
-LOCK_NAME = ".unidex.lock"
-FORMAT_NAME = "unidex-lerobot"
-FORMAT_VERSION = 1
-RESERVED_UNIDEX_KEYS = ("format", "format_version", "complete", "library", "library_version",
-                        "codebase_version", "writer", "episodes_committed", "episode_keys")
 _META_FILE_BUDGET = 1 << 20  # bytes of stats per episodes-meta file before rolling over
-
-
-def _slug(key: str) -> str:
-    import hashlib
-
-    h = hashlib.blake2b(key.encode(), digest_size=6).hexdigest()
-    return f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', key)[:48]}-{h}"
-
-
-def _check_key(key: Any) -> str:
-    if not isinstance(key, str) or not key or "\n" in key:
-        raise InputError(f"episode key {key!r} must be a non-empty one-line string (e.g. 'clip03/shadow')")
-    return key
-
-
-def _check_task(task: Any, key: str) -> str:
-    if not isinstance(task, str) or not task.strip():
-        raise InputError(f"episode '{key}': task must be a non-empty string (the language instruction), "
-                         f"got {task!r}")
-    return task
-
-
-def _coerce(spec: FeatureSpec, value: Any, batched: bool, where: str) -> np.ndarray:
-    """``value`` as an array of ``spec``'s dtype, shape ``(T, *shape)`` (batched) or ``(1, *shape)``."""
-    arr = np.asarray(value)
-    want = spec.shape
-    if spec.is_scalar:
-        if batched and arr.ndim == 1:
-            arr = arr[:, None]
-        elif not batched and arr.ndim == 0:
-            arr = arr.reshape(1)
-    if not batched:
-        arr = arr[None]
-    if arr.shape[1:] != want:
-        exp = f"(T, {', '.join(map(str, want))})" if batched else str(want)
-        got = arr.shape if batched else arr.shape[1:]
-        raise InputError(f"{where}: feature '{spec.name}' has shape {tuple(got)}, expected {exp}")
-    dt = spec.np_dtype
-    if arr.dtype == dt:
-        return arr
-    if dt.kind == "b" and arr.dtype.kind in "iuf":
-        if np.isin(arr, (0, 1)).all():
-            return arr.astype(bool)
-        raise InputError(f"{where}: feature '{spec.name}' is bool; got {arr.dtype} values other than 0/1")
-    if arr.dtype.kind in "biuf" and np.can_cast(arr.dtype, dt, casting="same_kind"):
-        return arr.astype(dt)
-    raise InputError(f"{where}: feature '{spec.name}' is {spec.dtype}; cannot store {arr.dtype} values in it")
-
-
-def _to_arrow(spec: FeatureSpec, arr: np.ndarray):
-    """(T, *shape) numpy -> the Arrow array of ``spec``'s storage type."""
-    import pyarrow as pa
-
-    t = arr.shape[0]
-    flat = pa.array(np.ascontiguousarray(arr).reshape(-1))
-    if spec.is_scalar:
-        return flat
-    if len(spec.shape) == 1:
-        return pa.FixedSizeListArray.from_arrays(flat, spec.shape[0])
-    out = flat
-    n = t * spec.size
-    for dim in reversed(spec.shape):
-        n //= dim
-        out = pa.ListArray.from_arrays(pa.array(np.arange(0, n * dim + 1, dim, dtype=np.int32)), out)
-    return out
-
-
-@dataclass
-class SpooledEpisode:
-    """A finished, not yet committed episode: its spool file, task and statistics (picklable)."""
-
-    key: str
-    task: str
-    length: int
-    path: str
-    features: dict
-    stats: dict = field(repr=False)
-    videos: dict = field(default_factory=dict)
-    """Video feature -> its encoded MP4 spool file."""
-
-
-class EpisodeSpool:
-    """Records one episode's frames into an Arrow IPC spool file with streaming statistics.
-
-    Args:
-        spool_dir: where the spool file goes (``DatasetWriter.spool_args()`` gives it).
-        features: the dataset's features (FeatureSpec list or LeRobot dict, defaults excluded).
-        key: the episode key (stable across reruns: it seeds the quantile subsample).
-        batch_bytes: frames are buffered up to about this many bytes, then written as one batch.
-    """
-
-    def __init__(self, spool_dir: str | Path, features, key: str, batch_bytes: int = 8 << 20):
-        self.key = _check_key(key)
-        self.specs = feature_specs(features)
-        self._features_json = lerobot_features(self.specs, include_defaults=False)
-        self._data_specs = {n: s for n, s in self.specs.items() if not s.is_video}
-        self._video_specs = {n: s for n, s in self.specs.items() if s.is_video}
-        spool = Path(spool_dir)
-        spool.mkdir(parents=True, exist_ok=True)
-        self.path = spool / f"{_slug(key)}-{os.getpid()}-{id(self):x}.arrow"
-        row_bytes = sum(s.size * s.np_dtype.itemsize for s in self._data_specs.values())
-        self._batch_rows = max(1, int(batch_bytes) // max(row_bytes, 1))
-        self._buf: dict[str, list[np.ndarray]] = {n: [] for n in self._data_specs}
-        self._buf_rows = 0
-        self._rows = 0
-        self._stats = {n: RunningStats(s.stats_spec, key) for n, s in self.specs.items()}
-        self._videos: dict[str, VideoStreamWriter] = {}
-        self._video_frames = 0
-        self._sink = None
-        self._ipc = None
-        self.state = "open"
-
-    def __len__(self) -> int:
-        return self._rows + self._buf_rows
-
-    def _video_writer(self, name: str) -> VideoStreamWriter:
-        vw = self._videos.get(name)
-        if vw is None:
-            spec = self._video_specs[name]
-            info = spec.info or {}
-            fps = int(info.get("video.fps") or 30)
-            path = self.path.with_name(f"{self.path.stem}.{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)}.mp4")
-            vw = self._videos[name] = VideoStreamWriter(path, fps, spec.shape[1], spec.shape[0],
-                                                        encoder_from_info(info))
-        return vw
-
-    # -- adding frames ------------------------------------------------------------------------
-    def _check_keys(self, frame: Mapping, what: str) -> None:
-        if self.state != "open":
-            raise InputError(f"episode '{self.key}' is {self.state}; no more frames can be added")
-        if not isinstance(frame, Mapping):
-            raise InputError(f"episode '{self.key}': {what} must be a dict of feature name -> array")
-        got, want = set(frame), set(self.specs)
-        if got != want:
-            parts = []
-            if want - got:
-                parts.append(f"missing {', '.join(sorted(want - got))}")
-            extra = got - want
-            if extra:
-                bad = sorted(extra)
-                hint = " (timestamp/indices are written by the writer; the task goes to commit())" \
-                    if extra & (set(DEFAULT_KEYS) | {"task"}) else ""
-                parts.append(f"unknown {', '.join(bad)}{hint}")
-            raise InputError(f"episode '{self.key}': {what} keys do not match the dataset features: "
-                             f"{'; '.join(parts)}. Declared: {', '.join(self.specs)}")
-
-    def add_frame(self, frame: Mapping[str, Any]) -> None:
-        """Add one frame: ``{feature: array of the feature's shape}``."""
-        self._check_keys(frame, "frame")
-        where = f"episode '{self.key}' frame {len(self)}"
-        arrays = {n: _coerce(s, frame[n], False, where) for n, s in self.specs.items()}
-        self._append(arrays, 1)
-
-    def add_frames(self, frames: Mapping[str, Any]) -> None:
-        """Add T frames at once: ``{feature: array (T, *shape)}`` (scalars may be (T,))."""
-        self._check_keys(frames, "frames")
-        where = f"episode '{self.key}' frames from {len(self)}"
-        arrays = {n: _coerce(s, frames[n], True, where) for n, s in self.specs.items()}
-        lengths = {n: a.shape[0] for n, a in arrays.items()}
-        if len(set(lengths.values())) != 1:
-            raise InputError(f"{where}: features have different frame counts: {lengths}")
-        t = next(iter(lengths.values()))
-        if t:
-            self._append(arrays, t)
-
-    def _append(self, arrays: dict[str, np.ndarray], t: int) -> None:
-        for n, spec in self._video_specs.items():  # encoded now: frames are never buffered
-            self._video_writer(n).add(arrays[n])
-            self._stats[n].update(video_stats_sample(arrays[n]))
-        self._video_frames += t
-        for n in self._data_specs:
-            self._buf[n].append(arrays[n])
-        self._buf_rows += t
-        if self._buf_rows >= self._batch_rows:
-            self._flush()
-
-    def _flush(self) -> None:
-        if not self._buf_rows:
-            return
-        import pyarrow as pa
-
-        cols = {n: (np.concatenate(parts) if len(parts) > 1 else parts[0]) for n, parts in self._buf.items()}
-        for n, a in cols.items():
-            self._stats[n].update(a)
-        if self._ipc is None:
-            self._schema = arrow_schema(self._data_specs, with_defaults=False)
-            self._sink = pa.OSFile(str(self.path), "wb")
-            self._ipc = pa.ipc.new_file(self._sink, self._schema)
-        batch = pa.RecordBatch.from_arrays([_to_arrow(self._data_specs[n], cols[n]) for n in self._data_specs],
-                                           schema=self._schema)
-        self._ipc.write_batch(batch)
-        self._rows += self._buf_rows
-        self._buf = {n: [] for n in self._data_specs}
-        self._buf_rows = 0
-
-    def _close_files(self) -> None:
-        if self._ipc is not None:
-            self._ipc.close()
-            self._sink.close()
-            self._ipc = self._sink = None
-
-    # -- ending ---------------------------------------------------------------------------------
-    def finish(self, task: str) -> SpooledEpisode:
-        """Close the spool; the episode must have at least one frame."""
-        task = _check_task(task, self.key)
-        if self.state != "open":
-            raise InputError(f"episode '{self.key}' is already {self.state}")
-        if len(self) == 0:
-            raise InputError(f"episode '{self.key}' has no frames; skip it instead of committing it")
-        self._flush()
-        self._close_files()
-        videos = {}
-        for n in self._video_specs:
-            vw = self._video_writer(n)
-            vw.close()
-            if vw.frames != self._rows:
-                raise InputError(f"episode '{self.key}': video '{n}' has {vw.frames} frames, expected {self._rows}")
-            videos[n] = str(vw.path)
-        self.state = "finished"
-        stats = {n: rs.result() for n, rs in self._stats.items()}
-        return SpooledEpisode(self.key, task, self._rows, str(self.path), self._features_json, stats, videos)
-
-    def abort(self) -> None:
-        """Discard the episode and its spool file."""
-        if self.state in ("aborted", "committed"):
-            return
-        self._close_files()
-        self.state = "aborted"
-        self._buf = {n: [] for n in self._data_specs}
-        for vw in self._videos.values():
-            vw.abort()
-        try:
-            self.path.unlink()
-        except FileNotFoundError:
-            pass
 
 
 class EpisodeWriter(EpisodeSpool):
@@ -424,7 +177,8 @@ def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[
         st = ep_stats[name]
         for k in STAT_KEYS:
             v = np.asarray(st[k]).reshape(-1)
-            if k in ("min", "max") and spec.stats_spec.np_dtype.kind in "biu" and not np.isfinite(v.astype(float)).all():
+            if k in ("min", "max") and spec.stats_spec.np_dtype.kind in "biu" \
+                    and not np.isfinite(v.astype(float)).all():
                 raise InputError(f"stats of '{name}': {k} is not finite")
             if spec.is_video and k != "count":
                 v = v.reshape(spec.stats_shape)
@@ -443,20 +197,6 @@ def _stats_json(stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[st
             st = {k: (v.reshape(spec.stats_shape) if k != "count" else v) for k, v in st.items()}
         out[name] = st
     return stats_to_json(out)
-
-
-def _list_column_to_numpy(column) -> np.ndarray:
-    """A ``list<T>`` column (or nested lists, e.g. a video's (3, 1, 1)) of C values per row -> (rows, C)."""
-    import pyarrow as pa
-
-    arr = column.combine_chunks() if column.num_chunks != 1 else column.chunk(0)
-    rows = len(arr)
-    values = arr
-    while pa.types.is_list(values.type) or pa.types.is_large_list(values.type) \
-            or pa.types.is_fixed_size_list(values.type):
-        values = values.flatten()
-    values = values.to_numpy(zero_copy_only=False)
-    return values.reshape(rows, -1) if rows else values.reshape(0, 0)
 
 
 class DatasetWriter:
@@ -639,28 +379,34 @@ class DatasetWriter:
                 raise InputError(f"meta_rows_per_file must be >= 1, got {rows_per_file}")
             rows = int(rows_per_file)
         self._init_state(self._check_fps(fps), specs, robot_type, extra, chunks_size, rows)
-        shutil.rmtree(self.spool_dir, ignore_errors=True)
-        for p in list(self.root.rglob("*")):  # temp files of a creation cut short
-            if _io.is_tmp_name(p.name) and p.is_file():
-                p.unlink()
+        recovery.remove_temp_files(self.root, self.spool_dir)  # those of a creation cut short
         self._write_unidex(complete=False)
         self._write_info()
 
     def _open_existing(self, fps, features, robot_type, extra) -> None:
-        import pyarrow.parquet as pq
-
-        where = str(self.root)
-        try:
-            unidex = json.loads((self.root / UNIDEX_PATH).read_text())
-            info = json.loads((self.root / INFO_PATH).read_text())
-        except FileNotFoundError as err:
-            raise InputError(f"{where}: holds a dataset not written by unidex (missing {err.filename}); "
-                             f"it cannot be resumed; pass overwrite=True to replace it") from None
-        except json.JSONDecodeError as err:
-            raise InputError(f"{where}: unreadable metadata ({err}); pass overwrite=True to replace it") from None
-        if unidex.get("format") != FORMAT_NAME:
-            raise InputError(f"{where}/{UNIDEX_PATH}: not a unidex dataset (format={unidex.get('format')!r})")
+        unidex, info = recovery.read_metadata(self.root)
         specs = feature_specs({k: v for k, v in info["features"].items() if k not in DEFAULT_KEYS})
+        stored_extra = {k: v for k, v in unidex.items() if k not in RESERVED_UNIDEX_KEYS}
+        self._check_same_run(info, specs, stored_extra, fps, features, robot_type, extra)
+        stored_extra.update(extra)
+        self._init_state(info["fps"], specs, info.get("robot_type"), stored_extra, info.get("chunks_size", 1000),
+                         unidex.get("writer", {}).get("meta_rows_per_file", 100))
+        state = recovery.recover(self.root, self.spool_dir, video_keys=list(self._video_specs),
+                                 all_specs=self._all_specs, ep_schema=self._ep_schema,
+                                 rows_per_file=self.meta_rows_per_file, agg=self._agg, durable=self.durable)
+        self._tasks = state.tasks
+        self._keys = state.keys
+        self._n = len(state.lengths)
+        self._lengths = state.lengths
+        self._frames = int(sum(self._lengths))
+        self._tail = state.tail
+        self._write_stats()
+        self._write_info()
+        self._write_unidex(complete=False)
+
+    def _check_same_run(self, info: dict, specs: dict[str, FeatureSpec], stored_extra: dict, fps, features,
+                        robot_type, extra: dict) -> None:
+        """The run's settings (those given) must be the stored dataset's."""
         problems = []
         if fps is not None and self._check_fps(fps) != info["fps"]:
             problems.append(f"fps {fps} != {info['fps']}")
@@ -672,102 +418,12 @@ class DatasetWriter:
                 problems.append(f"features differ ({', '.join(diff)})")
         if robot_type is not None and robot_type != info.get("robot_type"):
             problems.append(f"robot_type {robot_type!r} != {info.get('robot_type')!r}")
-        stored_extra = {k: v for k, v in unidex.items() if k not in RESERVED_UNIDEX_KEYS}
         for k, v in extra.items():
             if k in stored_extra and stored_extra[k] != v:
                 problems.append(f"info_extra['{k}'] {v!r} != stored {stored_extra[k]!r}")
         if problems:
-            raise InputError(f"cannot resume {where}: the run differs from the dataset: {'; '.join(problems)}. "
+            raise InputError(f"cannot resume {self.root}: the run differs from the dataset: {'; '.join(problems)}. "
                              f"Use the same settings, or overwrite=True to start again")
-        stored_extra.update(extra)
-        self._init_state(info["fps"], specs, info.get("robot_type"), stored_extra, info.get("chunks_size", 1000),
-                         unidex.get("writer", {}).get("meta_rows_per_file", 100))
-        # 1. temp files and spools of the crashed run
-        shutil.rmtree(self.spool_dir, ignore_errors=True)
-        for p in list(self.root.rglob("*")):
-            if _io.is_tmp_name(p.name) and p.is_file():
-                p.unlink()
-        # 2. the episodes table is the truth
-        # rows without their stats (the stats are folded file by file, as numpy, in step 5)
-        rows: list[dict] = []
-        meta_files = sorted((self.root / "meta" / "episodes").glob("*/*.parquet"))
-        for path in meta_files:
-            table = pq.read_table(path)
-            rows.extend(table.select([c for c in table.column_names if not c.startswith("stats/")]).to_pylist())
-        for i, row in enumerate(rows):
-            if row["episode_index"] != i:
-                raise InputError(f"{where}: episodes table is not contiguous at row {i} "
-                                 f"(episode_index {row['episode_index']}); cannot resume")
-        referenced = set()
-        for row in rows:
-            rel = DATA_PATH.format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
-            path = self.root / rel
-            if not path.is_file() or pq.read_metadata(path).num_rows != row["length"]:
-                raise InputError(f"{where}: episode {row['episode_index']} claims {rel}, which is missing or "
-                                 f"has the wrong length; cannot resume")
-            referenced.add(path.resolve())
-            for vkey in self._video_specs:
-                vrel = VIDEO_PATH.format(video_key=vkey, chunk_index=row[f"videos/{vkey}/chunk_index"],
-                                         file_index=row[f"videos/{vkey}/file_index"])
-                if not (self.root / vrel).is_file():
-                    raise InputError(f"{where}: episode {row['episode_index']} claims {vrel}, which is missing; "
-                                     f"cannot resume")
-                referenced.add((self.root / vrel).resolve())
-        n = len(rows)
-        # 3. the journal: keep lines of claimed episodes only
-        keys: dict[str, int] = {}
-        jpath = self.root / JOURNAL_PATH
-        kept: list[str] = []
-        dropped = False
-        if jpath.is_file():
-            for line in jpath.read_text().splitlines():
-                try:
-                    rec = json.loads(line)
-                    idx = int(rec["episode_index"])
-                    key = rec["key"]
-                except (json.JSONDecodeError, KeyError, TypeError, ValueError):
-                    dropped = True
-                    continue
-                if idx < n and key not in keys:
-                    keys[key] = idx
-                    kept.append(json.dumps(rec))
-                else:
-                    dropped = True
-        if sorted(keys.values()) != list(range(n)):
-            raise InputError(f"{where}: the journal {JOURNAL_PATH} lacks the keys of some committed episodes; "
-                             f"cannot resume")
-        if dropped:
-            _io.atomic_write_bytes(jpath, ("\n".join(kept) + "\n" if kept else "").encode(), self.durable)
-        # 4. orphan data files (renamed into place, never claimed)
-        for p in [*(self.root / "data").glob("*/*.parquet"), *(self.root / "videos").glob("*/*/*.mp4")]:
-            if p.resolve() not in referenced:
-                p.unlink()
-        # 5. in-memory state
-        if (self.root / TASKS_PATH).is_file():
-            tasks = pq.read_table(self.root / TASKS_PATH).to_pydict()
-            self._tasks = {str(t): int(i) for t, i in sorted(zip(tasks["__index_level_0__"], tasks["task_index"]),
-                                                             key=lambda ti: ti[1])}
-        self._keys = keys
-        self._n = n
-        self._lengths = [int(r["length"]) for r in rows]
-        self._frames = int(sum(self._lengths))
-        for path in meta_files:
-            table = pq.read_table(path)
-            cols = {f"stats/{name}/{k}": _list_column_to_numpy(table.column(f"stats/{name}/{k}"))
-                    for name in self._all_specs for k in STAT_KEYS}
-            for j in range(table.num_rows):
-                self._agg.add({name: {k: cols[f"stats/{name}/{k}"][j] for k in STAT_KEYS}
-                               for name in self._all_specs})
-        r = self.meta_rows_per_file
-        self._tail = None
-        if n % r:  # the last episodes file is not full: later commits rewrite it with its rows
-            self._tail = pq.read_table(meta_files[-1]).cast(self._ep_schema)
-            if self._tail.column("episode_index").to_pylist() != list(range((n // r) * r, n)):
-                raise InputError(f"{where}: {meta_files[-1].relative_to(self.root)} does not hold episodes "
-                                 f"{(n // r) * r}..{n - 1}; cannot resume")
-        self._write_stats()
-        self._write_info()
-        self._write_unidex(complete=False)
 
     # -- public state -------------------------------------------------------------------------
     @property

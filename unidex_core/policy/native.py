@@ -158,7 +158,7 @@ def hand_from_metadata(cfg, metas: list[dict], policy: str):
 
 def lerobot_dataset_unidex_meta(dataset_meta) -> dict:
     """``meta/unidex.json`` of the dataset behind LeRobot's ``LeRobotDatasetMetadata`` (``{}`` when it has none)."""
-    from unidex_core.exchange.writer import UNIDEX_PATH
+    from unidex_core.exchange.layout import UNIDEX_PATH
 
     root = getattr(dataset_meta, "root", None)
     path = Path(root) / UNIDEX_PATH if root is not None else None
