@@ -92,7 +92,7 @@ def broken_source_plugin() -> types.ModuleType:
     def register_sources(register):
         register(BROKEN_SOURCE)
 
-    mod.register_sources = register_sources
+    mod.__dict__.update(register_sources=register_sources)
     return mod
 
 
@@ -103,5 +103,5 @@ def raising_plugin() -> types.ModuleType:
     def register_hands(register):
         raise RuntimeError("hand.toml not found next to the package")
 
-    mod.register_hands = register_hands
+    mod.__dict__.update(register_hands=register_hands)
     return mod

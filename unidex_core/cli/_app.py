@@ -110,6 +110,7 @@ BUILTIN_COMMAND_MODULES: tuple[str, ...] = (
     "unidex_core.cli.robot",
     "unidex_core.cli.view",
     "unidex_core.cli.augment",
+    "unidex_core.cli.validate",
 )
 """The modules of unidex-core's own commands: each implements the ``register_commands`` hook, as a plugin does."""
 
