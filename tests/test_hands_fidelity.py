@@ -3,7 +3,8 @@
 For every hand and side, 1,000 random in-limit configurations give the same fingertip positions as
 the reference URDF (within 0.5 mm), both expressed in the frame of our root link (the hand's base
 link; in the reference it hangs below an empty root). The same joint names drive both models. The
-dummy-base offsets stored in ``hand.toml`` are checked against each dataset's reference URDF too.
+dummy-base offsets stored in ``hand.toml`` are checked against each dataset's reference URDF too (except the
+``hot3d`` sides refit on the real HOT3D sample, ``hands_support.HOT3D_REFIT``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import SHARED
-from hands_support import hand_side_params
+from hands_support import HOT3D_REFIT, hand_side_params
 from unidex_core.kinematics.reference import fk_numpy, link_poses_numpy
 from unidex_core.testing.conformance import random_configurations
 from unidex_core.urdf_info import read_urdf_info
@@ -72,6 +73,10 @@ def test_retarget_offsets_match_the_reference_calibrations(spec, side):
     for source, folder in SOURCE_FOLDERS.items():
         ref = _reference(spec, side, folder)
         (root_joint,) = [j for j in ref.joints if j.parent == ref.root_link]
+        if source == "hot3d" and (spec.name, side) in HOT3D_REFIT:
+            # refit on the HOT3D sample (tests/test_hot3d_residuals.py checks it there): differs by design
+            assert not np.allclose(retarget[source].xyz + retarget[source].rpy, root_joint.xyz + root_joint.rpy)
+            continue
         np.testing.assert_allclose(retarget[source].xyz, root_joint.xyz, atol=1e-12, err_msg=source)
         np.testing.assert_allclose(retarget[source].rpy, root_joint.rpy, atol=1e-12, err_msg=source)
 

@@ -1,11 +1,12 @@
 """Fingertip residuals of the real HOT3D sample (Aria P0003, the default RGB stream, 34 frames) converted with the
 shipped ``hot3d`` offsets, through convert's own path (:func:`unidex_core.pipeline.episode.retarget_clip`).
 
-The bound of issue 14 is a mean fingertip residual of at most 10 mm per hand and side. Where it is met the test
-holds it at 10 mm; where it is not, the shipped offset (the official UniDex base-joint origin, research/official_unidex.md
-§1.3) does not fit these fingertips: the residual is the same from the IK's 4 and 16 starts and from the
-calibration's multi-start, and auto-calibration moves those offsets 2-7 cm / 15-45 deg to reach 0-4 mm
-(docs/retargeting.md). Those are held at what is achieved now (so a regression shows) and marked xfail on 10 mm.
+The bound of issue 14: a mean fingertip residual of at most 10 mm per hand and side. Nine sides miss it with the
+official UniDex offsets (11-32 mm); their shipped offsets are refit with the project's calibration on the first
+half of the frames only (``tools/hot3d_offsets.py``, which owns the split and the procedure; axes the half does
+not determine are held at the official value), so the second half is held out: the bound is checked there too,
+and the refit is checked to be what that procedure gives (so the held-out frames really were not in the fit).
+Skipped without ``../shared/reference`` (the sample and the official URDFs).
 """
 
 from __future__ import annotations
@@ -13,13 +14,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import REPO, SHARED, load_module_from_file
+from hands_support import HOT3D_REFIT
+
 pytest.importorskip("torch")
 pytest.importorskip("unidex_sources.hot3d", reason="the unidex-sources-hot3d plugin is not importable")
 
+pytestmark = pytest.mark.reference
+
 HANDS = ["ability", "allegro", "inspire", "leap", "oymotion", "shadow", "wuji", "xhand"]
+SIDES = ("left", "right")
 TARGET_MM = 10.0
-# (hand, side) -> measured mean residual (mm) with the shipped hot3d offset, where it exceeds 10 mm
-NOT_MET = {
+# the official offsets' mean residual (mm) on the sample, where it exceeds 10 mm (docs/retargeting.md); the
+# test checks they are still that bad, so the refit (not a reader or solver change) is what meets the bound
+OFFICIAL_OVER = {
     ("ability", "left"): 15.7, ("ability", "right"): 31.8,
     ("inspire", "left"): 13.3, ("inspire", "right"): 11.1,
     ("oymotion", "left"): 32.5, ("oymotion", "right"): 30.9,
@@ -29,66 +37,79 @@ NOT_MET = {
 
 
 @pytest.fixture(scope="module")
-def sample():
-    from conftest import SHARED
-
-    root = SHARED / "reference" / "hot3d-sample"
-    if not root.is_dir():
-        pytest.skip(f"the real HOT3D sample is not at {root} (shared/reference is absent on this machine)")
-    from unidex_core import registry as reg_mod
-    from unidex_sources.hot3d.reader import Hot3DReader
-
-    reg = reg_mod.build_registry(discover=True)
-    missing = set(HANDS) - set(reg.hands.names())
-    if missing:
-        pytest.skip(f"needs the hand plugins {sorted(missing)} installed (make test installs them)")
-    (seq,) = Hot3DReader().sequences(root)
-    (clip,) = Hot3DReader().clips(seq)
-    return reg, clip, list(clip.frames())
+def tool():
+    for path in (SHARED / "reference" / "hot3d-sample", SHARED / "reference" / "unidex-official"):
+        if not path.is_dir():
+            pytest.skip(f"{path} is absent (../shared/reference is not on this machine)")
+    return load_module_from_file("hot3d_offsets", REPO / "tools" / "hot3d_offsets.py")
 
 
 @pytest.fixture(scope="module")
-def residuals(sample):
-    """(hand, side) -> mean fingertip residual (mm) over the frames and the hand's fingers."""
+def sample(tool):
     from unidex_core import registry as reg_mod
-    from unidex_core.pipeline.episode import SIDES, retarget_clip
 
-    reg, clip, frames = sample
+    reg = tool.hand_registry(HANDS)
     prev = reg_mod.set_registry(reg)
     try:
-        out = {}
-        for h in HANDS:
-            rc = retarget_clip(clip, reg.hands.get(h), source="hot3d", frames=frames)
-            res = rc.frames["retarget.residual_mm"].astype(float)  # (T, 2, 5) flattened to (T, 10)
-            res = res.reshape(len(res), 2, 5)
-            for si, side in enumerate(SIDES):
-                out[(h, side)] = float(np.nanmean(res[:, si]))
-        return out
+        clip, frames = tool.load_sample()
+        yield reg, clip, frames
     finally:
         reg_mod.set_registry(prev)
 
 
+@pytest.fixture(scope="module")
+def shipped(tool, sample):
+    """(hand, side) -> ``(T,)`` mean fingertip residual (mm) per frame with the shipped offset."""
+    reg, clip, frames = sample
+    return {(h, s): tool.residuals(clip, frames, reg.hands.get(h), s, reg.hands.get(h).resolve_offset(s, "hot3d"))
+            for h in HANDS for s in SIDES}
+
+
 def _cases():
+    return [pytest.param(h, s, id=f"{h}-{s}") for h in HANDS for s in SIDES]
+
+
+@pytest.mark.parametrize("hand,side", _cases())
+def test_shipped_offsets_give_at_most_10mm(shipped, hand, side):
+    assert np.nanmean(shipped[hand, side]) <= TARGET_MM, (hand, side, np.nanmean(shipped[hand, side]))
+
+
+@pytest.mark.parametrize("hand,side", _cases())
+def test_held_out_frames_at_most_10mm(tool, shipped, hand, side):
+    """The second half of the frames, which the refit never saw."""
+    _, held = tool.split(len(shipped[hand, side]))
+    assert np.nanmean(shipped[hand, side][held]) <= TARGET_MM, (hand, side, np.nanmean(shipped[hand, side][held]))
+
+
+def test_the_refit_sides_are_those_the_official_offsets_miss(tool, sample):
+    """The official offsets (read from the reference URDFs) still miss 10 mm exactly where the shipped ones are
+    refit, by what docs/retargeting.md reports; every other side ships the official value."""
+    reg, clip, frames = sample
+    assert set(OFFICIAL_OVER) == set(HOT3D_REFIT)
     for h in HANDS:
-        for side in ("left", "right"):
-            marks = []
-            if (h, side) in NOT_MET:
-                marks = [pytest.mark.xfail(strict=True, reason=f"{NOT_MET[h, side]} mm: the shipped hot3d offset does "
-                                           "not fit these fingertips (calibration moves it cm, docs/retargeting.md)")]
-            yield pytest.param(h, side, marks=marks, id=f"{h}-{side}")
+        spec = reg.hands.get(h)
+        for s in SIDES:
+            official = tool.official_offset(h, s)
+            if (h, s) not in HOT3D_REFIT:
+                assert np.allclose(spec.resolve_offset(s, "hot3d").as_vector(), official.as_vector(), atol=1e-12)
+                continue
+            r = float(np.nanmean(tool.residuals(clip, frames, spec, s, official)))
+            assert r == pytest.approx(OFFICIAL_OVER[h, s], abs=0.3), (h, s, r)
 
 
-@pytest.mark.reference
-@pytest.mark.parametrize("hand,side", list(_cases()))
-def test_shipped_offsets_give_at_most_10mm(residuals, hand, side):
-    assert residuals[hand, side] <= TARGET_MM, (hand, side, residuals[hand, side])
-
-
-@pytest.mark.reference
-def test_residuals_stay_at_what_is_achieved(residuals):
-    """Every hand and side at most its measured value (+0.5 mm): the multi-start IK keeps Leap and Wuji at 0-6 mm
-    (13-15 and 2.5-4.3 mm from the rest-pose start alone)."""
-    bound = {k: NOT_MET.get(k, TARGET_MM) + 0.5 for k in residuals}
-    over = {k: round(v, 1) for k, v in residuals.items() if v > bound[k]}
-    assert not over, over
-    assert residuals["leap", "left"] < 1.0 and residuals["wuji", "right"] < 1.0, residuals
+@pytest.mark.parametrize("hand,side", sorted(HOT3D_REFIT), ids=[f"{h}-{s}" for h, s in sorted(HOT3D_REFIT)])
+def test_refit_is_the_first_half_calibration(tool, sample, hand, side):
+    """The shipped offset is the calibration on the first half of the frames (from the official offset, the axes
+    it leaves undetermined held), to the 0.1 mm / 1e-5 rad hand.toml keeps: the held-out half was not fitted."""
+    reg, _, frames = sample
+    spec = reg.hands.get(hand)
+    fit_idx, _ = tool.split(len(frames))
+    fit, hold = tool.refit(spec, side, frames, fit_idx, tool.official_offset(hand, side))
+    A, B = fit.offset.matrix(), spec.resolve_offset(side, "hot3d").matrix()
+    assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 0.2e-3, (hand, side, fit.offset, hold)
+    assert np.allclose(A[:3, :3], B[:3, :3], atol=1e-4), (hand, side, fit.offset, hold)
+    # what it determines, it determines to a few mm / degrees (posterior 1-sigma, 3 mm fingertip noise)
+    u = fit.uncertainty
+    free = [i for i, a in enumerate(tool.AXES) if a not in hold]
+    assert free, hold
+    assert all(u[i] < (5e-3 if i < 3 else np.deg2rad(2.5)) for i in free), (hold, u)

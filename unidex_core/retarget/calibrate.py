@@ -30,7 +30,7 @@ from unidex_core.geometry import make_transform, rotation_angle, rotation_from_a
 from unidex_core.retarget.solver import Retargeter
 from unidex_core.specs import Offset
 
-__all__ = ["calibrate_offset", "CalibrationResult", "DEFAULT_PRIOR_SIGMA", "DEFAULT_NOISE"]
+__all__ = ["calibrate_offset", "CalibrationResult", "DEFAULT_PRIOR_SIGMA", "DEFAULT_NOISE", "prior_vector"]
 
 DEFAULT_PRIOR_SIGMA = (0.01, float(np.deg2rad(5.0)))
 """Prior 1-sigma of the offset: 1 cm per translation axis, 5 degrees per rotation axis. A move of
@@ -42,6 +42,17 @@ DEFAULT_NOISE = 0.003
 UNDETERMINED = 0.5
 """A direction is reported undetermined when its posterior sigma is above this fraction of the prior's."""
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def prior_vector(prior_sigma) -> np.ndarray:
+    """``(6,)`` prior 1-sigma per tangent axis from ``(sigma_xyz, sigma_rot)`` or six values (``x y z`` m,
+    ``roll pitch yaw`` rad); a tiny sigma holds that axis at the prior's centre, ``inf`` leaves it free."""
+    v = np.asarray(prior_sigma, dtype=float).ravel()
+    if v.shape == (2,):
+        v = np.repeat(v, 3)
+    if v.shape != (6,) or not (v > 0).all():
+        raise ValueError(f"prior_sigma must be (sigma_xyz, sigma_rot) or 6 positive values, got {prior_sigma!r}")
+    return v
 
 
 @dataclass
@@ -58,7 +69,8 @@ class CalibrationResult:
     """``(4, 4)`` the fitted offset."""
     covariance: np.ndarray | None = None
     """``(6, 6)`` posterior covariance in the tangent space at the fit: ``[dt (m), delta (rad)]``."""
-    prior_sigma: tuple[float, float] = DEFAULT_PRIOR_SIGMA
+    prior_sigma: tuple[float, ...] = DEFAULT_PRIOR_SIGMA
+    """``(sigma_xyz, sigma_rot)`` or six values per tangent axis (:func:`prior_vector`)."""
     noise: float = DEFAULT_NOISE
     """The noise scale the covariance was computed with (the assumed one, or the rms residual if larger)."""
 
@@ -70,8 +82,7 @@ class CalibrationResult:
     @property
     def determined(self) -> np.ndarray:
         """``(6,)`` bool: the data (not only the prior) pin this axis."""
-        prior = np.array([self.prior_sigma[0]] * 3 + [self.prior_sigma[1]] * 3)
-        return self.uncertainty < UNDETERMINED * prior
+        return self.uncertainty < UNDETERMINED * prior_vector(self.prior_sigma)
 
     @property
     def moved(self) -> tuple[float, float]:
@@ -123,7 +134,7 @@ def calibrate_offset(
     tips_world,
     T_world_hand,
     initial: Offset | None = None,
-    prior_sigma: tuple[float, float] = DEFAULT_PRIOR_SIGMA,
+    prior_sigma: tuple[float, ...] = DEFAULT_PRIOR_SIGMA,
     noise: float = DEFAULT_NOISE,
     palm_world=None,
     palm_sigma: float = float(np.deg2rad(15.0)),
@@ -139,7 +150,8 @@ def calibrate_offset(
         retargeter: a built retargeter of the (hand, side); its offset is the default start.
         tips_world: ``(F, m, 3)`` (or ``(F, 5, 3)``) human fingertips (world, metres); ``T_world_hand``: ``(F, 4, 4)``.
         initial: start and prior centre; default: the retargeter's offset.
-        prior_sigma: ``(sigma_xyz m, sigma_rot rad)`` of the Gaussian prior; ``inf`` switches it off.
+        prior_sigma: ``(sigma_xyz m, sigma_rot rad)`` of the Gaussian prior, or six values, one per tangent axis
+            (``x y z`` m, ``roll pitch yaw`` rad; a tiny value holds that axis at the start); ``inf`` switches it off.
         noise: fingertip noise per coordinate (m) the data are weighed with.
         palm_world: optional ``(F, 3, 3)`` human palm orientations in the canonical wrist convention
             (:func:`unidex_core.sources.base.wrist_frame_from_keypoints`); adds one residual between their
@@ -179,7 +191,7 @@ def calibrate_offset(
     # targets in the wrist frame: ||T_wh T_off p - x|| = ||T_off p - inv(T_wh) x||
     y = np.einsum("fji,fnj->fni", T_wh[:, :3, :3], x - T_wh[:, None, :3, 3])
     s_n = 1.0 / noise
-    inv_sig = np.array([1 / prior_sigma[0]] * 3 + [1 / prior_sigma[1]] * 3)  # 0 where sigma = inf
+    inv_sig = 1.0 / prior_vector(prior_sigma)  # 0 where sigma = inf
     palm_A = palm_B = None
     if palm is not None:
         from unidex_core.pipeline.episode import wrist_link_in_base

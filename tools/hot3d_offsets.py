@@ -1,0 +1,258 @@
+"""Refit and check the hands' ``hot3d`` dummy-base offsets on the real HOT3D sample, with a held-out split.
+
+For every hand and side (the HOT3D sample: Aria P0003, the reader's default RGB stream, 34 frames):
+
+1. the official UniDex offset (the ``base_joint`` origin of ``urdf/hot3d/<Hand>/<side>/main.urdf`` in the
+   reference release, i.e. what the hands shipped before the refit) and the shipped one (``hand.toml``);
+2. a fit with the project's calibration (:func:`unidex_core.retarget.calibrate_offset`, what
+   ``unidex retarget --calibrate`` runs; start and prior centre the official offset) on the FIT frames only;
+3. the mean fingertip residual through convert's path (:func:`unidex_core.pipeline.episode.retarget_clip`, the
+   whole clip retargeted, the residual averaged over the HELD-OUT frames and over all frames) with the official,
+   the refit and the shipped offsets;
+4. auto-calibration on the whole sample started from the shipped offset (the move and its 1-sigma).
+
+The split is contiguous: FIT = the first half of the frames, HELD-OUT = the second half. Adjacent frames
+at 30 fps are near copies of each other, so every other frame would hold out poses the fit has already seen;
+the second half holds out later poses of the motion.
+
+Usage::
+
+    .venv/bin/python tools/hot3d_offsets.py [--root ../shared/reference/hot3d-sample] [--hands ability,...]
+        [--json out.json] [--markdown]
+
+Prints one row per hand and side (and the Markdown table of docs/retargeting.md with ``--markdown``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HANDS = ["ability", "allegro", "inspire", "leap", "oymotion", "shadow", "wuji", "xhand"]
+SIDES = ("left", "right")
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO.parent / "shared" / "reference" / "hot3d-sample"
+OFFICIAL = REPO.parent / "shared" / "reference" / "unidex-official"
+TARGET_MM = 10.0
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def hand_registry(hands):
+    """A registry with ``hands``: the installed plugins, else this repository's hand manifests."""
+    from unidex_core import registry as reg_mod
+
+    reg = reg_mod.build_registry(discover=True)
+    missing = [h for h in hands if h not in reg.hands.names()]
+    if missing:  # not installed (a bare checkout): the first-party hand manifests of this repository
+        reg = reg_mod.build_registry(discover=True, extra_plugins=[
+            (f"repo-{h}", reg_mod.HandManifest(f"unidex_hands.{h}:hand.toml", f"repo-{h}")) for h in missing])
+    return reg
+
+
+def load_sample(root: Path = SAMPLE):
+    """``(clip, frames)`` of the HOT3D sample (one sequence, one clip, default stream)."""
+    from unidex_sources.hot3d.reader import Hot3DReader
+
+    (seq,) = Hot3DReader().sequences(root)
+    (clip,) = Hot3DReader().clips(seq)
+    return clip, list(clip.frames())
+
+
+def split(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(fit, held_out)`` frame indices: the first half and the second half."""
+    idx = np.arange(n)
+    return idx[: n // 2], idx[n // 2:]
+
+
+def official_offset(hand: str, side: str, root: Path = OFFICIAL):
+    """The official UniDex ``hot3d`` base-joint origin of (hand, side), read from the reference URDF."""
+    from unidex_core.specs import Offset
+
+    name = hand.capitalize()
+    base = json.loads((root / "urdf" / "base" / name / "config.json").read_text())["base_joint"]
+    text = (root / "urdf" / "hot3d" / name / side / "main.urdf").read_text()
+    m = re.search(rf'<joint name="{re.escape(base)}".*?(<origin[^>]*>)', text, re.S)
+    xyz = m and re.search(r'xyz="([^"]+)"', m.group(1))
+    rpy = m and re.search(r'rpy="([^"]+)"', m.group(1))
+    if not (xyz and rpy):
+        raise ValueError(f"{root}/urdf/hot3d/{name}/{side}/main.urdf: no origin xyz/rpy for joint {base}")
+    return Offset.from_vector([float(v) for v in (xyz.group(1) + " " + rpy.group(1)).split()])
+
+
+def residuals(clip, frames, spec, side: str, offset) -> np.ndarray:
+    """``(T,)`` mean fingertip residual (mm) per frame through convert's path with ``offset`` on ``side``."""
+    from unidex_core.pipeline.episode import SIDES as EP_SIDES
+    from unidex_core.pipeline.episode import retarget_clip
+
+    rc = retarget_clip(clip, spec, offsets={side: offset}, source="hot3d", frames=frames)
+    res = rc.frames["retarget.residual_mm"].astype(float).reshape(len(frames), 2, 5)
+    return np.nanmean(res[:, EP_SIDES.index(side)], axis=1)
+
+
+def side_arrays(frames, side: str):
+    from unidex_core.pipeline.episode import _hand_arrays
+
+    tips, T, valid = _hand_arrays(frames, side)
+    return np.where(valid[:, None, None], tips, np.nan), T
+
+
+HOLD_SIGMA = 1e-6
+"""Prior sigma (m or rad) that holds an axis at the prior's centre."""
+
+
+def calibrate(spec, side: str, frames, idx, initial, hold=()):
+    """The project's calibration (as ``unidex retarget --calibrate``) on ``frames[idx]``; axes named in ``hold``
+    (``x y z roll pitch yaw``) are held at ``initial`` (a prior of :data:`HOLD_SIGMA`), the rest get the default
+    prior."""
+    from unidex_core.retarget import RetargetConfig, calibrate_offset
+    from unidex_core.retarget.calibrate import DEFAULT_PRIOR_SIGMA, prior_vector
+
+    tips, T = side_arrays(frames, side)
+    rt = RetargetConfig(hand=spec, side=side, source="hot3d", offset=initial).build()
+    sig = prior_vector(DEFAULT_PRIOR_SIGMA)
+    sig[[AXES.index(a) for a in hold]] = HOLD_SIGMA
+    return calibrate_offset(rt, tips[idx], T[idx], initial=initial, prior_sigma=tuple(sig))
+
+
+def undetermined(c, hold=()) -> list[str]:
+    return [a for a, d in zip(AXES, c.determined, strict=True) if not d and a not in hold]
+
+
+def refit(spec, side: str, frames, fit_idx, initial):
+    """The fit on ``fit_idx``: with the default prior, then again with every axis it leaves undetermined held at
+    the prior's centre (until none is left). Returns ``(fit, held axes)``."""
+    hold: list[str] = []
+    while True:
+        fit = calibrate(spec, side, frames, fit_idx, initial, hold)
+        more = undetermined(fit, hold)
+        if not more:
+            return fit, hold
+        hold += more
+
+
+def offset_distance(a, b) -> tuple[float, float]:
+    """(mm, deg) between two offsets."""
+    from unidex_core.geometry import rotation_angle
+
+    A, B = a.matrix(), b.matrix()
+    return float(np.linalg.norm(A[:3, 3] - B[:3, 3]) * 1000), float(np.rad2deg(rotation_angle(A[:3, :3], B[:3, :3])))
+
+
+def fmt_offset(o) -> str:
+    return ("xyz = [" + ", ".join(f"{v:.4f}" for v in o.xyz) + "], rpy = ["
+            + ", ".join(f"{v:.5f}" for v in o.rpy) + "]")
+
+
+def sigma_str(c, hold=()) -> str:
+    u = c.summary()["uncertainty"]
+    val = {a: ("held" if a in hold else f"{u[a]:.1f}") for a in AXES}
+    return " ".join(val[a] for a in AXES[:3]) + " / " + " ".join(val[a] for a in AXES[3:])
+
+
+def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
+    """One row per hand and side (see the module docstring). A side is refit where the official offset misses
+    :data:`TARGET_MM` on the whole sample (every side with ``refit_all``)."""
+    from unidex_core import registry as reg_mod
+
+    reg = hand_registry(hands)
+    prev = reg_mod.set_registry(reg)
+    try:
+        clip, frames = load_sample(root)
+        fit_idx, held = split(len(frames))
+        rows = []
+        for h in hands:
+            spec = reg.hands.get(h)
+            for side in SIDES:
+                off_old = official_offset(h, side)
+                off_ship = spec.resolve_offset(side, "hot3d")
+                r_old = residuals(clip, frames, spec, side, off_old)
+                r = {"hand": h, "side": side, "official": list(off_old.as_vector()),
+                     "shipped": list(off_ship.as_vector()),
+                     "old_all_mm": float(np.nanmean(r_old)), "old_heldout_mm": float(np.nanmean(r_old[held])),
+                     "frames": {"fit": [int(fit_idx[0]), int(fit_idx[-1])],
+                                "held_out": [int(held[0]), int(held[-1])]}}
+                if refit_all or r["old_all_mm"] > TARGET_MM:
+                    fit, hold = refit(spec, side, frames, fit_idx, off_old)
+                    other = calibrate(spec, side, frames, held, off_old, hold)  # the other half, same held axes
+                    r_fit = residuals(clip, frames, spec, side, fit.offset)
+                    r.update({
+                        "fit": fit.summary(), "fit_offset": list(fit.offset.as_vector()), "fit_hold": hold,
+                        "fit_sigma": sigma_str(fit, hold), "fit_toml": fmt_offset(fit.offset),
+                        "fit_heldout_mm": float(np.nanmean(r_fit[held])), "fit_all_mm": float(np.nanmean(r_fit)),
+                        "halves_apart": offset_distance(fit.offset, other.offset),
+                        "other_half_undetermined": undetermined(other, hold),
+                    })
+                same_old = np.allclose(off_ship.as_vector(), off_old.as_vector(), atol=1e-9)
+                r_ship = r_old if same_old else residuals(clip, frames, spec, side, off_ship)
+                r["shipped_is_official"] = bool(same_old)
+                r["shipped_all_mm"] = float(np.nanmean(r_ship))
+                r["shipped_heldout_mm"] = float(np.nanmean(r_ship[held]))
+                auto = calibrate(spec, side, frames, np.arange(len(frames)), off_ship)
+                r["auto"], r["auto_sigma"] = auto.summary(), sigma_str(auto)
+                rows.append(r)
+                line = (f"{h:9s} {side:5s} official {r['old_all_mm']:5.1f} (held-out {r['old_heldout_mm']:5.1f})")
+                if "fit" in r:
+                    f = r["fit"]
+                    line += (f" | refit on {r['frames']['fit']}: held-out {r['fit_heldout_mm']:5.1f} all "
+                             f"{r['fit_all_mm']:5.1f} moved {f['moved_mm']:.0f} mm/{f['moved_deg']:.0f} deg sigma "
+                             f"{r['fit_sigma']} held {','.join(hold) or '-'}; halves apart "
+                             f"{r['halves_apart'][0]:.1f} mm/{r['halves_apart'][1]:.1f} deg")
+                line += (f" | shipped {r['shipped_all_mm']:5.1f} (held-out {r['shipped_heldout_mm']:5.1f}) | auto "
+                         f"{auto.residual_after_mm:4.1f} moved {auto.moved[0]:.0f} mm/{auto.moved[1]:.0f} deg "
+                         f"sigma {r['auto_sigma']} undet {','.join(r['auto']['undetermined']) or '-'}")
+                print(line, flush=True)
+                if "fit" in r:
+                    print(f"    refit: {r['fit_toml']}", flush=True)
+        return rows
+    finally:
+        reg_mod.set_registry(prev)
+
+
+def markdown(rows) -> str:
+    out = ["| hand side | official offset: all / held-out (mm) | refit on frames 0-16: all / held-out (mm) | "
+           "refit moved | refit 1-sigma x y z (mm) / r p y (deg) | halves apart | shipped: all / held-out (mm) | "
+           "auto-calibration from shipped: after (mm), moved, 1-sigma | auto undetermined |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        a = r["auto"]
+        if "fit" in r:
+            f = r["fit"]
+            fit = (f"{r['fit_all_mm']:.1f} / {r['fit_heldout_mm']:.1f} | {f['moved_mm']:.0f} mm / "
+                   f"{f['moved_deg']:.0f}° | {r['fit_sigma']} | {r['halves_apart'][0]:.0f} mm / "
+                   f"{r['halves_apart'][1]:.0f}°")
+        else:
+            fit = "not refit (meets 10 mm) | - | - | -"
+        out.append(
+            f"| {r['hand']} {r['side']} | {r['old_all_mm']:.1f} / {r['old_heldout_mm']:.1f} | {fit} | "
+            f"{r['shipped_all_mm']:.1f} / {r['shipped_heldout_mm']:.1f} | {a['after_mm']:.1f}, "
+            f"{a['moved_mm']:.0f} mm / {a['moved_deg']:.0f}°, {r['auto_sigma']} | "
+            f"{', '.join(a['undetermined']) or '-'} |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--root", type=Path, default=SAMPLE)
+    p.add_argument("--hands", default=",".join(HANDS))
+    p.add_argument("--json", type=Path)
+    p.add_argument("--markdown", action="store_true")
+    p.add_argument("--refit-all", action="store_true", help="refit every side, not only those over 10 mm")
+    a = p.parse_args(argv)
+    if not a.root.is_dir():
+        print(f"the HOT3D sample is not at {a.root}", file=sys.stderr)
+        return 2
+    rows = run([h.strip() for h in a.hands.split(",") if h.strip()], a.root, a.refit_all)
+    if a.json:
+        a.json.write_text(json.dumps(rows, indent=1))
+    if a.markdown:
+        print(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
