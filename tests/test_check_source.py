@@ -41,8 +41,10 @@ def test_the_writer_s_folder_is_kept_in_workdir(tmp_path):
 def test_a_reader_bug_is_named(reader, message):
     with pytest.raises(AssertionError, match=message) as err:
         check_source(faulty_spec(reader))
-    assert str(err.value).startswith("source 'broken-h2o' does not conform (reading back what its synthetic writer "
-                                     "unidex_sources.h2o.fixtures:write_synthetic stored):")
+    from unidex_sources.h2o import SPEC
+
+    assert str(err.value).startswith(f"source 'broken-h2o' does not conform (reading back what its synthetic writer "
+                                     f"{SPEC.synthetic} stored):")
 
 
 def test_a_reader_named_otherwise_than_its_spec_fails():

@@ -77,9 +77,10 @@ class DroppedFrameReader(FaultyH2OReader):
 
 def faulty_spec(reader: str) -> SourceSpec:
     """The h2o source with the reader ``validate_support:<reader>`` (and H2O's own synthetic writer)."""
-    return SourceSpec(name="broken-h2o", display_name="H2O with a bug",
-                      modalities=("rgb", "depth", "hands", "language"), reader=f"validate_support:{reader}",
-                      synthetic="unidex_sources.h2o.fixtures:write_synthetic")
+    from unidex_sources.h2o import SPEC
+
+    return SPEC.model_copy(update={"name": "broken-h2o", "display_name": "H2O with a bug",
+                                   "reader": f"validate_support:{reader}"})
 
 
 BROKEN_SOURCE = faulty_spec("MillimetreReader")
