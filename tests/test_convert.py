@@ -159,7 +159,7 @@ def test_point_cloud_shows_robot_not_human(tmp_path, installed, with_mask):
     from unidex_core.exchange import load_dataset
     from unidex_core.geometry import invert_transform, transform_points
     from unidex_core.pointcloud import scene_point_cloud
-    from unidex_core.sources.base import BONES
+    from unidex_core.sources import BONES
 
     root = write_synthetic_h2o(tmp_path / "in", frames=8, size=(128, 96), with_mask=with_mask)
     _convert("h2o", ["shadow"], root, tmp_path / "out", points=2000)

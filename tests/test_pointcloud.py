@@ -23,7 +23,7 @@ from unidex_core.pointcloud import (
     scene_point_cloud,
     transform,
 )
-from unidex_core.sources.base import points_gl_to_cv
+from unidex_core.sources import points_gl_to_cv
 
 W, H = 160, 120
 K = np.array([[150.0, 0.0, 79.5], [0.0, 150.0, 59.5], [0.0, 0.0, 1.0]])

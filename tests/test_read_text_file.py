@@ -1,11 +1,11 @@
-"""sources.base.read_text_file: the one reader of a source's text files, and its errors naming the file."""
+"""sources.files.read_text_file: the one reader of a source's text files, and its errors naming the file."""
 
 from __future__ import annotations
 
 import pytest
 
 from unidex_core.errors import InputError
-from unidex_core.sources.base import read_text_file
+from unidex_core.sources.files import read_text_file
 
 
 def test_text_and_errors_name_the_file(tmp_path):

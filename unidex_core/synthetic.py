@@ -121,7 +121,7 @@ def _raycast_scene(K, T_wc, size, box_c, box_s):
 
 def _splat_hand(kp_c, K, size, radius=0.009, samples=10):
     """Depth (H, W) of the hand's capsule surfaces (inf where empty), camera-frame keypoints ``(21, 3)``."""
-    from unidex_core.sources.base import BONES
+    from unidex_core.sources.keypoints import BONES
 
     w, h = size
     rng = np.random.default_rng(0)

@@ -25,7 +25,7 @@ _AXES = (("x", 0.3, 0.001), ("y", 0.3, 0.001), ("z", 0.3, 0.001),
 
 
 def _bones():
-    from unidex_core.sources.base import BONES
+    from unidex_core.sources.keypoints import BONES
 
     return np.array(BONES)
 

@@ -77,7 +77,7 @@ def load_session_frames(reader, root, side: str, clip_id: str | None = None, fra
     kp = np.stack([f.hand(side).keypoints for f in sel])
     T = np.stack([f.hand(side).T_world_hand for f in sel])
     valid = np.array([f.hand(side).valid for f in sel]) & np.isfinite(kp).all(axis=(1, 2))
-    from unidex_core.sources.base import FINGERTIPS
+    from unidex_core.sources.keypoints import FINGERTIPS
 
     return SessionFrames(cid, list(rng), kp[:, list(FINGERTIPS)], kp, T, valid, sel, fps)
 

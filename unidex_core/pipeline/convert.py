@@ -179,12 +179,12 @@ class _Plan:
     has_depth: bool = False
     sequence_meta: dict[str, dict] = field(default_factory=dict)
     reference_frames: dict[str, str] = field(default_factory=dict)
-    """sequence id -> what its ``Frame.T_world_camera`` is (:func:`~unidex_core.sources.base.reference_frame`)."""
+    """sequence id -> what its ``Frame.T_world_camera`` is (:func:`~unidex_core.sources.reference_frame`)."""
 
     @property
     def reference_frame(self) -> str:
         """The FAAS reference frame of every sequence, or a pointer to the per-sequence names when they differ."""
-        from unidex_core.sources.base import CAMERA_FRAME
+        from unidex_core.sources.records import CAMERA_FRAME
 
         names = sorted(set(self.reference_frames.values()))
         if len(names) == 1:
@@ -197,7 +197,7 @@ def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
 
     No clip is kept: a task is re-resolved by :func:`run_task` from (sequence id, clip id).
     """
-    from unidex_core.sources.base import reference_frame
+    from unidex_core.sources.records import reference_frame
 
     hands = list(hands)
     plan = _Plan([])

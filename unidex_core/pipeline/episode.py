@@ -11,7 +11,7 @@ Two steps:
 
 Frames: the FAAS reference frame is the frame ``Frame.T_world_camera`` places, the source camera
 (OpenCV) as in the official code, or what the reader names instead
-(:func:`unidex_core.sources.base.reference_frame`, e.g. HOT3D's headset without camera calibration):
+(:func:`unidex_core.sources.records.reference_frame`, e.g. HOT3D's headset without camera calibration):
 the state holds each canonical wrist pose ``T_camera_wrist`` in it and the joints.
 
 Which frames are kept (docs/conversion.md): the episode runs from the first to the last frame in

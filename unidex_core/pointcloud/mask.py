@@ -13,7 +13,7 @@ Three ways to get a mask, in the order :func:`human_hand_mask` tries them:
    from the hand.
 
 Conventions: keypoints in the **OpenCV camera frame** (x right, y down, z forward), metres, the 21
-unified keypoints of :mod:`unidex_core.sources.base`; ``K`` ``(3, 3)``; ``size = (width, height)``;
+unified keypoints of :mod:`unidex_core.sources.keypoints`; ``K`` ``(3, 3)``; ``size = (width, height)``;
 pixel centres at integer coordinates. Masks are ``(H, W) bool``, **True on human-hand pixels**
 (the convention of ``Frame.mask``).
 """
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from unidex_core.errors import InputError, UnknownNameError
-from unidex_core.sources.base import BONES, NUM_KEYPOINTS
+from unidex_core.sources.keypoints import BONES, NUM_KEYPOINTS
 
 __all__ = [
     "Segmenter",

@@ -154,7 +154,7 @@ def calibrate_offset(
             (``x y z`` m, ``roll pitch yaw`` rad; a tiny value holds that axis at the start); ``inf`` switches it off.
         noise: fingertip noise per coordinate (m) the data are weighed with.
         palm_world: optional ``(F, 3, 3)`` human palm orientations in the canonical wrist convention
-            (:func:`unidex_core.sources.base.wrist_frame_from_keypoints`); adds one residual between their
+            (:func:`unidex_core.sources.keypoints.wrist_frame_from_keypoints`); adds one residual between their
             mean and the robot's canonical wrist frame, with ``palm_sigma`` (rad). Off by default.
         w_joint: weight (m^2 per rad^2) pulling the fitted joints toward the rest pose. Much smaller than
             the solver's ``w_rest``: a rest-pose pull would move the offset toward relaxed joints wherever the

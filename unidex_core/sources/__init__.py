@@ -1,4 +1,4 @@
-"""Human-data sources: the protocol every reader implements (:mod:`unidex_core.sources.base`).
+"""Human-data sources: the reader protocol (:mod:`unidex_core.sources.base`) and the helpers readers share.
 
 Concrete readers live in plugins (``unidex_sources.<name>``) registered through the ``unidex``
 entry-point group; this package names no dataset. Typical use::
@@ -15,9 +15,18 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from unidex_core.sources.base import (
-    BONES,
+from unidex_core.sources.base import BaseSourceReader, SourceReader
+from unidex_core.sources.camera import (
     CV_FROM_GL,
+    camera_cv_to_gl,
+    camera_gl_to_cv,
+    intrinsics_matrix,
+    points_gl_to_cv,
+    scale_intrinsics,
+)
+from unidex_core.sources.files import numbered_files, read_text_file, walk_dirs
+from unidex_core.sources.keypoints import (
+    BONES,
     FINGER_KEYPOINTS,
     FINGERTIPS,
     HAND_SIDES,
@@ -25,23 +34,19 @@ from unidex_core.sources.base import (
     KEYPOINT_PARENTS,
     NUM_KEYPOINTS,
     WRIST,
-    BaseSourceReader,
+    bone_lengths,
+    reorder_keypoints,
+    wrist_frame_from_keypoints,
+)
+from unidex_core.sources.records import (
+    CAMERA_FRAME,
     Clip,
     Frame,
     HandObs,
     Loader,
     Problem,
     Sequence,
-    SourceReader,
-    bone_lengths,
-    camera_cv_to_gl,
-    camera_gl_to_cv,
-    intrinsics_matrix,
-    points_gl_to_cv,
-    reorder_keypoints,
-    scale_intrinsics,
-    walk_dirs,
-    wrist_frame_from_keypoints,
+    reference_frame,
 )
 
 if TYPE_CHECKING:
@@ -49,6 +54,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BONES",
+    "CAMERA_FRAME",
     "CV_FROM_GL",
     "FINGER_KEYPOINTS",
     "FINGERTIPS",
@@ -69,9 +75,12 @@ __all__ = [
     "camera_cv_to_gl",
     "camera_gl_to_cv",
     "intrinsics_matrix",
+    "numbered_files",
     "open_reader",
-    "reader_from_spec",
     "points_gl_to_cv",
+    "read_text_file",
+    "reader_from_spec",
+    "reference_frame",
     "reorder_keypoints",
     "scale_intrinsics",
     "walk_dirs",

@@ -139,7 +139,7 @@ def check_depth_unit(sequence: str, path, units_per_metre: float, unit: str, sou
     """
     from pathlib import Path
 
-    from unidex_core.sources.base import Problem
+    from unidex_core.sources.records import Problem
 
     path = Path(path)
     try:

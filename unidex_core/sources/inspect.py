@@ -13,7 +13,9 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
-from unidex_core.sources.base import HAND_SIDES, Frame, Problem, Sequence, SourceReader
+from unidex_core.sources.base import SourceReader
+from unidex_core.sources.keypoints import HAND_SIDES
+from unidex_core.sources.records import Frame, Problem, Sequence
 
 __all__ = ["inspect_source", "sequence_frames", "export_keypoints", "EXPORT_KEYS"]
 

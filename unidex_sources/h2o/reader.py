@@ -32,7 +32,7 @@ import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import transform_points
-from unidex_core.sources.base import (
+from unidex_core.sources import (
     BaseSourceReader,
     Clip,
     Frame,

@@ -34,7 +34,7 @@ import numpy as np
 from unidex_core.errors import InputError, UnidexError
 from unidex_core.faas import SIDE_ORDER
 from unidex_core.geometry import transform_points
-from unidex_core.sources.base import (
+from unidex_core.sources import (
     BaseSourceReader,
     Clip,
     Frame,

@@ -36,7 +36,7 @@ import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import make_transform, rotation_from_quaternion
-from unidex_core.sources.base import (
+from unidex_core.sources import (
     BaseSourceReader,
     Clip,
     Frame,
@@ -364,7 +364,7 @@ class Hot3DReader(BaseSourceReader):
             first = loaded.images[min(loaded.images)]
             actual = image_size(first)
             if actual != loaded.image_size:
-                from unidex_core.sources.base import scale_intrinsics
+                from unidex_core.sources import scale_intrinsics
 
                 loaded.K = scale_intrinsics(loaded.K, loaded.image_size, actual)
                 loaded.image_size = actual
@@ -386,7 +386,7 @@ class Hot3DReader(BaseSourceReader):
     @staticmethod
     def _reference_frame(loaded: _Loaded) -> str:
         """What ``Frame.T_world_camera`` is: the camera where every frame has its extrinsics, else the headset."""
-        from unidex_core.sources.base import CAMERA_FRAME
+        from unidex_core.sources import CAMERA_FRAME
 
         if loaded.cam_dir is None:
             return HEADSET_FRAME

@@ -190,7 +190,7 @@ def write_cap_session(root: str | Path, vp_format: str = "pickle", frames: int =
         missing_left_at: a Vision Pro sample index range start where the left hand is not tracked (the
             RealSense frame rendered from it has no left hand), or ``None``.
     """
-    from unidex_core.sources.base import intrinsics_matrix
+    from unidex_core.sources import intrinsics_matrix
     from unidex_core.synthetic import human_hand_keypoints, look_at
     from unidex_sources.unidex_cap.calibration import CapCalibration, save_cap_calibration
     from unidex_sources.unidex_cap.realsense import SessionWriter

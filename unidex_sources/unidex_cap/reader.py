@@ -47,7 +47,7 @@ import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import invert_transform
-from unidex_core.sources.base import (
+from unidex_core.sources import (
     BaseSourceReader,
     Clip,
     Frame,

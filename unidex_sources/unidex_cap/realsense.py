@@ -77,7 +77,7 @@ def _images(d: Path) -> dict[str, Path]:
 
 def read_intrinsics(path: Path) -> tuple[np.ndarray, tuple[int, int], float, list[tuple[str, str]]]:
     """``intrinsics.json`` -> K, (width, height), depth scale (m/unit), problems."""
-    from unidex_core.sources.base import intrinsics_matrix
+    from unidex_core.sources import intrinsics_matrix
 
     problems: list[tuple[str, str]] = []
     try:
@@ -113,7 +113,7 @@ def read_intrinsics(path: Path) -> tuple[np.ndarray, tuple[int, int], float, lis
 
 
 def _read_timestamps(path: Path, stems: list[str]) -> tuple[dict[str, float], list[tuple[str, str]]]:
-    from unidex_core.sources.base import read_text_file
+    from unidex_core.sources import read_text_file
 
     problems: list[tuple[str, str]] = []
     text = read_text_file(path, missing="one row per frame: frame, timestamp in seconds")
@@ -155,7 +155,7 @@ def _read_timestamps(path: Path, stems: list[str]) -> tuple[dict[str, float], li
 
 def load_saved_frames(session: str | Path) -> RealSenseFrames:
     """Read the saved-frames layout of one session (see the module doc)."""
-    from unidex_core.sources.base import scale_intrinsics
+    from unidex_core.sources import scale_intrinsics
     from unidex_core.sources.images import image_size
 
     root = Path(session)
@@ -246,7 +246,7 @@ class SessionWriter:
 
 
 def _intrinsics_of(profile) -> tuple[np.ndarray, tuple[int, int], str, list[float]]:
-    from unidex_core.sources.base import intrinsics_matrix
+    from unidex_core.sources import intrinsics_matrix
 
     i = profile.as_video_stream_profile().get_intrinsics()
     return (intrinsics_matrix(i.fx, i.fy, i.ppx, i.ppy), (int(i.width), int(i.height)), str(i.model),

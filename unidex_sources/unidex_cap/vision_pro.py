@@ -139,7 +139,7 @@ class VisionProTrack:
 
 def keypoints_from_joints(joints) -> np.ndarray:
     """``(..., 25 or 27, 4, 4)`` joint poses (or ``(..., 25, 3)`` positions) -> ``(..., 21, 3)`` unified keypoints."""
-    from unidex_core.sources.base import reorder_keypoints
+    from unidex_core.sources import reorder_keypoints
 
     j = np.asarray(joints, dtype=np.float64)
     pos = j[..., :3, 3] if j.shape[-2:] == (4, 4) else j
