@@ -108,6 +108,12 @@ def test_refit_is_the_first_half_calibration(tool, sample, hand, side):
     A, B = fit.offset.matrix(), spec.resolve_offset(side, "hot3d").matrix()
     assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 0.2e-3, (hand, side, fit.offset, hold)
     assert np.allclose(A[:3, :3], B[:3, :3], atol=1e-4), (hand, side, fit.offset, hold)
+    # the held axes stay at the official value (translation in the wrist frame, rotation about the official axes)
+    from unidex_core.retarget.calibrate import so3_log
+
+    T0 = tool.official_offset(hand, side).matrix()
+    d = np.concatenate([A[:3, 3] - T0[:3, 3], so3_log(T0[:3, :3].T @ A[:3, :3])])
+    assert np.abs(d[[tool.AXES.index(a) for a in hold]]).max(initial=0.0) < 1e-5, (hold, d)
     # what it determines, it determines to a few mm / degrees (posterior 1-sigma, 3 mm fingertip noise)
     u = fit.uncertainty
     free = [i for i, a in enumerate(tool.AXES) if a not in hold]
