@@ -166,3 +166,29 @@ def test_a_manifest_cannot_set_the_source_contributed_offsets(tmp_path):
     text = SHARED.replace("[faas]", "[source_offsets.foo]\nby = \"me\"\n\n[faas]")
     with pytest.raises(SpecError, match="source_offsets: is set by the registry"):
         load_hand_spec(write_hand(tmp_path, text))
+
+
+def test_the_third_party_hand_in_the_docs_is_whole_and_conforms(tmp_path):
+    """docs/plugins.md shows a whole hand plugin (pyproject, manifest, right URDF): it loads, its entry point
+    names the manifest, and it passes the conformance kit (the left URDF is the template's, renamed)."""
+    import re
+
+    from conftest import EXAMPLE_PACKAGE, REPO
+
+    from unidex_core.testing import check_hand
+
+    doc = (REPO / "docs" / "plugins.md").read_text()
+    blocks = re.findall(r"```(toml|xml)\n(.*?)```", doc, flags=re.S)
+    pyproject = next(text for lang, text in blocks if lang == "toml" and "[project]" in text)
+    manifest = next(text for lang, text in blocks if lang == "toml" and 'name = "acme"' in text)
+    right = next(text for lang, text in blocks if lang == "xml" and "acme_right" in text)
+    assert '[project.entry-points."unidex.manifests"]\nacme = "unidex_hands_acme:hand.toml"' in pyproject
+    template_right = (EXAMPLE_PACKAGE / "right.urdf").read_text()
+    assert right == template_right.replace("example_right", "acme_right")
+    (tmp_path / "hand.toml").write_text(manifest)
+    (tmp_path / "right.urdf").write_text(right)
+    (tmp_path / "left.urdf").write_text((EXAMPLE_PACKAGE / "left.urdf").read_text().replace("example_", "acme_"))
+    spec = load_hand_spec(tmp_path / "hand.toml")
+    assert spec.name == "acme" and sorted(spec.sides) == ["left", "right"]
+    assert spec.side("left").faas["thumb_rot"].scale == -1.0 and spec.side("right").faas["thumb_rot"].scale == 1.0
+    check_hand(spec, n_samples=8)

@@ -141,7 +141,11 @@ class Registry:
 
     # -- loading --------------------------------------------------------------------------------
     def add_plugin(self, plugin: Any, name: str, distribution: str | None = None, version: str | None = None) -> bool:
-        """Register ``plugin`` (a module or object with hookimpls). Returns False if it failed validation."""
+        """Register ``plugin`` (a module or object with hookimpls). Returns False if it failed validation.
+
+        A :class:`HandManifest` brings its own distribution name when none is given."""
+        if distribution is None and isinstance(plugin, HandManifest):
+            distribution = plugin.distribution
         try:
             self.pm.register(plugin, name=name)
             self.pm.check_pending()
