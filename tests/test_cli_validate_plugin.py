@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from unidex_core import registry
 from unidex_core.cli import cli
-from validate_support import broken_source_plugin, raising_plugin
+from validate_support import blind_detect_plugin, broken_source_plugin, raising_plugin
 
 
 def run(*args):
@@ -38,7 +38,8 @@ def test_a_first_party_source_passes_by_distribution_name(installed):
     lines = res.output.splitlines()
     assert lines[0].startswith("plugin h2o (distribution unidex-sources-h2o ")
     assert any(ln.startswith("  ok    source h2o: reader read back its synthetic writer's 6 frame(s)") for ln in lines)
-    assert lines[-1] == "2 of 2 check(s) passed"
+    assert "  ok    detect h2o: detect_source recognises the folder its synthetic writer wrote" in lines
+    assert lines[-1] == "3 of 3 check(s) passed"
 
 
 def test_a_first_party_hand_passes_by_entry_point_name_as_json(installed):
@@ -99,3 +100,12 @@ def test_a_plugin_that_implements_no_hook_fails(unidex_registry):
     res = run("hookless")
     assert res.exit_code == 1
     assert "  FAIL  load hookless:\n        implements no unidex hook" in res.output
+
+
+def test_a_detect_hook_blind_to_its_own_layout_fails(unidex_registry):
+    unidex_registry(blind_detect_plugin())
+    res = run("blind-h2o")
+    assert res.exit_code == 1
+    assert "  ok    source h2o:" in res.output
+    assert ("  FAIL  detect h2o:\n        detect_source answered None for the folder the synthetic writer wrote, "
+            "not 'h2o'") in res.output

@@ -106,3 +106,21 @@ def raising_plugin() -> types.ModuleType:
 
     mod.__dict__.update(register_hands=register_hands)
     return mod
+
+
+def blind_detect_plugin() -> types.ModuleType:
+    """The real h2o source, with a detect_source that recognises nothing (e.g. it looks for the wrong file)."""
+    from unidex_sources.h2o import SPEC
+
+    mod = types.ModuleType("blind-h2o")
+
+    @hookimpl
+    def register_sources(register):
+        register(SPEC)
+
+    @hookimpl
+    def detect_source(path):
+        return SPEC.name if (path / "cam4" / "rgb").is_dir() else None  # H2O's cam4 is a level further down
+
+    mod.__dict__.update(register_sources=register_sources, detect_source=detect_source)
+    return mod

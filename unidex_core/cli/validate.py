@@ -21,6 +21,8 @@ def _summary(c: dict) -> str:
             return "reader conforms"
         return (f"reader read back its synthetic writer's {rt['frames']} frame(s) in {rt['clips']} clip(s): "
                 f"keypoints within {rt['max_keypoint_error_m']:.1e} m, depth within {rt['max_depth_error_m']:.1e} m")
+    if c["kind"] == "detect":
+        return "detect_source recognises the folder its synthetic writer wrote"
     if c["kind"] == "policy":
         return ", ".join(f"preset {k}: {v:,} parameters, loss and prediction finite" for k, v in
                          r.get("parameters", {}).items())

@@ -3,7 +3,8 @@
 A plugin is named by its entry-point name (``[project.entry-points.unidex]``, the NAME column of
 ``unidex plugins``, e.g. ``inspire``) or by its distribution name (``unidex-hands-inspire``; every entry
 point of that distribution is validated). Each hand, source and policy the plugin registers gets its
-``check_*`` (:mod:`unidex_core.testing.conformance`); a plugin that failed to load or whose hook raised
+``check_*`` (:mod:`unidex_core.testing.conformance`), and a plugin answering ``detect_source`` must
+recognise the folder its source's synthetic writer wrote; a plugin that failed to load or whose hook raised
 fails with that error.
 """
 
@@ -23,7 +24,8 @@ class CheckResult:
 
     Attributes:
         plugin: entry-point (plugin) name.
-        kind: ``"load"`` (the plugin imported and its hooks ran), ``"hand"``, ``"source"`` or ``"policy"``.
+        kind: ``"load"`` (the plugin imported and its hooks ran), ``"hand"``, ``"source"``, ``"detect"`` (its
+            ``detect_source`` names the source for the folder the source's synthetic writer wrote) or ``"policy"``.
         name: the hand, source or policy checked (the plugin's name for ``load``).
         ok: whether it passed.
         problems: what is wrong, one line each (empty when ``ok``).
@@ -87,6 +89,35 @@ def _load_check(info) -> CheckResult:
     return CheckResult(info.name, "load", info.name, not problems, problems, report={"hooks": list(info.hooks)})
 
 
+def _source_checks(reg, info, spec) -> list[CheckResult]:
+    """``check_source``, then (when the plugin answers ``detect_source`` and the source has a synthetic writer)
+    whether the plugin's own ``detect_source`` names the source for the folder its writer wrote."""
+    import tempfile
+    from pathlib import Path
+
+    from unidex_core.testing.conformance import check_source
+
+    with tempfile.TemporaryDirectory(prefix="unidex-validate-") as tmp:
+        workdir = Path(tmp) / "data"
+        result = _run(info.name, "source", spec.name, check_source, spec, workdir=workdir)
+        root = Path(result.report.pop("workdir", workdir))  # the folder goes with the temporary one
+        plugin = reg.pm.get_plugin(info.name)
+        impls = [i for i in reg.pm.hook.detect_source.get_hookimpls() if i.plugin is plugin]
+        if not (result.ok and result.report.get("round_trip") and impls):
+            return [result]
+        try:
+            answer = impls[0].function(path=root)
+        except Exception as err:
+            return [result, CheckResult(info.name, "detect", spec.name, False,
+                                        [f"detect_source raised {type(err).__name__}: {err} for the folder the "
+                                         f"synthetic writer wrote"])]
+    if answer != spec.name:
+        return [result, CheckResult(info.name, "detect", spec.name, False,
+                                    [f"detect_source answered {answer!r} for the folder the synthetic writer "
+                                     f"wrote, not '{spec.name}'"])]
+    return [result, CheckResult(info.name, "detect", spec.name, True, report={"answer": answer})]
+
+
 def validate_plugin(name: str, reg=None, kinematics: bool = False) -> dict:
     """Run the conformance kit on the installed plugin ``name`` (entry-point or distribution name).
 
@@ -102,7 +133,7 @@ def validate_plugin(name: str, reg=None, kinematics: bool = False) -> dict:
         UnknownNameError: no installed plugin or distribution has that name (lists the valid ones).
     """
     from unidex_core.registry import get_registry
-    from unidex_core.testing.conformance import check_hand, check_policy, check_source
+    from unidex_core.testing.conformance import check_hand, check_policy
 
     reg = reg if reg is not None else get_registry()
     key = _norm(name)
@@ -120,7 +151,7 @@ def validate_plugin(name: str, reg=None, kinematics: bool = False) -> dict:
         for hand in info.provides.get("hands", ()):
             checks.append(_run(info.name, "hand", hand, check_hand, reg.hands.get(hand), kinematics=kinematics))
         for source in info.provides.get("sources", ()):
-            checks.append(_run(info.name, "source", source, check_source, reg.sources.get(source)))
+            checks += _source_checks(reg, info, reg.sources.get(source))
         for policy in info.provides.get("policies", ()):
             checks.append(_run(info.name, "policy", policy, check_policy, reg.policies.get(policy)))
     plugins = [{"name": p.name, "distribution": p.distribution, "version": p.version} for p in infos]
