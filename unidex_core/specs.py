@@ -327,7 +327,9 @@ class SourceSpec(_Frozen):
     """Point-cloud crop ``(lo, hi)`` in the source camera's OpenCV frame, metres (``None``: no crop)."""
     synthetic: str | None = None
     """Optional ``"module:attr"`` of ``write(recording, root) -> Path`` that stores a
-    :class:`unidex_core.synthetic.SyntheticRecording` in this source's own layout (used by ``unidex demo``)."""
+    :class:`unidex_core.synthetic.SyntheticRecording` in this source's own layout. ``unidex demo`` converts
+    what it writes, and the conformance kit (:func:`unidex_core.testing.check_source`, ``unidex validate-plugin``)
+    runs the reader on it and compares what it reads with the recording."""
     hand_offsets: dict[Id, dict[Side, Offset]] = {}
     """Dummy-base offsets for data of this source on hands it knows: hand name -> side -> offset.
     Used for a hand whose manifest has no ``retarget`` entry for this source (the hand's own entry
