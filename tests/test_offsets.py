@@ -78,8 +78,9 @@ def test_a_source_contributes_an_offset_for_a_known_hand(example_spec):
     assert reg.failures == []
     spec = reg.hands.get("example")
     assert spec.resolve_offset("right", "foo") == CONTRIBUTED
-    off, origin = spec.offset_origin("right", "foo")
-    assert origin == "source 'foo' (plugin 'srcs' (distribution unknown))"
+    assert spec.offset_origin("right", "foo") == (CONTRIBUTED, "source 'foo' (plugin 'srcs' (distribution unknown))",
+                                                  None)
+    assert spec.offset_origin("right", "taco") == (DEFAULT, "hand 'example'", "default")
     assert spec.resolve_offset("left", "foo") == DEFAULT  # none given for the left side: the hand's default
     assert spec.resolve_offset("right", "taco") == DEFAULT  # other sources unchanged
     user = Offset(xyz=(0.0, 0.0, 0.01))
@@ -92,9 +93,9 @@ def test_the_hands_own_entry_wins_over_the_sources(example_spec):
     src = _source("hot3d", {"example": {"right": CONTRIBUTED, "left": CONTRIBUTED}})
     spec = _registry(example_spec, sources=[src]).hands.get("example")
     assert spec.resolve_offset("right", "hot3d") == HOT3D
-    assert spec.offset_origin("right", "hot3d")[1].startswith("hand 'example' entry 'hot3d' (")
+    assert spec.offset_origin("right", "hot3d").describe() == "hand 'example' entry 'hot3d'"
     assert spec.resolve_offset("left", "hot3d") == CONTRIBUTED
-    assert spec.offset_origin("left", "hot3d")[1].startswith("source 'hot3d'")
+    assert spec.offset_origin("left", "hot3d").by.startswith("source 'hot3d'")
 
 
 def test_show_hand_says_which_offset_is_used_and_where_it_comes_from(example_spec, unidex_registry):
@@ -127,3 +128,16 @@ def test_offsets_for_a_side_the_hand_lacks_are_a_recorded_failure(toy_specs):
     assert "side(s) ['left'] of hand 'toy4', which has only right" in fail.error
     assert reg.hands.get("toy4").resolve_offset("right", "foo") == CONTRIBUTED  # the valid entry is used
     assert reg.sources.names() == ["foo"]  # the source itself still loads
+
+
+def test_an_exported_urdf_uses_and_names_the_sources_offset(example_spec):
+    from unidex_core.kinematics.urdf_export import export_urdf, source_choices
+    from unidex_core.urdf_info import parse_urdf_info
+
+    spec = _registry(example_spec, sources=[_source("foo", {"example": {"right": CONTRIBUTED}})]).hands.get("example")
+    assert source_choices(spec, "right") == ["default", "foo", "hot3d"]
+    assert source_choices(spec, "left") == ["default"]
+    xml = export_urdf(spec, "right", "foo")
+    joint = parse_urdf_info(xml).joint("dummy_base_joint")
+    assert (joint.xyz, joint.rpy) == (CONTRIBUTED.xyz, CONTRIBUTED.rpy)
+    assert "dummy base offset of source 'foo' (given by source 'foo'" in xml

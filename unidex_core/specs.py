@@ -15,7 +15,7 @@ import re
 import sys
 from functools import cached_property
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, NamedTuple
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -37,6 +37,7 @@ __all__ = [
     "HandSpec",
     "SourceSpec",
     "PolicySpec",
+    "OffsetOrigin",
     "SourceOffsets",
     "load_hand_spec",
     "load_hand_manifest",
@@ -164,6 +165,20 @@ class HandSide(_Frozen):
         return self.retarget["default"]
 
 
+class OffsetOrigin(NamedTuple):
+    """A dummy-base offset and where it comes from (:meth:`HandSpec.offset_origin`)."""
+
+    offset: Offset
+    by: str
+    """``hand 'NAME'``, or the contributing source's :attr:`SourceOffsets.by`."""
+    entry: str | None
+    """The hand's ``retarget`` entry used (the source id or ``default``); ``None`` when a source gave it."""
+
+    def describe(self) -> str:
+        """``hand 'NAME' entry 'KEY'`` or ``source 'ID' (plugin ..., distribution ...)``."""
+        return f"{self.by} entry '{self.entry}'" if self.entry is not None else self.by
+
+
 class SourceOffsets(_Frozen):
     """Dummy-base offsets one source contributes for one hand (set by the registry from
     :attr:`SourceSpec.hand_offsets`)."""
@@ -254,20 +269,16 @@ class HandSpec(_Frozen):
         when given; else the hand's own ``retarget`` entry for ``source``; else the offset the source
         contributes for this hand (:attr:`source_offsets`); else the hand's ``default`` entry.
         """
-        return override if override is not None else self.offset_origin(side, source)[0]
+        return override if override is not None else self.offset_origin(side, source).offset
 
-    def offset_origin(self, side: str, source: str | None = None) -> tuple[Offset, str]:
-        """``(offset, where it comes from)`` without an override; see :meth:`resolve_offset`.
-
-        The origin is ``hand 'NAME' entry 'KEY' (FILE)`` or the contributing source's
-        :attr:`SourceOffsets.by`.
-        """
+    def offset_origin(self, side: str, source: str | None = None) -> OffsetOrigin:
+        """The offset :meth:`resolve_offset` picks without an override, and where it comes from."""
         hs = self.side(side)
         contributed = self.source_offsets.get(source) if source is not None else None
         if source is not None and source not in hs.retarget and contributed is not None and side in contributed.sides:
-            return contributed.sides[side], contributed.by  # type: ignore[index]
+            return OffsetOrigin(contributed.sides[side], contributed.by, None)  # type: ignore[index]
         entry = source if source is not None and source in hs.retarget else "default"
-        return hs.offset_for(source), f"hand '{self.name}' entry '{entry}' ({self.source_file})"
+        return OffsetOrigin(hs.offset_for(source), f"hand '{self.name}'", entry)
 
     def urdf_info(self, side: Side) -> UrdfInfo:
         return read_urdf_info(self.urdf_path(side))

@@ -158,8 +158,8 @@ def calibrations(spec, side: str) -> dict[str, dict]:
     contributed = {k: c for k, c in spec.source_offsets.items() if side in c.sides}
     out = {}
     for key in sorted(set(hs.retarget) | set(contributed)):
-        off, origin = spec.offset_origin(side, key)
-        row = {"xyz": list(off.xyz), "rpy": list(off.rpy), "from": origin}
+        origin = spec.offset_origin(side, key)
+        row = {"xyz": list(origin.offset.xyz), "rpy": list(origin.offset.rpy), "from": origin.describe()}
         if key in hs.retarget and key in contributed:
             row["overrides"] = contributed[key].by
         out[key] = row

@@ -35,8 +35,10 @@ def _num(x: float) -> str:
 
 
 def source_choices(spec: HandSpec, side: str, known_sources: Iterable[str] = ()) -> list[str]:
-    """Sources ``export_urdf`` accepts for this side: those it declares an offset for, plus ``known_sources``."""
-    return sorted(set(spec.side(side).retarget) | set(known_sources))
+    """Sources ``export_urdf`` accepts for this side: those with an offset for it (the hand's own or one a
+    source contributes), plus ``known_sources``."""
+    given = {s for s, c in spec.source_offsets.items() if side in c.sides}
+    return sorted(set(spec.side(side).retarget) | given | set(known_sources))
 
 
 def export_urdf(spec: HandSpec, side: str, source: str | None = None, known_sources: Iterable[str] = ()) -> str:
@@ -55,12 +57,12 @@ def export_urdf(spec: HandSpec, side: str, source: str | None = None, known_sour
     """
     from unidex_core.kinematics.meshes import _resolve_mesh
 
-    hs = spec.side(side)  # raises UnknownNameError for a missing side
+    spec.side(side)  # raises UnknownNameError for a missing side
     path = spec.urdf_path(side)  # type: ignore[arg-type]
     info = spec.urdf_info(side)  # type: ignore[arg-type]  # validates the kinematic tree
-    if source is not None and source not in hs.retarget and source not in set(known_sources):
-        raise UnknownNameError("source", source,
-                               source_choices(spec, side, known_sources))
+    choices = source_choices(spec, side, known_sources)
+    if source is not None and source not in choices:
+        raise UnknownNameError("source", source, choices)
     try:
         robot = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as err:
@@ -78,9 +80,10 @@ def export_urdf(spec: HandSpec, side: str, source: str | None = None, known_sour
                  and el.get("name") in (DUMMY_BASE_LINK, DUMMY_BASE_JOINT)]
         if clash:
             raise SpecError(str(path), f"already has an element named {clash[0]!r}; cannot add the dummy base")
-        off = spec.resolve_offset(side, source)
-        declared = source if source in hs.retarget else "default"
-        header += f"; dummy base offset of source '{source}' (entry '{declared}')"
+        origin = spec.offset_origin(side, source)
+        off = origin.offset
+        header += f"; dummy base offset of source '{source}' (" + (
+            f"entry '{origin.entry}')" if origin.entry is not None else f"given by {origin.by})")
         link = ET.Element("link", name=DUMMY_BASE_LINK)
         joint = ET.Element("joint", name=DUMMY_BASE_JOINT, type="fixed")
         ET.SubElement(joint, "parent", link=DUMMY_BASE_LINK)
