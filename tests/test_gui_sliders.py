@@ -67,7 +67,10 @@ def test_pose_slider_app_contract():
 def test_retargeting_calibration_app_on_the_generic_base(unidex_registry, tmp_path):
     pytest.importorskip("torch", reason="retargeting needs torch")
     h2o = pytest.importorskip("unidex_sources.h2o", reason="needs the h2o source plugin")
-    inspire = pytest.importorskip("unidex_hands.inspire", reason="needs the inspire hand plugin")
+    pytest.importorskip("unidex_hands.inspire", reason="needs the inspire hand plugin")
+    from unidex_core.registry import HandManifest
+
+    inspire = HandManifest("unidex_hands.inspire:hand.toml", name="inspire")
     from unidex_core.calibration import load_calibration
     from unidex_core.gui.app import CalibrationApp
     from unidex_core.gui.session import CalibrationSession, load_session_frames

@@ -131,12 +131,13 @@ def test_slider_gui_moves_the_skeleton_and_saves(session, tmp_path):
 def test_convert_end_to_end_for_one_hand(unidex_registry, session, tmp_path):
     pytest.importorskip("torch", reason="retargeting needs torch")
     pytest.importorskip("pyarrow", reason="the dataset writer needs pyarrow")
-    import unidex_hands.inspire
     import unidex_sources.unidex_cap
     from unidex_core.cli._app import cli
     from unidex_core.exchange.reader import load_dataset
 
-    unidex_registry(unidex_sources.unidex_cap, unidex_hands.inspire)
+    from unidex_core.registry import HandManifest
+
+    unidex_registry(unidex_sources.unidex_cap, HandManifest("unidex_hands.inspire:hand.toml", name="inspire"))
     out = tmp_path / "ds"
     r = CliRunner().invoke(cli, ["convert", "--source", "unidex-cap", "--hand", "inspire", "--input", str(session.root),
                                  "--output", str(out), "--points", "1000", "--option", "speed=0.5", "--json", "--quiet"])
