@@ -3,9 +3,12 @@
 Plugins are modules (or objects) exposed through the ``unidex`` entry-point group::
 
     [project.entry-points.unidex]
-    wuji = "unidex_hands.wuji"
+    h2o = "unidex_sources.h2o"
 
-and implement hooks with :data:`hookimpl`::
+and implement hooks with :data:`hookimpl` (below). A hand needs no Python: an entry point of the
+``unidex.manifests`` group names its manifest (``acme = "acme_hands:hand.toml"``), which the registry
+loads as a :class:`unidex_core.registry.HandManifest` plugin through the same ``register_hands`` hook
+(the first-party hands are such manifests). A hand registered from Python::
 
     from unidex_core import hookimpl
 
