@@ -31,7 +31,7 @@ from pathlib import Path
 def make_input(root: Path, clips: int, frames: int, size: tuple[int, int], cache: dict) -> Path:
     """``clips`` copies of one synthetic sequence (``frames`` frames) under ``root`` in the H2O layout."""
     from unidex_core.synthetic import make_recording
-    from unidex_sources.h2o.fixtures import write_h2o_recording
+    from unidex_sources.h2o.synthetic import write_h2o_recording
 
     key = (frames, size)
     if key not in cache:

@@ -83,8 +83,8 @@ def robot_mesh(wrist):
     try:
         from unidex_core.geometry import make_transform, rotation_from_rpy
         from unidex_core.kinematics.meshes import posed_vertices
-        from unidex_core.kinematics.reference import link_poses_numpy
-        from unidex_core.kinematics.render import preview_configurations
+        from unidex_core.kinematics.numpy_fk import link_poses_numpy
+        from unidex_core.pictures import preview_configurations
         from unidex_core.registry import build_registry
 
         reg = build_registry(discover=True)

@@ -50,7 +50,7 @@ def write_synthetic_h2o(root: Path, sequences: int = 1, frames: int = 12, size=(
     ``with_mask``: store the human-hand masks (``mask/``), else the converter falls back to the geometric mask.
     """
     from unidex_core.synthetic import make_recording
-    from unidex_sources.h2o.fixtures import write_h2o_recording
+    from unidex_sources.h2o.synthetic import write_h2o_recording
 
     for i in range(sequences):
         rec = make_recording(frames=frames, size=size, two_hands=two_hands, seed=i)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from unidex_core import faas
-from unidex_core.kinematics.reference import link_poses_numpy
+from unidex_core.kinematics.numpy_fk import link_poses_numpy
 from unidex_core.specs import HandSpec
 
 # SPEC section 3: all joints (mimic included) / independent joints, the same on both sides

@@ -102,7 +102,7 @@ def _moved_hand_mesh(spec, truth, t, d_world, s_t, T_wc):
     import trimesh
 
     from unidex_core.kinematics.meshes import posed_vertices
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
     from unidex_core.pipeline.episode import wrist_link_in_base
 
     info = spec.urdf_info("right")
@@ -175,7 +175,7 @@ def test_objects_move_by_exactly_the_offset_and_nothing_else_does(run):
 
 # --- the trajectory -------------------------------------------------------------------------------------------------
 def _fingertips_world(spec, truth):
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
     from unidex_core.pipeline.episode import wrist_link_in_base
 
     info = spec.urdf_info("right")

@@ -38,7 +38,7 @@ def registry(_installed):
 @pytest.fixture(scope="module")
 def h2o_root(tmp_path_factory):
     from unidex_core.synthetic import make_recording
-    from unidex_sources.h2o.fixtures import write_synthetic
+    from unidex_sources.h2o.synthetic import write_synthetic
 
     root = tmp_path_factory.mktemp("h2o")
     write_synthetic(make_recording(frames=12, size=(160, 120)), root)

@@ -13,8 +13,8 @@ pytest.importorskip("unidex_sources.hot3d", reason="the unidex-sources-hot3d plu
 
 from unidex_core.cli import cli  # noqa: E402
 from unidex_core.sources.inspect import EXPORT_KEYS  # noqa: E402
-from unidex_sources.h2o.fixtures import write_h2o  # noqa: E402
-from unidex_sources.hot3d.fixtures import SEQUENCE, write_hot3d  # noqa: E402
+from unidex_sources.h2o.synthetic import write_h2o  # noqa: E402
+from unidex_sources.hot3d.synthetic import SEQUENCE, write_hot3d  # noqa: E402
 
 
 @pytest.fixture

@@ -13,8 +13,8 @@ pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugi
 
 from unidex_core.cli import cli  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL  # noqa: E402
-from unidex_sources.hoi4d.fixtures import write_hoi4d  # noqa: E402
-from unidex_sources.taco.fixtures import write_taco  # noqa: E402
+from unidex_sources.hoi4d.synthetic import write_hoi4d  # noqa: E402
+from unidex_sources.taco.synthetic import write_taco  # noqa: E402
 
 
 @pytest.fixture

@@ -36,7 +36,7 @@ def _cli(*args):
 
 # -- every source ------------------------------------------------------------------------------------
 def test_h2o_fixture(tmp_path, installed):
-    from unidex_sources.h2o.fixtures import write_h2o
+    from unidex_sources.h2o.synthetic import write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
     s = _convert("h2o", ["shadow", "inspire"], fx.root, tmp_path / "out")
@@ -56,8 +56,8 @@ def test_h2o_fixture(tmp_path, installed):
 
 def test_reference_frame_names_what_the_reader_gives(tmp_path, installed):
     """HOT3D without camera extrinsics places the headset (T_world_device), not a camera: say so."""
-    from unidex_sources.hot3d.fixtures import TIMESTAMPS_NS, write_hot3d
     from unidex_sources.hot3d.reader import HEADSET_FRAME
+    from unidex_sources.hot3d.synthetic import TIMESTAMPS_NS, write_hot3d
 
     fx = write_hot3d(tmp_path / "hot3d")
     _convert("hot3d", ["inspire"], fx.root, tmp_path / "out")
@@ -88,7 +88,7 @@ def test_plan_with_sequences_in_different_frames_names_each():
 
 
 def test_hoi4d_fixture(tmp_path, installed):
-    from unidex_sources.hoi4d.fixtures import write_hoi4d
+    from unidex_sources.hoi4d.synthetic import write_hoi4d
 
     fx = write_hoi4d(tmp_path / "hoi4d")
     s = _convert("hoi4d", ["shadow"], fx.root, tmp_path / "out", reader_options={"mano_dir": str(fx.mano_dir)})
@@ -102,7 +102,7 @@ def test_hoi4d_fixture(tmp_path, installed):
 
 
 def test_taco_fixture(tmp_path, installed):
-    from unidex_sources.taco.fixtures import write_taco
+    from unidex_sources.taco.synthetic import write_taco
 
     fx = write_taco(tmp_path / "taco")
     s = _convert("taco", ["inspire"], fx.root, tmp_path / "out", reader_options={"mano_dir": str(fx.mano_dir)})
@@ -143,7 +143,7 @@ def _robot_fingertips_camera(spec, state):
     """``(T, 5, 3)`` fingertips of the right robot hand that ``state`` describes, in the camera frame."""
     from unidex_core import faas
     from unidex_core.geometry import invert_transform
-    from unidex_core.kinematics.reference import fk_numpy
+    from unidex_core.kinematics.numpy_fk import fk_numpy
     from unidex_core.pipeline.episode import wrist_link_in_base
 
     info = spec.urdf_info("right")
@@ -229,7 +229,7 @@ def test_frames_without_hand_trimmed_at_edges_masked_inside_clip_skipped(tmp_pat
 
 
 def test_hand_all(tmp_path, installed):
-    from unidex_sources.h2o.fixtures import write_h2o
+    from unidex_sources.h2o.synthetic import write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
     res = _cli("convert", "--source", "h2o", "--hand", "all", "--input", fx.root, "--output", tmp_path / "out",
@@ -244,7 +244,7 @@ def test_hand_all(tmp_path, installed):
 
 # -- bad input ------------------------------------------------------------------------------------------
 def test_bad_input(tmp_path, installed):
-    from unidex_sources.h2o.fixtures import write_h2o
+    from unidex_sources.h2o.synthetic import write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
     out = tmp_path / "out"
@@ -289,7 +289,7 @@ def test_calibration_file_is_used_and_recorded(tmp_path, installed):
     from unidex_core.exchange import load_dataset
     from unidex_core.pipeline.episode import retarget_clip
     from unidex_core.specs import Offset
-    from unidex_sources.h2o.fixtures import write_h2o
+    from unidex_sources.h2o.synthetic import write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
     spec = installed.hands.get("inspire")

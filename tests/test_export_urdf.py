@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from kinematics_support import hand_side_params
 from unidex_core.cli import cli
 from unidex_core.errors import SpecError, UnknownNameError
-from unidex_core.kinematics.reference import link_poses_numpy
+from unidex_core.kinematics.numpy_fk import link_poses_numpy
 from unidex_core.kinematics.urdf_export import DUMMY_BASE_JOINT, DUMMY_BASE_LINK, export_urdf
 from unidex_core.specs import load_hand_spec
 from unidex_core.testing.conformance import random_configurations

@@ -76,7 +76,7 @@ def test_retargeting_calibration_app_on_the_generic_base(unidex_registry, tmp_pa
     from unidex_core.gui.session import CalibrationSession, load_session_frames
     from unidex_core.sources import open_reader
     from unidex_core.synthetic import make_recording
-    from unidex_sources.h2o.fixtures import write_synthetic
+    from unidex_sources.h2o.synthetic import write_synthetic
 
     reg = unidex_registry(h2o, inspire)
     root = write_synthetic(make_recording(frames=6, size=(80, 60)), tmp_path / "h2o")

@@ -14,7 +14,7 @@ import pytest
 
 from conftest import SHARED
 from hands_support import HOT3D_REFIT, hand_side_params
-from unidex_core.kinematics.reference import fk_numpy, link_poses_numpy
+from unidex_core.kinematics.numpy_fk import fk_numpy, link_poses_numpy
 from unidex_core.testing.conformance import random_configurations
 from unidex_core.urdf_info import read_urdf_info
 

@@ -3,7 +3,7 @@
 ``HandModel.tips_and_jacobian`` / ``fingertips`` and the fused per-finger chains
 (``kinematics/chains.py``) are compared, on every installed hand and side, with
 
-* the numpy reference FK (``kinematics/reference.py``: a plain recursive walk of the URDF tree), and
+* the numpy reference FK (``kinematics/numpy_fk.py``: a plain recursive walk of the URDF tree), and
 * pytorch-kinematics built from the URDF text (``<mimic>`` is ignored there, so the expanded
   joint values are passed by name);
 
@@ -22,7 +22,7 @@ pk = pytest.importorskip("pytorch_kinematics")
 
 from hands_support import FIRST_PARTY_DOF, hand_side_params, hands  # noqa: E402
 from unidex_core.kinematics.model import HandModel  # noqa: E402
-from unidex_core.kinematics.reference import fk_numpy  # noqa: E402
+from unidex_core.kinematics.numpy_fk import fk_numpy  # noqa: E402
 from unidex_core.specs import Offset  # noqa: E402
 from unidex_core.testing.conformance import random_configurations  # noqa: E402
 

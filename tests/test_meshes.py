@@ -18,8 +18,8 @@ from unidex_core.kinematics.meshes import (
     posed_vertices,
     sample_surface,
 )
-from unidex_core.kinematics.reference import link_poses_numpy
-from unidex_core.kinematics.render import preview_configurations
+from unidex_core.kinematics.numpy_fk import link_poses_numpy
+from unidex_core.pictures import preview_configurations
 
 trimesh = pytest.importorskip("trimesh")
 

@@ -416,8 +416,8 @@ def raycast_depth(V, F, rays):
 def test_render_posed_hand_mesh_matches_ray_casting(example_spec):
     pytest.importorskip("trimesh")
     from unidex_core.kinematics.meshes import posed_vertices
-    from unidex_core.kinematics.reference import link_poses_numpy
-    from unidex_core.kinematics.render import preview_configurations
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
+    from unidex_core.pictures import preview_configurations
 
     side = "right"
     info = example_spec.urdf_info(side)

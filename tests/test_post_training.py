@@ -112,7 +112,7 @@ def data(tmp_path_factory) -> dict[str, Path]:
     from convert_support import installed_registry
     from unidex_core import registry
     from unidex_core.testing.robot_data import write_teleop_zarr
-    from unidex_sources.unidex_cap.fixtures import SIZE, write_cap_session
+    from unidex_sources.unidex_cap.synthetic import SIZE, write_cap_session
 
     reg = installed_registry()
     if HAND not in reg.hands.names() or "dp3" not in reg.policies.names():

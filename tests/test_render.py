@@ -1,4 +1,4 @@
-"""Hand pictures (unidex_core.kinematics.render, ``unidex show-hand NAME --image``)."""
+"""Hand pictures (unidex_core.pictures, ``unidex show-hand NAME --image``)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from kinematics_support import hand_params
 from unidex_core.cli import cli
 from unidex_core.errors import UnknownNameError
 from unidex_core.kinematics.mimic import MimicMap
-from unidex_core.kinematics.render import FINGER_COLOURS, _zbuffer, hand_picture, preview_configurations
+from unidex_core.pictures import FINGER_COLOURS, _zbuffer, hand_picture, preview_configurations
 
 pytest.importorskip("matplotlib")
 Image = pytest.importorskip("PIL.Image")  # matplotlib depends on pillow
@@ -105,7 +105,7 @@ def test_show_hand_image_via_the_cli(unidex_registry, example_plugin, tmp_path):
 
 
 def test_modules_import_nothing_heavy():
-    code = ("import sys, unidex_core.kinematics.meshes, unidex_core.kinematics.render, "
+    code = ("import sys, unidex_core.kinematics.meshes, unidex_core.pictures, "
             "unidex_core.kinematics.urdf_export, unidex_core.cli.urdf; "
             "print(sorted(m for m in ('matplotlib', 'trimesh', 'torch', 'yourdfpy') if m in sys.modules))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -10,8 +10,8 @@ pytest.importorskip("unidex_sources.h2o", reason="the unidex-sources-h2o plugin 
 from unidex_core.sources import SourceReader  # noqa: E402
 from unidex_core.sources.images import write_png  # noqa: E402
 from unidex_core.sources.inspect import sequence_frames  # noqa: E402
-from unidex_sources.h2o.fixtures import SIZE, write_h2o  # noqa: E402
 from unidex_sources.h2o.reader import ACTION_LABELS, H2OReader  # noqa: E402
+from unidex_sources.h2o.synthetic import SIZE, write_h2o  # noqa: E402
 
 TOL = 1e-5
 
@@ -161,7 +161,7 @@ def test_plugin_registers_and_detects(fx, unidex_registry):
 
 def test_synthetic_writer_round_trips(tmp_path):
     from unidex_core.synthetic import make_recording
-    from unidex_sources.h2o.fixtures import write_synthetic
+    from unidex_sources.h2o.synthetic import write_synthetic
 
     rec = make_recording(frames=3, size=(32, 24), two_hands=True)
     root = write_synthetic(rec, tmp_path / "syn")

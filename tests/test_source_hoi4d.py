@@ -13,8 +13,8 @@ pytest.importorskip("unidex_sources.hoi4d", reason="the unidex-sources-hoi4d plu
 from unidex_core.errors import InputError  # noqa: E402
 from unidex_core.sources import SourceReader, open_reader  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL, ManoNotFoundError  # noqa: E402
-from unidex_sources.hoi4d.fixtures import SIZE, K, write_hoi4d  # noqa: E402
 from unidex_sources.hoi4d.reader import Hoi4dReader  # noqa: E402
+from unidex_sources.hoi4d.synthetic import SIZE, K, write_hoi4d  # noqa: E402
 
 TOL = 1e-5
 

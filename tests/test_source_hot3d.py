@@ -12,8 +12,8 @@ pytest.importorskip("unidex_sources.hot3d", reason="the unidex-sources-hot3d plu
 
 from unidex_core.sources import FINGERTIPS, SourceReader, bone_lengths  # noqa: E402
 from unidex_core.sources.inspect import sequence_frames  # noqa: E402
-from unidex_sources.hot3d.fixtures import SEQUENCE, TIMESTAMPS_NS, write_hot3d  # noqa: E402
 from unidex_sources.hot3d.reader import Hot3DReader, rotation_from_quat_wxyz  # noqa: E402
+from unidex_sources.hot3d.synthetic import SEQUENCE, TIMESTAMPS_NS, write_hot3d  # noqa: E402
 
 TOL = 1e-5
 

@@ -15,8 +15,8 @@ pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugi
 from unidex_core.sources import SourceReader, open_reader  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL, ManoNotFoundError  # noqa: E402
 from unidex_core.sources.mp4 import write_mp4_header  # noqa: E402
-from unidex_sources.taco.fixtures import FPS, SIZE, K, write_taco  # noqa: E402
 from unidex_sources.taco.reader import TacoReader, instruction, parse_triplet  # noqa: E402
+from unidex_sources.taco.synthetic import FPS, SIZE, K, write_taco  # noqa: E402
 
 TOL = 1e-5
 

@@ -20,8 +20,8 @@ from unidex_sources.unidex_cap.calibration import (  # noqa: E402
     load_cap_calibration,
     save_cap_calibration,
 )
-from unidex_sources.unidex_cap.fixtures import VP_RATE, write_cap_session  # noqa: E402
 from unidex_sources.unidex_cap.reader import UnidexCapReader  # noqa: E402
+from unidex_sources.unidex_cap.synthetic import VP_RATE, write_cap_session  # noqa: E402
 
 FORMATS = ("pickle", "pickle-stacked", "npz", "jsonl")
 
@@ -314,7 +314,7 @@ def test_missing_calibration_and_bad_files_are_reported(tmp_path):
 
 def test_synthetic_writer_round_trip(tmp_path):
     from unidex_core.synthetic import make_recording
-    from unidex_sources.unidex_cap.fixtures import write_synthetic
+    from unidex_sources.unidex_cap.synthetic import write_synthetic
 
     rec = make_recording(frames=4, size=(64, 48))
     root = write_synthetic(rec, tmp_path / "demo")

@@ -69,8 +69,8 @@ def test_h2o_reader_wrist_frame_by_hand(tmp_path):
     """Through the reader: a camera-frame ``hand_pose`` line and a ``cam_pose`` file written here by hand."""
     pytest.importorskip("unidex_sources.h2o", reason="the unidex-sources-h2o plugin is not importable")
     from unidex_core.sources.inspect import sequence_frames
-    from unidex_sources.h2o.fixtures import write_h2o
     from unidex_sources.h2o.reader import H2OReader
+    from unidex_sources.h2o.synthetic import write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
     T_wc = np.array([[0.0, -1.0, 0.0, 1.0],
@@ -141,8 +141,8 @@ def test_taco_wrist_frame_formula_by_hand():
 def test_taco_reader_wrist_follows_the_documented_formula(tmp_path):
     """The reader's wrists on the MANO fixture equal the documented formula applied to the reader's keypoints."""
     pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugin is not importable")
-    from unidex_sources.taco.fixtures import write_taco
     from unidex_sources.taco.reader import TacoReader
+    from unidex_sources.taco.synthetic import write_taco
 
     fx = write_taco(tmp_path / "taco")
     reader = TacoReader(mano_dir=fx.mano_dir)
@@ -176,8 +176,8 @@ R_HOT3D_2 = np.array([[1.0, 0.0, 0.0],
 def test_hot3d_wrist_is_the_stored_wrist_xform_by_hand(tmp_path):
     pytest.importorskip("unidex_sources.hot3d", reason="the unidex-sources-hot3d plugin is not importable")
     from unidex_core.sources.inspect import sequence_frames
-    from unidex_sources.hot3d.fixtures import write_hot3d
     from unidex_sources.hot3d.reader import Hot3DReader
+    from unidex_sources.hot3d.synthetic import write_hot3d
 
     fx = write_hot3d(tmp_path / "hot3d")
     path = next((fx.root).rglob("umetrack_hand_pose_trajectory.jsonl"))

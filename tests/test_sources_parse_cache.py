@@ -104,8 +104,8 @@ def _frames(reader, root):
 
 def test_a_real_reader_gives_the_same_results_with_a_small_bound(tmp_path):
     pytest.importorskip("unidex_sources.h2o", reason="the unidex-sources-h2o plugin is not importable")
-    from unidex_sources.h2o.fixtures import SEQUENCE, write_h2o
     from unidex_sources.h2o.reader import H2OReader
+    from unidex_sources.h2o.synthetic import SEQUENCE, write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
     for take in range(1, 6):  # six sequences in all
@@ -128,8 +128,8 @@ def test_a_real_reader_gives_the_same_results_with_a_small_bound(tmp_path):
 
 # -- the readers that keep per-sequence files and parsed arrays (TACO, HOI4D) -------------------------------
 def _copies_taco(tmp_path, n):
-    from unidex_sources.taco.fixtures import SEQUENCES, write_taco
     from unidex_sources.taco.reader import TREES
+    from unidex_sources.taco.synthetic import SEQUENCES, write_taco
 
     fx = write_taco(tmp_path / f"taco{n}", torch_tensors=False)
     trip, name = SEQUENCES[1]
@@ -142,7 +142,7 @@ def _copies_taco(tmp_path, n):
 
 
 def _copies_hoi4d(tmp_path, n):
-    from unidex_sources.hoi4d.fixtures import SEQUENCES, write_hoi4d
+    from unidex_sources.hoi4d.synthetic import SEQUENCES, write_hoi4d
 
     fx = write_hoi4d(tmp_path / f"hoi4d{n}")
     key = SEQUENCES[1].split("/")

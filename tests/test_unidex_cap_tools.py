@@ -16,8 +16,8 @@ pytest.importorskip("unidex_sources.unidex_cap", reason="the unidex-sources-unid
 
 from unidex_core.geometry import rotation_angle, transform_from_xyz_rpy, transform_points  # noqa: E402
 from unidex_sources.unidex_cap.calibration import CapCalibration, load_cap_calibration, save_cap_calibration  # noqa: E402
-from unidex_sources.unidex_cap.fixtures import write_cap_session  # noqa: E402
 from unidex_sources.unidex_cap.reader import UnidexCapReader  # noqa: E402
+from unidex_sources.unidex_cap.synthetic import write_cap_session  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

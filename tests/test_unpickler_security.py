@@ -167,7 +167,7 @@ def test_unidex_inspect_on_taco_with_a_malicious_hand_pose_pickle(unidex_registr
 
     import unidex_sources.taco
     from unidex_core.cli import cli
-    from unidex_sources.taco.fixtures import write_taco
+    from unidex_sources.taco.synthetic import write_taco
 
     monkeypatch.delenv("UNIDEX_MANO_DIR", raising=False)
     unidex_registry(unidex_sources.taco)

@@ -147,7 +147,7 @@ def _free_port() -> int:
 
 def _expected_links(spec, side, q_t, T_world_wrist_t):
     """``T_world_link`` from the ground truth: the numpy reference FK at ``q_t``, the base from the wrist."""
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
 
     info = spec.urdf_info(side)
     poses = link_poses_numpy(info, {n: q_t[k:k + 1] for k, n in enumerate(spec.actuated_joints(side))}, 1)

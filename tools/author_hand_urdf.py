@@ -36,7 +36,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from unidex_core.geometry import rpy_from_rotation  # noqa: E402
-from unidex_core.kinematics.reference import link_poses_numpy  # noqa: E402
+from unidex_core.kinematics.numpy_fk import link_poses_numpy  # noqa: E402
 from unidex_core.urdf_info import parse_urdf_info  # noqa: E402
 
 HANDS = ("Ability", "Allegro", "Inspire", "Leap", "Oymotion", "Shadow", "Wuji", "Xhand")

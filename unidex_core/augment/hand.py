@@ -3,7 +3,7 @@
 The state holds per side the canonical wrist ``T_camera_wrist`` and the joint slots (docs/faas.md). It is decoded
 with :func:`unidex_core.faas.decode`, the hand's base is ``T_camera_base = T_camera_wrist @ inv(T_base_wrist)``
 (:func:`unidex_core.pipeline.episode.wrist_link_in_base`, the inverse of what conversion stored) and the links
-come from the numpy forward kinematics (:func:`unidex_core.kinematics.reference.link_poses_numpy`), as
+come from the numpy forward kinematics (:func:`unidex_core.kinematics.numpy_fk.link_poses_numpy`), as
 ``convert`` poses them (:func:`unidex_core.pipeline.alignment.robot_meshes_in_camera`).
 
 - :func:`hand_point_mask`: which cloud points lie on the posed hand's surface (distance to dense, area-uniform
@@ -62,8 +62,8 @@ class PosedHand:
 
 def pose_hands(spec: HandSpec, state: np.ndarray, mask: np.ndarray) -> dict[str, PosedHand]:
     """The sides of ``spec`` present in at least one frame of ``state`` ``(T, 82)`` / ``mask`` ``(T, 82)``."""
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
     from unidex_core.kinematics.posed import base_from_state
-    from unidex_core.kinematics.reference import link_poses_numpy
 
     state = np.asarray(state, dtype=np.float64)
     mask = np.asarray(mask, dtype=bool)

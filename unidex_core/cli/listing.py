@@ -177,7 +177,7 @@ def show_hand(name: str, side: str | None, as_json: bool, image: str | None) -> 
     spec = _registry().hands.get(name)
     sides = [side] if side else [s for s in ("right", "left") if s in spec.sides]
     if image:
-        from unidex_core.kinematics.render import hand_picture
+        from unidex_core.pictures import hand_picture
 
         hand_picture(spec, image, sides=sides)
         click.echo(f"wrote {image}", err=True)

@@ -141,7 +141,7 @@ class CalibrationSession:
     def robot_mesh(self, i: int) -> tuple[np.ndarray, np.ndarray] | None:
         """World-frame vertices ``(V, 3)`` and faces of the robot hand at session frame ``i``."""
         from unidex_core.kinematics.meshes import posed_vertices
-        from unidex_core.kinematics.reference import link_poses_numpy
+        from unidex_core.kinematics.numpy_fk import link_poses_numpy
 
         res = self.solve()
         if not res.valid[i]:

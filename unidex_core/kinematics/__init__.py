@@ -1,4 +1,4 @@
-"""Kinematics of hands: the mimic map, batched FK on torch (lazy), a numpy reference FK.
+"""Kinematics of hands: the mimic map, batched FK on torch (lazy), FK in numpy (:mod:`.numpy_fk`).
 
 Nothing heavy is imported here: ``torch``/``pytorch_kinematics``/``yourdfpy`` load on first use.
 """
@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from unidex_core.kinematics.mimic import MimicMap
-from unidex_core.kinematics.reference import fk_numpy, link_poses_numpy
+from unidex_core.kinematics.numpy_fk import fk_numpy, link_poses_numpy
 
 if TYPE_CHECKING:
     from unidex_core.kinematics.model import HandModel

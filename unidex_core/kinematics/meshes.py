@@ -5,7 +5,7 @@ The unposed geometry of every link (primitives: ``box``, ``cylinder``, ``sphere`
 its ``<visual><origin>`` into the link frame. Posing it is a rigid transform per link, so it is cheap
 and batched::
 
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
     poses = link_poses_numpy(spec.urdf_info("right"), {"index_mcp": q}, batch=B)   # link -> (B, 4, 4)
     verts, faces = posed_vertices(spec, "right", poses)                            # (B, V, 3), (F, 3)
     mesh = posed_mesh(spec, "right", poses, index=0)                               # trimesh.Trimesh
@@ -271,7 +271,7 @@ def posed_vertices(spec: HandSpec, side: str, link_poses: Mapping[str, Any]) -> 
 
     Args:
         link_poses: ``T_base_link`` per link, ``(B, 4, 4)`` or ``(4, 4)`` (e.g. from
-            :func:`~unidex_core.kinematics.reference.link_poses_numpy`); every link with geometry is needed.
+            :func:`~unidex_core.kinematics.numpy_fk.link_poses_numpy`); every link with geometry is needed.
 
     Returns:
         ``vertices`` ``(B, V, 3)`` (or ``(V, 3)`` for unbatched poses) and ``faces`` ``(F, 3)``.

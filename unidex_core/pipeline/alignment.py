@@ -31,7 +31,7 @@ def image_keys(options) -> tuple[str | None, str | None]:
 def robot_meshes_in_camera(spec: HandSpec, robot: dict) -> list[tuple[np.ndarray, np.ndarray]]:
     """``robot``: side -> {"q": (n,), "T_camera_base": (4, 4)} -> ``[(vertices_cam (V, 3), faces (F, 3))]``."""
     from unidex_core.kinematics.meshes import posed_vertices
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
 
     out = []
     for side, r in robot.items():

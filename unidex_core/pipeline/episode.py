@@ -41,7 +41,7 @@ import numpy as np
 
 from unidex_core import faas
 from unidex_core.geometry import invert_transform
-from unidex_core.kinematics.reference import link_poses_numpy
+from unidex_core.kinematics.numpy_fk import link_poses_numpy
 from unidex_core.specs import HandSpec, Offset
 
 __all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episode",

@@ -4,7 +4,7 @@ For every window (one per frame of the evaluated episodes, LeRobot semantics), t
 chunk (sampling noise seeded). Both the predicted and the dataset's chunk are un-normalised, made absolute
 in the current camera frame (``T_cam_wrist_k = T_cam_wrist_t @ T_rel_k``), decoded through FAAS to the
 evaluated hand's joints (mimic applied) and posed by forward kinematics (the independent numpy FK,
-:func:`unidex_core.kinematics.reference.fk_numpy`) at the decoded wrist:
+:func:`unidex_core.kinematics.numpy_fk.fk_numpy`) at the decoded wrist:
 ``p_cam = T_cam_wrist @ inv(T_base_wrist) @ p_base``. The error is the distance between predicted and
 dataset fingertips, averaged over windows, unpadded chunk steps, present sides and fingertips.
 
@@ -45,8 +45,8 @@ class EvalOptions:
 
 def fingertips_in_camera(spec, side: str, vec: np.ndarray) -> np.ndarray:
     """Fingertips ``(M, F, 3)`` in the camera frame of FAAS vectors ``vec`` ``(M, 82)`` (wrists T_cam_wrist)."""
+    from unidex_core.kinematics.numpy_fk import fk_numpy
     from unidex_core.kinematics.posed import base_from_state
-    from unidex_core.kinematics.reference import fk_numpy
 
     q, T_cam_base = base_from_state(spec, vec, side)
     info = spec.urdf_info(side)

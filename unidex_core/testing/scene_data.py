@@ -61,7 +61,7 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
     25 cm from the wrist toward the viewer (world -y), hovering with the hand (what a human's arm or a robot's
     arm leaves in a cloud).
     """
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
     from unidex_core.pipeline.alignment import robot_meshes_in_camera
     from unidex_core.pipeline.episode import wrist_link_in_base
     from unidex_core.pointcloud import align_frame, points_from_aligned, transform

@@ -4,7 +4,7 @@ Per present side (the FAAS mask's wrist dims): the state is decoded with :func:`
 (joints in URDF order, mimic joints re-derived; ``T_camera_wrist``), the hand's base is
 ``T_camera_base = T_camera_wrist @ inv(T_base_wrist)`` (:func:`unidex_core.pipeline.episode.wrist_link_in_base`,
 the inverse of what conversion stored), and the links come from the numpy forward kinematics of the URDF
-(:func:`unidex_core.kinematics.reference.link_poses_numpy`, as the calibration GUI poses its meshes; no torch
+(:func:`unidex_core.kinematics.numpy_fk.link_poses_numpy`, as the calibration GUI poses its meshes; no torch
 import, so the viewer starts fast). Everything is put in the world with the frame's camera pose:
 ``T_world_link = T_world_camera @ T_camera_base @ T_base_link``.
 """
@@ -42,8 +42,8 @@ class PosedSide:
 
 def pose_frame(spec: HandSpec, state: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray) -> dict[str, PosedSide]:
     """The sides of ``spec`` present in one frame (``state``, ``mask`` ``(82,)``, ``T_world_camera`` ``(4, 4)``)."""
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
     from unidex_core.kinematics.posed import base_from_state
-    from unidex_core.kinematics.reference import link_poses_numpy
 
     mask = np.asarray(mask, dtype=bool)
     sides = [s for s in faas.SIDE_ORDER if s in spec.sides and mask[faas.WRIST[s].start]]

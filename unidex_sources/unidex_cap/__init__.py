@@ -24,7 +24,7 @@ SPEC = SourceSpec(
     homepage="https://github.com/Improbable-AI/VisionProTeleop",
     license="your own recordings",
     reader="unidex_sources.unidex_cap.reader:UnidexCapReader",
-    synthetic="unidex_sources.unidex_cap.fixtures:write_synthetic",
+    synthetic="unidex_sources.unidex_cap.synthetic:write_synthetic",
 )
 
 

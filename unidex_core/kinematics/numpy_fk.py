@@ -1,7 +1,10 @@
-"""A small numpy forward kinematics straight from :class:`UrdfInfo` (reference and tests).
+"""Forward kinematics in numpy, straight from :class:`UrdfInfo` (no torch).
 
-Slow but obviously correct: used to check the batched torch model and to compare a hand's URDF
-with another URDF of the same hand.
+The FK that poses hands wherever no gradient is needed: the conversion pipeline (point clouds and
+camera alignment), the dataset viewer, the calibration GUI, hand augmentation, policy evaluation,
+mesh posing and the hand pictures. A plain recursive walk of the URDF tree, so obviously correct
+that it is also the reference the batched torch model (:mod:`unidex_core.kinematics.model`) is
+tested against, and what compares a hand's URDF with another URDF of the same hand.
 """
 
 from __future__ import annotations

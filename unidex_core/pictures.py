@@ -394,7 +394,7 @@ def hand_picture(spec: HandSpec, path: str | Path, sides: Iterable[str] | None =
 
     from unidex_core.faas import SIDE_ORDER
     from unidex_core.kinematics.meshes import hand_geometry, posed_vertices
-    from unidex_core.kinematics.reference import link_poses_numpy
+    from unidex_core.kinematics.numpy_fk import link_poses_numpy
 
     sides = [s for s in SIDE_ORDER if s in spec.sides] if sides is None else list(sides)
     if not sides:
