@@ -24,6 +24,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -166,7 +167,8 @@ def main(argv=None) -> int:
         for b in backends:
             if args.quick and label == "full" and b != "fpsample":
                 continue
-            row[b] = timed(lambda: farthest_point_indices(cloud, args.points, backend=b), 1 if b != "fpsample" else reps)[0]
+            run = functools.partial(farthest_point_indices, cloud, args.points, backend=b)
+            row[b] = timed(run, 1 if b != "fpsample" else reps)[0]
         if "numpy" in row:
             row = {b: {"ms": t, "speedup_vs_numpy": row["numpy"] / t} for b, t in row.items()}
         else:

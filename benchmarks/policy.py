@@ -214,7 +214,7 @@ def main() -> None:
     for r in params():
         print(f"  {r['preset']:6s} total {r['formula']:>14,d}  built {r['built']:>14,d}  uni3d {r['uni3d']:>12,d}  "
               f"backbone {r['backbone']:>14,d}")
-    print("== chunk latency, batch 1, 10 Euler steps (median of %d)" % repeats)
+    print(f"== chunk latency, batch 1, 10 Euler steps (median of {repeats})")
     for preset in ("tiny", "small"):
         r = latency(preset, repeats)
         print(f"  {preset:6s} cached {r['cached'] * 1000:8.1f} ms   uncached {r['uncached'] * 1000:8.1f} ms   "

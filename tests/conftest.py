@@ -8,7 +8,10 @@ their own small hands (:func:`write_toy_hand`) or load the template's example ha
 from __future__ import annotations
 
 import importlib.util
+import os
+import re
 import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -169,3 +172,71 @@ def toy_specs(tmp_path_factory):
 @pytest.fixture(scope="session")
 def all_specs(example_spec, toy_specs):
     return {"example": example_spec, **toy_specs}
+
+
+# --- fixtures shared by several test modules -----------------------------------------------------
+@pytest.fixture
+def installed(monkeypatch, tmp_path):
+    """Use the installed hands and sources in this test; no user calibration leaks in."""
+    from convert_support import installed_registry
+    from unidex_core import registry
+
+    reg = installed_registry()
+    missing = [n for n in ("shadow", "inspire") if n not in reg.hands.names()]
+    missing += [n for n in ("h2o", "hoi4d", "taco", "hot3d") if n not in reg.sources.names()]
+    if missing:
+        pytest.skip(f"first-party plugins not installed: {', '.join(missing)} (make install)")
+    monkeypatch.setenv("UNIDEX_CALIBRATION_DIR", str(tmp_path / "user-calibrations"))
+    prev = registry.set_registry(reg)
+    yield reg
+    registry.set_registry(prev)
+
+
+def _skip_or_fail(reason: str):
+    if os.environ.get("UNIDEX_REQUIRE_LEROBOT") == "1":
+        pytest.fail(f"{reason} (UNIDEX_REQUIRE_LEROBOT=1 makes this a failure)")
+    pytest.skip(reason)
+
+
+def pinned_lerobot_version() -> str | None:
+    """The version the ``lerobot`` extra of pyproject.toml pins (``lerobot[...]==X``), if any."""
+    text = (REPO / "pyproject.toml").read_text()
+    m = re.search(r'"lerobot(?:\[[^\]]*\])?==([0-9][^";\s]*)', text)
+    return m.group(1) if m else None
+
+
+@pytest.fixture(scope="session")
+def lerobot_modules():
+    """lerobot's dataset classes, imported once; skip (or fail under UNIDEX_REQUIRE_LEROBOT=1) without it."""
+    try:
+        import lerobot
+        from lerobot.datasets import dataset_metadata, lerobot_dataset
+    except ImportError as exc:
+        _skip_or_fail(f"lerobot is not importable with {sys.executable} (Python {sys.version.split()[0]}): {exc}. "
+                      "It comes with `make install` (the `lerobot` extra of pyproject.toml, Python >= 3.12)")
+    version = getattr(lerobot, "__version__", "?")
+    pinned = pinned_lerobot_version()
+    if pinned and version != pinned:
+        _skip_or_fail(f"lerobot {version} is installed but pyproject.toml pins {pinned}; run `make install`")
+    return types.SimpleNamespace(version=version, LeRobotDataset=lerobot_dataset.LeRobotDataset,
+                                 LeRobotDatasetMetadata=dataset_metadata.LeRobotDatasetMetadata,
+                                 modules=(lerobot_dataset, dataset_metadata))
+
+
+@pytest.fixture
+def lerobot(lerobot_modules, tmp_path, monkeypatch):
+    """lerobot, offline: Hub downloads raise, the HF ``datasets`` cache lives under tmp_path."""
+    import datasets
+    import huggingface_hub.constants
+
+    def no_download(*args, **kwargs):
+        raise AssertionError(f"lerobot tried to download from the Hub ({args}, {kwargs}): the local dataset "
+                             "was not accepted")
+
+    for module in lerobot_modules.modules:
+        if hasattr(module, "snapshot_download"):
+            monkeypatch.setattr(module, "snapshot_download", no_download)
+    monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
+    monkeypatch.setattr(datasets.config, "HF_HUB_OFFLINE", True, raising=False)
+    monkeypatch.setattr(datasets.config, "HF_DATASETS_CACHE", tmp_path / "hf_datasets_cache")
+    return lerobot_modules

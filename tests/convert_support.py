@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 HOT3D_SAMPLE = REPO.parent / "shared" / "reference" / "hot3d-sample"
@@ -23,22 +22,6 @@ def installed_registry():
     if "reg" not in _REGISTRY:
         _REGISTRY["reg"] = build_registry(discover=True)
     return _REGISTRY["reg"]
-
-
-@pytest.fixture
-def installed(monkeypatch, tmp_path):
-    """Use the installed hands and sources in this test; no user calibration leaks in."""
-    from unidex_core import registry
-
-    reg = installed_registry()
-    missing = [n for n in ("shadow", "inspire") if n not in reg.hands.names()]
-    missing += [n for n in ("h2o", "hoi4d", "taco", "hot3d") if n not in reg.sources.names()]
-    if missing:
-        pytest.skip(f"first-party plugins not installed: {', '.join(missing)} (make install)")
-    monkeypatch.setenv("UNIDEX_CALIBRATION_DIR", str(tmp_path / "user-calibrations"))
-    prev = registry.set_registry(reg)
-    yield reg
-    registry.set_registry(prev)
 
 
 def write_synthetic_h2o(root: Path, sequences: int = 1, frames: int = 12, size=(96, 72), two_hands: bool = False,

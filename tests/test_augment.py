@@ -20,7 +20,7 @@ import pytest
 from click.testing import CliRunner
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_lerobot_compat import lerobot, lerobot_modules, run_lerobot_checks  # noqa: E402,F401  (fixtures)
+from test_lerobot_compat import run_lerobot_checks  # noqa: E402
 
 HAND = "inspire"
 TRANSLATE = (0.03, 0.06, -0.04, 0.04)

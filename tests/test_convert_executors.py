@@ -17,7 +17,7 @@ import pytest
 pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 
-from convert_support import assert_same_datasets, installed, run_cli, write_synthetic_h2o  # noqa: E402,F401
+from convert_support import assert_same_datasets, run_cli, write_synthetic_h2o  # noqa: E402
 
 HANDS = ("shadow", "inspire")
 POINTS = 128

@@ -28,8 +28,7 @@ pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 pytest.importorskip("av")
 
-from convert_support import installed, installed_registry, write_synthetic_h2o  # noqa: E402,F401
-from test_lerobot_compat import lerobot, lerobot_modules  # noqa: E402,F401  (fixtures)
+from convert_support import installed_registry, write_synthetic_h2o  # noqa: E402
 
 SIZE = 96
 FRAMES = 10

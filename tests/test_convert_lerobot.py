@@ -18,8 +18,7 @@ from click.testing import CliRunner
 pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 
-from convert_support import REPO, installed  # noqa: E402,F401
-from test_lerobot_compat import lerobot, lerobot_modules, run_lerobot_checks  # noqa: E402,F401  (fixtures)
+from test_lerobot_compat import run_lerobot_checks  # noqa: E402
 
 pytestmark = [pytest.mark.integration, pytest.mark.lerobot]
 

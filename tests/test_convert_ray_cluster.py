@@ -36,7 +36,7 @@ import pytest
 pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 
-from convert_support import assert_same_datasets, installed, write_synthetic_h2o  # noqa: E402,F401
+from convert_support import assert_same_datasets, write_synthetic_h2o  # noqa: E402
 from optional_support import in_ci, require_optional  # noqa: E402
 
 pytestmark = pytest.mark.integration

@@ -69,7 +69,7 @@ def other_python() -> str:
     if given:
         assert _python_version(given), f"UNIDEX_OTHER_PYTHON={given} does not run or has no venv/ensurepip"
         return given
-    running = "%d.%d" % sys.version_info[:2]
+    running = "{}.{}".format(*sys.version_info[:2])
     for version in (v for v in OTHER_PYTHONS if v != running):
         for exe in _candidates(version):
             if exe and _python_version(exe) == version:
@@ -122,4 +122,4 @@ def test_core_plus_one_hand_wheel_in_a_fresh_venv(tmp_path, other_python):
     assert probe.stdout.strip() == "True"
     assert _run([bindir / "unidex", "--version"], env=env).stdout.startswith("unidex ")
     ran = _run([py, "-c", "import sys; print('%d.%d' % sys.version_info[:2])"], env=env).stdout.strip()
-    assert ran == _python_version(other_python) != "%d.%d" % sys.version_info[:2], ran
+    assert ran == _python_version(other_python) != "{}.{}".format(*sys.version_info[:2]), ran

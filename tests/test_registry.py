@@ -115,7 +115,65 @@ def test_hook_that_raises_is_isolated(fake_entry_points, example_spec):
     assert reg.hands.names() == ["example"]
     stages = {f.name: (f.stage, f.error) for f in reg.failures}
     assert stages["bad"] == ("register_hands", "RuntimeError: hand.toml is missing")
-    assert stages["bad2"] == ("register_sources", "TypeError: register() got str, expected a spec model")
+    assert stages["bad2"] == ("register_sources", "TypeError: plugin 'bad2': the register() of register_sources "
+                                                  "takes a SourceSpec, got str")
+
+
+def test_a_spec_of_the_wrong_kind_is_a_type_error_naming_the_plugin(fake_entry_points, example_spec):
+    """A source registered through the hands hook: the plugin fails (none of its hands is added), the others load."""
+    source = SourceSpec(name="acme-cap", display_name="Acme", reader="json:loads", modalities=("rgb",))
+    other = example_spec.model_copy(update={"name": "other"})
+    mixed = types.ModuleType("mixed")
+
+    @hookimpl
+    def register_hands(register):
+        register(example_spec)
+        register(source)
+
+    mixed.register_hands = register_hands
+    fake_entry_points(FakeEntryPoint("mixed", mixed, "dist-mixed"),
+                      FakeEntryPoint("good", hand_plugin(other), "dist-good"))
+    reg = registry.build_registry(discover=True)
+    assert reg.hands.names() == ["other"] and reg.sources.names() == []
+    (fail,) = reg.failures
+    assert (fail.name, fail.distribution, fail.stage) == ("mixed", "dist-mixed", "register_hands")
+    assert fail.error == ("TypeError: plugin 'mixed': the register() of register_hands takes a HandSpec, got "
+                          "SourceSpec 'acme-cap'; register a SourceSpec from the register_sources hook")
+
+
+WRONG_HOOK = """\
+from unidex_core import hookimpl
+from unidex_core.hookspecs import RegisterHand, RegisterSource
+from unidex_core.specs import SourceSpec
+
+SPEC = SourceSpec(name="acme-cap", display_name="Acme", reader="json:loads", modalities=("rgb",))
+
+
+@hookimpl
+def register_hands(register: RegisterHand) -> None:
+    register(SPEC)
+
+
+@hookimpl
+def register_sources(register: RegisterSource) -> None:
+    register(SPEC)
+"""
+
+
+def test_mypy_reports_a_source_registered_through_the_hands_hook(tmp_path, request):
+    """The hooks' ``register`` protocols are typed: mypy flags the hands hook given a SourceSpec (line 10) and
+    accepts the same spec given to the sources hook."""
+    api = pytest.importorskip("mypy.api")
+    plugin = tmp_path / "wrong_hook.py"
+    plugin.write_text(WRONG_HOOK)
+    cache = request.config.cache.mkdir("mypy") if request.config.cache else tmp_path / "mypy-cache"
+    out, err, status = api.run(["--cache-dir", str(cache), "--follow-imports=silent", "--no-error-summary",
+                                "--show-error-codes", str(plugin)])
+    assert status == 1, (out, err)
+    # the path as mypy's cache recorded it (the same module may have been checked from another tmp_path before)
+    assert [line.split("wrong_hook.py:", 1)[-1] for line in out.splitlines()] == [
+        '10: error: Argument 1 to "__call__" of "RegisterHand" has incompatible type "SourceSpec"; expected "HandSpec"'
+        "  [arg-type]"], out
 
 
 def test_misspelled_hook_fails_validation(fake_entry_points, example_spec):

@@ -21,7 +21,6 @@ from click.testing import CliRunner
 torch = pytest.importorskip("torch")
 Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
 
-from convert_support import installed  # noqa: E402,F401  (fixture)
 from policy_support import write_policy_dataset  # noqa: E402
 
 HAND = "inspire"

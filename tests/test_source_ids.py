@@ -4,6 +4,7 @@ reader named otherwise, and the first-party readers take their name from their p
 from __future__ import annotations
 
 import importlib
+import sys
 import types
 from dataclasses import dataclass
 from importlib import metadata
@@ -72,9 +73,9 @@ def test_open_reader_refuses_a_reader_named_unlike_its_spec(unidex_registry):
 def _entry_points_of_source_plugins():
     from pathlib import Path
 
-    try:
+    if sys.version_info >= (3, 11):
         import tomllib
-    except ModuleNotFoundError:  # Python 3.10
+    else:  # Python 3.10
         import tomli as tomllib
 
     out = {}

@@ -19,7 +19,6 @@ from click.testing import CliRunner
 zarr = pytest.importorskip("zarr")
 Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
 
-from convert_support import installed  # noqa: E402,F401  (fixture)
 
 M = np.diag([1.0, -1.0, -1.0, 1.0])
 T_BC = np.array([[0.0, -1.0, 0.0, 0.1], [-0.6, 0.0, -0.8, 0.5], [0.8, 0.0, -0.6, 0.9], [0, 0, 0, 1.0]])  # rigid

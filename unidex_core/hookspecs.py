@@ -11,12 +11,16 @@ loads as a :class:`unidex_core.registry.HandManifest` plugin through the same ``
 (the first-party hands are such manifests). A hand registered from Python::
 
     from unidex_core import hookimpl
+    from unidex_core.hookspecs import RegisterHand
 
     @hookimpl
-    def register_hands(register):
+    def register_hands(register: RegisterHand) -> None:
         register(load_hand_spec(Path(__file__).with_name("hand.toml")))
 
-First-party hands, sources and policies are registered exactly the same way.
+First-party hands, sources and policies are registered exactly the same way. Annotate ``register``
+with its hook's protocol (:class:`RegisterHand`, :class:`RegisterSource`, :class:`RegisterPolicy`):
+mypy then reports a spec of the wrong kind (a ``SourceSpec`` given to ``register_hands``), which
+the registry refuses at run time too, as a ``TypeError`` naming the plugin.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ import os
 import sys
 import threading
 import traceback
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Any, Generic, TypeVar
@@ -121,6 +121,30 @@ def _who(plugin: str | None, dist: str | None) -> str:
     return f"plugin '{plugin}' (distribution {dist or 'unknown'})"
 
 
+_HOOK_OF = {HandSpec: "register_hands", SourceSpec: "register_sources", PolicySpec: "register_policies"}
+
+
+def _wrong_kind(plugin: str, hook_name: str, spec: object, expected: type) -> str:
+    """The error of a ``register(spec)`` call given something other than the hook's spec model."""
+    got = type(spec).__name__
+    name = getattr(spec, "name", None)
+    msg = (f"plugin '{plugin}': the register() of {hook_name} takes a {expected.__name__}, "
+           f"got {got}{f' {name!r}' if isinstance(name, str) else ''}")
+    right = next((h for cls, h in _HOOK_OF.items() if isinstance(spec, cls)), None)
+    return msg + (f"; register a {got} from the {right} hook" if right else "")
+
+
+def _stager(staged: list[T], expected: type[T], plugin: str, hook_name: str) -> Callable[[T], None]:
+    """The ``register`` a hook is called with: appends a spec of the hook's kind to ``staged``, refuses others."""
+
+    def register(spec: T) -> None:
+        if not isinstance(spec, expected):
+            raise TypeError(_wrong_kind(plugin, hook_name, spec, expected))
+        staged.append(spec)
+
+    return register
+
+
 def discovery_blocked() -> bool:
     """Entry-point discovery is off inside the project's own unit tests (``sys._unidex_testing``)."""
     return bool(getattr(sys, "_unidex_testing", False))
@@ -190,32 +214,32 @@ class Registry:
         """Call the register hooks of every registered plugin, one at a time, isolating failures.
 
         A duplicate name is not isolated: it raises :class:`DuplicateNameError` naming both plugins.
+        A spec of the wrong kind (a :class:`SourceSpec` given to ``register_hands``' ``register``) is a
+        :class:`TypeError` of that plugin, recorded as its failure; mypy reports it already where the
+        hook is annotated (``register: RegisterHand``, see :mod:`unidex_core.hookspecs`).
         """
-        for hook_name, table in (
-            ("register_hands", self.hands),
-            ("register_sources", self.sources),
-            ("register_policies", self.policies),
-        ):
-            hook = getattr(self.pm.hook, hook_name)
-            for impl in hook.get_hookimpls():  # registration order (pluggy lists them so; it calls LIFO)
-                pname = self.pm.get_name(impl.plugin) or "?"
-                dist = self._dists.get(pname, (None, None))[0]
-                staged: list[Any] = []
-                try:
-                    impl.function(register=staged.append)
-                    for spec in staged:
-                        if not isinstance(spec, (HandSpec, SourceSpec, PolicySpec)):
-                            raise TypeError(f"register() got {type(spec).__name__}, expected a spec model")
-                    if hook_name == "register_sources":
-                        self._check_source_id(pname, staged)
-                except Exception as err:
-                    self.failures.append(
-                        PluginFailure(pname, dist, hook_name, f"{type(err).__name__}: {err}", traceback.format_exc())
-                    )
-                    continue
-                for spec in staged:
-                    table.add(spec, pname, dist)
+        self._collect("register_hands", self.hands, HandSpec)
+        self._collect("register_sources", self.sources, SourceSpec)
+        self._collect("register_policies", self.policies, PolicySpec)
         self._add_source_offsets()
+
+    def _collect(self, hook_name: str, table: _Table[T], expected: type[T]) -> None:
+        hook = getattr(self.pm.hook, hook_name)
+        for impl in hook.get_hookimpls():  # registration order (pluggy lists them so; it calls LIFO)
+            pname = self.pm.get_name(impl.plugin) or "?"
+            dist = self._dists.get(pname, (None, None))[0]
+            staged: list[T] = []
+            try:
+                impl.function(register=_stager(staged, expected, pname, hook_name))
+                if hook_name == "register_sources":
+                    self._check_source_id(pname, staged)
+            except Exception as err:
+                self.failures.append(
+                    PluginFailure(pname, dist, hook_name, f"{type(err).__name__}: {err}", traceback.format_exc())
+                )
+                continue
+            for spec in staged:
+                table.add(spec, pname, dist)
 
     def _add_source_offsets(self) -> None:
         """Hand each installed hand the offsets installed sources contribute for it
@@ -239,7 +263,7 @@ class Registry:
                     self.hands.items[hname] = hand.model_copy(
                         update={"source_offsets": {**hand.source_offsets, sname: given}})
 
-    def _check_source_id(self, plugin: str, staged: list[Any]) -> None:
+    def _check_source_id(self, plugin: str, staged: Sequence[HandSpec | SourceSpec | PolicySpec]) -> None:
         """A source's id has one owner, its spec's ``name``: a plugin loaded from an entry point that
         registers one source must be that entry point's name too (readers take ``NAME = SPEC.name``)."""
         if plugin in self._entry_points and len(staged) == 1 and staged[0].name != plugin:

@@ -281,7 +281,8 @@ def calibrate_offset(
     lam = 1e-3
     history = [cost]
     it = 0
-    for it in range(1, iters + 1):
+    while it < iters:
+        it += 1
         r, Jq, Jx, rp, Jp, _ = st
         gx, Hxx, Hqx, Hinv_Hqx, Hinv_gq, S_data = normal_equations(z, r, Jq, Jx, rp, Jp, lam)
         S = S_data + Jp.T @ Jp

@@ -21,6 +21,7 @@ and ``unidex train`` refuses to mix datasets whose frames differ.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
@@ -146,9 +147,9 @@ def _read_table_file(path: Path, what: str) -> Any:
         except json.JSONDecodeError as err:
             raise InputError(f"{what} {path}: not valid JSON ({err})") from None
     if suffix == ".toml":
-        try:
+        if sys.version_info >= (3, 11):
             import tomllib
-        except ImportError:  # pragma: no cover - Python 3.10
+        else:  # pragma: no cover - Python 3.10
             import tomli as tomllib
         try:
             return tomllib.loads(text)

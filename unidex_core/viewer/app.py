@@ -201,7 +201,7 @@ class DatasetViewer:
             sent: dict[tuple[str, str], np.ndarray] = {}
             res = residual_table(fr.residual_names, data.residual_mm)
             labelled: set[tuple[str, str]] = set()
-            for (h, side, link), mh in self._links.items():  # hide what this frame does not pose
+            for (h, side, _link), mh in self._links.items():  # hide what this frame does not pose
                 if (h != hand or side not in posed) and mh.visible:
                     mh.visible = False
             for side in faas.SIDE_ORDER:

@@ -6,6 +6,7 @@ from :mod:`.config`.
 """
 
 from unidex_core import hookimpl
+from unidex_core.hookspecs import RegisterPolicy
 from unidex_core.policy.config import policy_presets
 from unidex_core.specs import PolicySpec
 from unidex_policies.dp.config import REFERENCE_NATIVE_DIM, DPConfig, param_counts
@@ -34,5 +35,5 @@ def policy_spec() -> PolicySpec:
 
 
 @hookimpl
-def register_policies(register):
+def register_policies(register: RegisterPolicy) -> None:
     register(policy_spec())

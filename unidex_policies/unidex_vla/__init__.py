@@ -4,6 +4,7 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 """
 
 from unidex_core import hookimpl
+from unidex_core.hookspecs import RegisterPolicy
 from unidex_core.policy.config import policy_presets
 from unidex_core.specs import PolicySpec
 from unidex_policies.unidex_vla.config import UniDexVLAConfig, param_counts
@@ -30,5 +31,5 @@ def policy_spec() -> PolicySpec:
 
 
 @hookimpl
-def register_policies(register):
+def register_policies(register: RegisterPolicy) -> None:
     register(policy_spec())

@@ -73,8 +73,8 @@ class GemmaAttentionProj(nn.Module):
         self.o_proj = nn.Linear(n_heads * head_dim, dim, bias=False)
 
     def _heads(self, x: torch.Tensor, n: int) -> torch.Tensor:
-        b, l, _ = x.shape
-        return x.view(b, l, n, self.head_dim).transpose(1, 2)  # (B, n, L, hd)
+        b, length, _ = x.shape
+        return x.view(b, length, n, self.head_dim).transpose(1, 2)  # (B, n, L, hd)
 
     def q(self, h: torch.Tensor) -> torch.Tensor:
         return self._heads(self.q_proj(h), self.n_heads)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from unidex_core import hookimpl
+from unidex_core.hookspecs import RegisterSource
 from unidex_core.specs import SourceSpec
 
 SPEC = SourceSpec(
@@ -26,12 +27,12 @@ SPEC = SourceSpec(
 
 
 @hookimpl
-def register_sources(register):
+def register_sources(register: RegisterSource) -> None:
     register(SPEC)
 
 
 @hookimpl
-def detect_source(path):
+def detect_source(path: Path) -> str | None:
     from unidex_sources.h2o.reader import H2OReader
 
     return SPEC.name if H2OReader().can_read(Path(path)) else None

@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from unidex_core import hookimpl
+from unidex_core.hookspecs import RegisterSource
 from unidex_core.specs import SourceSpec
 
 SPEC = SourceSpec(
@@ -25,7 +26,7 @@ SPEC = SourceSpec(
 
 
 @hookimpl
-def register_sources(register):
+def register_sources(register: RegisterSource) -> None:
     register(SPEC)
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from unidex_core import hookimpl
+from unidex_core.hookspecs import RegisterSource
 from unidex_core.specs import SourceSpec
 
 SPEC = SourceSpec(
@@ -29,12 +30,12 @@ SPEC = SourceSpec(
 
 
 @hookimpl
-def register_sources(register):
+def register_sources(register: RegisterSource) -> None:
     register(SPEC)
 
 
 @hookimpl
-def detect_source(path):
+def detect_source(path: Path) -> str | None:
     from unidex_sources.unidex_cap.reader import UnidexCapReader
 
     return SPEC.name if UnidexCapReader().can_read(Path(path)) else None

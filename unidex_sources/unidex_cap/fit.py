@@ -203,7 +203,8 @@ def _score(T, clouds, models, skeletons, depths, K, cap: float = 0.02) -> float:
 def _gn_stage(T, clouds, models, gate, iters, max_points, rng, history):
     delta = gate / 2
     n_in, it = 0, 0
-    for it in range(1, iters + 1):
+    while it < iters:
+        it += 1
         rows_e, rows_c, rows_n = [], [], []
         for q, (A0, B0, r) in zip(clouds, models):
             if len(A0) == 0:
@@ -295,7 +296,7 @@ def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.00
     history: list[tuple[float, float]] = []
     # fixed point sets for comparing candidates: everything near the starting skeleton
     score_sets = []
-    for q, (A0, B0, r) in zip(clouds, models):
+    for q, (A0, B0, _r) in zip(clouds, models):
         if len(A0) == 0:
             score_sets.append(q[:0])
             continue
