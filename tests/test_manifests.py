@@ -5,8 +5,8 @@ values are the ones written in it."""
 from __future__ import annotations
 
 import pytest
-from conftest import _toy_urdf
 
+from conftest import _toy_urdf
 from unidex_core.errors import SpecError
 from unidex_core.specs import FaasJoint, Offset, load_hand_spec
 
@@ -88,7 +88,8 @@ h2o = { xyz = [-0.1, 0.2, 0.3] }
 
 
 def write_hand(folder, text: str):
-    """``folder/hand.toml`` = ``text`` and a two-finger URDF per side (joints thumb_cmc/abd/mcp/pip, index_abd/mcp/pip)."""
+    """``folder/hand.toml`` = ``text`` and a two-finger URDF per side (joints thumb_cmc/abd/mcp/pip and
+    index_abd/mcp/pip)."""
     folder.mkdir(parents=True, exist_ok=True)
     for side in ("right", "left"):
         (folder / f"{side}.urdf").write_text(_toy_urdf(f"twin_{side}", ("thumb", "index"), mimic=False, extra=False))
@@ -174,7 +175,6 @@ def test_the_third_party_hand_in_the_docs_is_whole_and_conforms(tmp_path):
     import re
 
     from conftest import EXAMPLE_PACKAGE, REPO
-
     from unidex_core.testing import check_hand
 
     doc = (REPO / "docs" / "plugins.md").read_text()

@@ -276,7 +276,7 @@ class HandSpec(_Frozen):
         hs = self.side(side)
         contributed = self.source_offsets.get(source) if source is not None else None
         if source is not None and source not in hs.retarget and contributed is not None and side in contributed.sides:
-            return OffsetOrigin(contributed.sides[side], contributed.by, None)  # type: ignore[index]
+            return OffsetOrigin(contributed.sides[side], contributed.by, None)
         entry = source if source is not None and source in hs.retarget else "default"
         return OffsetOrigin(hs.offset_for(source), f"hand '{self.name}'", entry)
 
