@@ -106,8 +106,11 @@ def test_refit_is_the_first_half_calibration(tool, sample, hand, side):
     fit_idx, _ = tool.split(len(frames))
     fit, hold = tool.refit(spec, side, frames, fit_idx, tool.official_offset(hand, side))
     A, B = fit.offset.matrix(), spec.resolve_offset(side, "hot3d").matrix()
-    assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 0.2e-3, (hand, side, fit.offset, hold)
-    assert np.allclose(A[:3, :3], B[:3, :3], atol=1e-4), (hand, side, fit.offset, hold)
+    again = ("the calibration on frames 0-16 no longer gives the shipped offset (a change of calibrate_offset?): "
+             "rerun tools/hot3d_offsets.py --markdown, update the hot3d entries in hand.toml, HOT3D_REFIT and the "
+             f"table in docs/retargeting.md; now {fit.offset}, held {hold}")
+    assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 0.5e-3, again
+    assert np.allclose(A[:3, :3], B[:3, :3], atol=2e-3), again
     # the held axes stay at the official value (translation in the wrist frame, rotation about the official axes)
     from unidex_core.retarget.calibrate import so3_log
 

@@ -213,6 +213,70 @@ def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
         reg_mod.set_registry(prev)
 
 
+def wrist_corrections(rows) -> dict:
+    """Is the cause one other wrist frame? If the official offsets had been tuned on a wrist frame rotated by a
+    constant ``C`` from ours (``T_world_hand' = T_world_hand C``, the same for every hand), every refit would be
+    ``R_refit = C^T R_official`` up to its uncertainty, the same ``C`` on every hand of a side. Per side: the
+    correction ``R_refit R_official^T`` (angle, deg) of each refit whose rotation is fully determined, the largest
+    angle between two hands' corrections, and the same for the wrist origin's shift ``c`` (``T_refit = [C c]
+    T_official``; one other wrist frame would shift the origin alike on every hand too)."""
+    from unidex_core.geometry import rotation_angle
+    from unidex_core.specs import Offset
+
+    out = {}
+    for side in SIDES:
+        C, c = {}, {}
+        for r in rows:
+            if r["side"] != side or "fit" not in r or set(r["fit_hold"]) & {"roll", "pitch", "yaw"}:
+                continue
+            T0 = Offset.from_vector(r["official"]).matrix()
+            T1 = Offset.from_vector(r["fit_offset"]).matrix()
+            C[r["hand"]] = T1[:3, :3] @ T0[:3, :3].T
+            c[r["hand"]] = T1[:3, 3] - C[r["hand"]] @ T0[:3, 3]  # the wrist origin's shift, T1 = [C c] T0
+        pairs = [(a, b) for i, a in enumerate(C) for j, b in enumerate(C) if i < j]
+        out[side] = {"angle_deg": {h: float(np.rad2deg(rotation_angle(v, np.eye(3)))) for h, v in C.items()},
+                     "max_between_hands_deg": max((float(np.rad2deg(rotation_angle(C[a], C[b]))) for a, b in pairs),
+                                                  default=float("nan")),
+                     "origin_shift_mm": {h: [float(x * 1000) for x in v] for h, v in c.items()},
+                     "max_origin_shift_between_hands_mm": max((float(np.linalg.norm(c[a] - c[b]) * 1000)
+                                                               for a, b in pairs), default=float("nan"))}
+    return out
+
+
+def common_correction_residuals(rows, root: Path = SAMPLE) -> dict:
+    """The hypothesis of :func:`wrist_corrections` tried directly: per side, the mean correction ``C`` of the
+    fully determined refits applied to every hand's official offset (``T = [C 0; 0 1] T_official``, a rotation
+    of the wrist frame about its origin); (hand, side) -> mean fingertip residual (mm) on all frames."""
+    from scipy.spatial.transform import Rotation
+
+    from unidex_core import registry as reg_mod
+    from unidex_core.geometry import make_transform, rpy_from_rotation
+    from unidex_core.specs import Offset
+
+    hands = sorted({r["hand"] for r in rows})
+    reg = hand_registry(hands)
+    prev = reg_mod.set_registry(reg)
+    try:
+        clip, frames = load_sample(root)
+        out = {}
+        for side in SIDES:
+            Cs = []
+            for r in rows:
+                if r["side"] == side and "fit" in r and not set(r["fit_hold"]) & {"roll", "pitch", "yaw"}:
+                    R0 = Offset.from_vector(r["official"]).matrix()[:3, :3]
+                    Cs.append(Offset.from_vector(r["fit_offset"]).matrix()[:3, :3] @ R0.T)
+            if not Cs:
+                continue
+            C = make_transform(Rotation.from_matrix(np.stack(Cs)).mean().as_matrix(), np.zeros(3))
+            for h in hands:
+                T = C @ official_offset(h, side).matrix()
+                off = Offset.from_vector(np.concatenate([T[:3, 3], rpy_from_rotation(T[:3, :3])]))
+                out[f"{h} {side}"] = float(np.nanmean(residuals(clip, frames, reg.hands.get(h), side, off)))
+        return out
+    finally:
+        reg_mod.set_registry(prev)
+
+
 def markdown(rows) -> str:
     out = ["| hand side | official offset: all / held-out (mm) | refit on frames 0-16: all / held-out (mm) | "
            "refit moved | refit 1-sigma x y z (mm) / r p y (deg) | halves apart | shipped: all / held-out (mm) | "
@@ -247,8 +311,20 @@ def main(argv=None) -> int:
         print(f"the HOT3D sample is not at {a.root}", file=sys.stderr)
         return 2
     rows = run([h.strip() for h in a.hands.split(",") if h.strip()], a.root, a.refit_all)
+    wc = wrist_corrections(rows)
+    for side, w in wc.items():
+        print(f"wrist-frame correction R_refit R_official^T, {side}: "
+              + ", ".join(f"{h} {v:.0f} deg" for h, v in w["angle_deg"].items())
+              + f"; at most {w['max_between_hands_deg']:.0f} deg apart between hands; origin shifts "
+              + ", ".join(f"{h} {np.linalg.norm(v):.0f} mm" for h, v in w["origin_shift_mm"].items())
+              + f", at most {w['max_origin_shift_between_hands_mm']:.0f} mm apart")
+    common = common_correction_residuals(rows, a.root)
+    old = {f"{r['hand']} {r['side']}": r["old_all_mm"] for r in rows}
+    print("one mean wrist-frame correction per side applied to every official offset (mm, official -> corrected): "
+          + "; ".join(f"{k} {old[k]:.1f} -> {v:.1f}" for k, v in common.items()))
     if a.json:
-        a.json.write_text(json.dumps(rows, indent=1))
+        a.json.write_text(json.dumps({"rows": rows, "wrist_corrections": wc, "common_correction_mm": common},
+                                     indent=1))
     if a.markdown:
         print(markdown(rows))
     return 0
