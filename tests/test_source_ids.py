@@ -43,7 +43,7 @@ class _EP:
 
 
 def _discover(monkeypatch, *eps):
-    monkeypatch.setattr(metadata, "entry_points", lambda **kw: list(eps))
+    monkeypatch.setattr(metadata, "entry_points", lambda **kw: [ep for ep in eps if ep.group == kw["group"]])
     return registry.build_registry(discover=True)
 
 
