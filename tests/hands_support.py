@@ -28,11 +28,12 @@ FIRST_PARTY_DOF: dict[str, tuple[int, int]] = {
 }
 
 # (hand, side) whose shipped ``hot3d`` offset is refit on the real HOT3D sample (tools/hot3d_offsets.py, the
-# provenance comment next to it in hand.toml) instead of the official UniDex value, which misses 10 mm there
-# (docs/retargeting.md); every other (source, hand, side) offset is the reference release's.
+# provenance comment next to it in hand.toml) instead of the official UniDex value, which misses 10 mm there or
+# sits within 1 mm of it (docs/retargeting.md); every other (source, hand, side) offset is the reference release's.
 HOT3D_REFIT: frozenset[tuple[str, str]] = frozenset({
     ("ability", "left"), ("ability", "right"), ("inspire", "left"), ("inspire", "right"),
-    ("oymotion", "left"), ("oymotion", "right"), ("shadow", "right"), ("xhand", "left"), ("xhand", "right"),
+    ("oymotion", "left"), ("oymotion", "right"), ("shadow", "left"), ("shadow", "right"), ("xhand", "left"),
+    ("xhand", "right"),
 })
 
 

@@ -2,10 +2,11 @@
 shipped ``hot3d`` offsets, through convert's own path (:func:`unidex_core.pipeline.episode.retarget_clip`).
 
 The bound of issue 14: a mean fingertip residual of at most 10 mm per hand and side. Nine sides miss it with the
-official UniDex offsets (11-32 mm); their shipped offsets are refit with the project's calibration on the first
-half of the frames only (``tools/hot3d_offsets.py``, which owns the split and the procedure; axes the half does
-not determine are held at the official value), so the second half is held out: the bound is checked there too,
-and the refit is checked to be what that procedure gives (so the held-out frames really were not in the fit).
+official UniDex offsets (11-32 mm) and Shadow left sits at 9.98 mm; their shipped offsets are refit with the
+project's calibration on the first half of the frames only (``tools/hot3d_offsets.py``, which owns the split and
+the procedure; axes the half does not determine are held at the official value), so the second half is held out:
+the bound is checked there too, and the refit is checked to be what that procedure gives (so the held-out frames
+really were not in the fit).
 Skipped without ``../shared/reference`` (the sample and the official URDFs).
 """
 
@@ -25,13 +26,14 @@ pytestmark = pytest.mark.reference
 HANDS = ["ability", "allegro", "inspire", "leap", "oymotion", "shadow", "wuji", "xhand"]
 SIDES = ("left", "right")
 TARGET_MM = 10.0
-# the official offsets' mean residual (mm) on the sample, where it exceeds 10 mm (docs/retargeting.md); the
-# test checks they are still that bad, so the refit (not a reader or solver change) is what meets the bound
-OFFICIAL_OVER = {
+# the official offsets' mean residual (mm) on the sample where it exceeds 9 mm (docs/retargeting.md: 10 mm less a
+# 1 mm margin; Shadow left sits at 9.98); the test checks they are still that bad, so the refit (not a reader or
+# solver change) is what meets the bound
+OFFICIAL_MM = {
     ("ability", "left"): 15.7, ("ability", "right"): 31.8,
     ("inspire", "left"): 13.3, ("inspire", "right"): 11.1,
     ("oymotion", "left"): 32.5, ("oymotion", "right"): 30.9,
-    ("shadow", "right"): 28.5,
+    ("shadow", "left"): 10.0, ("shadow", "right"): 28.5,
     ("xhand", "left"): 16.9, ("xhand", "right"): 13.0,
 }
 
@@ -82,10 +84,10 @@ def test_held_out_frames_at_most_10mm(tool, shipped, hand, side):
 
 
 def test_the_refit_sides_are_those_the_official_offsets_miss(tool, sample):
-    """The official offsets (read from the reference URDFs) still miss 10 mm exactly where the shipped ones are
-    refit, by what docs/retargeting.md reports; every other side ships the official value."""
+    """The official offsets (read from the reference URDFs) still give what docs/retargeting.md reports (over 9 mm)
+    exactly where the shipped ones are refit; every other side ships the official value."""
     reg, clip, frames = sample
-    assert set(OFFICIAL_OVER) == set(HOT3D_REFIT)
+    assert set(OFFICIAL_MM) == set(HOT3D_REFIT)
     for h in HANDS:
         spec = reg.hands.get(h)
         for s in SIDES:
@@ -94,7 +96,7 @@ def test_the_refit_sides_are_those_the_official_offsets_miss(tool, sample):
                 assert np.allclose(spec.resolve_offset(s, "hot3d").as_vector(), official.as_vector(), atol=1e-12)
                 continue
             r = float(np.nanmean(tool.residuals(clip, frames, spec, s, official)))
-            assert r == pytest.approx(OFFICIAL_OVER[h, s], abs=0.3), (h, s, r)
+            assert r == pytest.approx(OFFICIAL_MM[h, s], abs=0.3), (h, s, r)
 
 
 @pytest.mark.parametrize("hand,side", sorted(HOT3D_REFIT), ids=[f"{h}-{s}" for h, s in sorted(HOT3D_REFIT)])

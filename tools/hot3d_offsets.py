@@ -39,6 +39,9 @@ REPO = Path(__file__).resolve().parents[1]
 SAMPLE = REPO.parent / "shared" / "reference" / "hot3d-sample"
 OFFICIAL = REPO.parent / "shared" / "reference" / "unidex-official"
 TARGET_MM = 10.0
+REFIT_ABOVE_MM = 9.0
+"""A side is refit where the official offset's residual exceeds this: the bound, less 1 mm of margin (Shadow left
+sits at 9.98 mm with the official offset, where any change of the solver could cross 10 mm)."""
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
@@ -155,8 +158,8 @@ def sigma_str(c, hold=()) -> str:
 
 
 def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
-    """One row per hand and side (see the module docstring). A side is refit where the official offset misses
-    :data:`TARGET_MM` on the whole sample (every side with ``refit_all``)."""
+    """One row per hand and side (see the module docstring). A side is refit where the official offset's residual
+    on the whole sample exceeds :data:`REFIT_ABOVE_MM` (every side with ``refit_all``)."""
     from unidex_core import registry as reg_mod
 
     reg = hand_registry(hands)
@@ -176,7 +179,7 @@ def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
                      "old_all_mm": float(np.nanmean(r_old)), "old_heldout_mm": float(np.nanmean(r_old[held])),
                      "frames": {"fit": [int(fit_idx[0]), int(fit_idx[-1])],
                                 "held_out": [int(held[0]), int(held[-1])]}}
-                if refit_all or r["old_all_mm"] > TARGET_MM:
+                if refit_all or r["old_all_mm"] > REFIT_ABOVE_MM:
                     fit, hold = refit(spec, side, frames, fit_idx, off_old)
                     other = calibrate(spec, side, frames, held, off_old, hold)  # the other half, same held axes
                     r_fit = residuals(clip, frames, spec, side, fit.offset)
@@ -290,7 +293,7 @@ def markdown(rows) -> str:
                    f"{f['moved_deg']:.0f}° | {r['fit_sigma']} | {r['halves_apart'][0]:.0f} mm / "
                    f"{r['halves_apart'][1]:.0f}°")
         else:
-            fit = "not refit (meets 10 mm) | - | - | -"
+            fit = "not refit (official <= 9 mm) | - | - | -"
         out.append(
             f"| {r['hand']} {r['side']} | {r['old_all_mm']:.1f} / {r['old_heldout_mm']:.1f} | {fit} | "
             f"{r['shipped_all_mm']:.1f} / {r['shipped_heldout_mm']:.1f} | {a['after_mm']:.1f}, "
