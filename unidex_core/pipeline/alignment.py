@@ -15,7 +15,7 @@ import numpy as np
 from unidex_core.geometry import invert_transform, transform_points
 from unidex_core.specs import HandSpec
 
-__all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera"]
+__all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera", "pose_robot_batch"]
 
 
 def image_keys(options) -> tuple[str | None, str | None]:
@@ -29,18 +29,44 @@ def image_keys(options) -> tuple[str | None, str | None]:
 
 
 def robot_meshes_in_camera(spec: HandSpec, robot: dict) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``robot``: side -> {"q": (n,), "T_camera_base": (4, 4)} -> ``[(vertices_cam (V, 3), faces (F, 3))]``."""
+    """``robot``: side -> {"q": (n,), "T_camera_base": (4, 4)} -> ``[(vertices_cam (V, 3), faces (F, 3))]``.
+
+    A side that already holds ``"vertices_camera"`` (``(V, 3)``, from :func:`pose_robot_batch`) is not posed again.
+    """
+    out = []
+    for side, r in robot.items():
+        if "vertices_camera" in r:
+            out.append((r["vertices_camera"], r["faces"]))
+            continue
+        verts, faces = _posed_in_camera(spec, side, np.asarray(r["q"], dtype=float)[None],
+                                        np.asarray(r["T_camera_base"], dtype=float)[None])
+        out.append((verts[0], faces))
+    return out
+
+
+def _posed_in_camera(spec: HandSpec, side: str, q: np.ndarray, T_camera_base: np.ndarray):
+    """``q (B, n)``, ``T_camera_base (B, 4, 4)`` -> ``(vertices_cam (B, V, 3), faces (F, 3))``: one batched FK."""
     from unidex_core.kinematics.meshes import posed_vertices
     from unidex_core.kinematics.numpy_fk import link_poses_numpy
 
-    out = []
-    for side, r in robot.items():
-        info = spec.urdf_info(side)
-        q = np.asarray(r["q"], dtype=float)
-        poses = link_poses_numpy(info, {n: q[k:k + 1] for k, n in enumerate(info.actuated_joints)}, 1)
-        T = np.asarray(r["T_camera_base"], dtype=float)
-        verts, faces = posed_vertices(spec, side, {k: T @ v for k, v in poses.items()})
-        out.append((verts[0], faces))
+    info = spec.urdf_info(side)
+    poses = link_poses_numpy(info, {n: q[:, k] for k, n in enumerate(info.actuated_joints)}, len(q))
+    return posed_vertices(spec, side, {k: T_camera_base @ v for k, v in poses.items()})
+
+
+def pose_robot_batch(spec: HandSpec, robot: list[dict]) -> list[dict]:
+    """:meth:`~.episode.RetargetedClip.robot_at` of several frames -> the same dicts with each side's
+    ``"vertices_camera"`` ``(V, 3)`` and ``"faces"`` added, from one batched forward kinematics per side
+    (posing frame by frame costs ~6 ms of Python a side; batched, a fraction of it)."""
+    out = [{s: dict(r) for s, r in frame.items()} for frame in robot]
+    for side in {s for frame in robot for s in frame}:
+        at = [t for t, frame in enumerate(robot) if side in frame]
+        q = np.stack([np.asarray(robot[t][side]["q"], dtype=float) for t in at])
+        T = np.stack([np.asarray(robot[t][side]["T_camera_base"], dtype=float) for t in at])
+        verts, faces = _posed_in_camera(spec, side, q, T)
+        for k, t in enumerate(at):
+            out[t][side]["vertices_camera"] = verts[k]
+            out[t][side]["faces"] = faces
     return out
 
 

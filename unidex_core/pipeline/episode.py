@@ -94,6 +94,8 @@ class RetargetedClip:
     masked: dict[str, int]
     """Reason -> frames kept with the mask off."""
     stats: dict[str, Any]
+    spec: HandSpec | None = None
+    """The hand (posing its meshes for the point clouds and images)."""
 
     @property
     def num_frames(self) -> int:
@@ -103,6 +105,16 @@ class RetargetedClip:
         """The posed robot sides of kept frame ``t``: side -> ``{"q": (n,), "T_camera_base": (4, 4)}``."""
         return {s: {"q": r["q"][t], "T_camera_base": r["T_camera_base"][t]}
                 for s, r in self.robot.items() if r["valid"][t]}
+
+    def robots(self, lo: int, hi: int) -> list[dict[str, dict[str, np.ndarray]]]:
+        """:meth:`robot_at` of kept frames ``lo .. hi - 1``, each side's camera-frame mesh posed in one batch
+        (``"vertices_camera"`` ``(V, 3)``, ``"faces"``; :func:`~.alignment.pose_robot_batch`) when the hand is known."""
+        robot = [self.robot_at(t) for t in range(lo, hi)]
+        if self.spec is None or not any(robot):
+            return robot
+        from unidex_core.pipeline.alignment import pose_robot_batch
+
+        return pose_robot_batch(self.spec, robot)
 
 
 @dataclass
@@ -234,7 +246,7 @@ def retarget_clip(
         "sides": sorted(robot),
     }
     return RetargetedClip(key or f"{clip.sequence.id}/{clip.clip_id}/{spec.name}", episode_task(clip, spec),
-                          clip.fps, out, robot_kept, kept, dropped, masked, stats)
+                          clip.fps, out, robot_kept, kept, dropped, masked, stats, spec)
 
 
 def world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str, np.ndarray]) -> np.ndarray:
@@ -270,8 +282,8 @@ def world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str
 def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, hi: int, points: int) -> np.ndarray:
     if hi <= lo:
         return np.zeros((0, points, 6), np.float32)
-    return np.stack([np.asarray(pointcloud_fn(frames[int(rc.kept[t])], rc.robot_at(t)), dtype=np.float32)
-                     for t in range(lo, hi)])
+    return np.stack([np.asarray(pointcloud_fn(frames[int(rc.kept[t])], robot), dtype=np.float32)
+                     for t, robot in zip(range(lo, hi), rc.robots(lo, hi))])
 
 
 def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callable | None = None,
@@ -291,7 +303,7 @@ def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callab
         if with_pc:
             batch["observation.pointcloud"] = _clouds(rc, frames, pointcloud_fn, lo, hi, options.points)
         if frame_fn is not None:
-            per = [frame_fn(frames[int(rc.kept[t])], rc.robot_at(t)) for t in range(lo, hi)]
+            per = [frame_fn(frames[int(rc.kept[t])], robot) for t, robot in zip(range(lo, hi), rc.robots(lo, hi))]
             for k in per[0] if per else ():
                 batch[k] = np.stack([p[k] for p in per])
         sink.add_frames(batch)

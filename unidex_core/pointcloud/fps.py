@@ -1,8 +1,12 @@
-"""Farthest-point sampling (FPS): deterministic, with interchangeable backends (numpy, fpsample, open3d).
+"""Farthest-point sampling (FPS): deterministic, with interchangeable backends (grid, numpy, fpsample, open3d).
 
 ``farthest_point_indices(xyz, n)`` returns the indices FPS picks: the start point, then each time
 the point farthest (Euclidean, xyz only) from all points picked so far. Backends:
 
+* ``"grid"``: exact FPS on a uniform grid compiled with numba (:mod:`._fps_grid`): the same indices
+  as the numpy loop (float32 distances, ties to the lowest index), 3-4x faster than fpsample on a
+  640x480 scene (10,000 of 260,000 points: building is linear in the points, a pick only visits the
+  cells within the current covering radius); needs numba;
 * ``"numpy"``: the exact O(P n) loop in pick order, ties to the lowest index; always available;
 * ``"fpsample"``: `fpsample <https://pypi.org/project/fpsample/>`_'s bucket KD-line FPS (QuickFPS),
   by far the fastest on CPU (two orders of magnitude over the loop). Deterministic for a given
@@ -13,7 +17,7 @@ the point farthest (Euclidean, xyz only) from all points picked so far. Backends
   returned in index order rather than pick order; kept for comparison: it is within +-40 % of the
   float32 numpy loop on 2 cores, needs ``libusb-1.0`` to load, and its import costs ~1 s.
 
-``backend="auto"`` takes fpsample when it imports, else numpy (measured in
+``backend="auto"`` takes grid when numba imports, else fpsample when it imports, else numpy (measured in
 ``benchmarks/pointcloud.py``; see docs/pointcloud.md). ``farthest_point_sample`` pads by
 repetition when there are fewer than ``n`` points and returns how many are real.
 """
@@ -21,15 +25,17 @@ repetition when there are fewer than ``n`` points and returns how many are real.
 from __future__ import annotations
 
 import importlib.util
+import os
 from functools import cache
 
 import numpy as np
 
 from unidex_core.errors import InputError, UnknownNameError
 
-__all__ = ["FPS_BACKENDS", "available_fps_backends", "farthest_point_indices", "farthest_point_sample"]
+__all__ = ["FPS_BACKENDS", "available_fps_backends", "farthest_point_indices", "farthest_point_sample",
+           "numba_available"]
 
-FPS_BACKENDS = ("fpsample", "numpy", "open3d")
+FPS_BACKENDS = ("grid", "fpsample", "numpy", "open3d")
 """Names accepted by ``backend`` (besides ``"auto"``), fastest first."""
 
 
@@ -44,20 +50,29 @@ def _importable(module: str) -> bool:
         return False
 
 
+def numba_available() -> bool:
+    """Whether the compiled kernels run (numba imports, and ``UNIDEX_NUMBA`` is not ``0``).
+
+    ``UNIDEX_NUMBA=0`` takes the numpy implementations everywhere (the same arrays, slower; the
+    baseline of ``benchmarks/convert.py``), and makes ``backend="auto"`` skip the grid FPS.
+    """
+    return os.environ.get("UNIDEX_NUMBA", "1") != "0" and _importable("numba")
+
+
 def available_fps_backends() -> tuple[str, ...]:
     """The backends that work in this environment, fastest first (``"numpy"`` is always there)."""
-    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable(b))
+    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable("numba" if b == "grid" else b))
 
 
 def _resolve(backend: str) -> str:
     if backend == "auto":
-        return "fpsample" if _importable("fpsample") else "numpy"
+        return "grid" if numba_available() else "fpsample" if _importable("fpsample") else "numpy"
     if backend not in FPS_BACKENDS:
         raise UnknownNameError("FPS backend", backend, ("auto", *FPS_BACKENDS))
-    if backend != "numpy" and not _importable(backend):
+    if backend != "numpy" and not _importable("numba" if backend == "grid" else backend):
         from unidex_core.errors import MissingDependencyError
 
-        package = {"fpsample": "fpsample", "open3d": "open3d-cpu"}[backend]
+        package = {"grid": "numba", "fpsample": "fpsample", "open3d": "open3d-cpu"}[backend]
         hint = " (and the system library libusb-1.0)" if backend == "open3d" else ""
         raise MissingDependencyError(package, "pointcloud", f"farthest-point sampling with backend '{backend}'",
                                      install=f"install it with: pip install {package}{hint}, "
@@ -113,7 +128,13 @@ def _fps_open3d(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
     return np.asarray(out.colors)[:, 0].round().astype(np.int64)
 
 
-_IMPL = {"numpy": _fps_numpy, "fpsample": _fps_fpsample, "open3d": _fps_open3d}
+def _fps_grid(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
+    from unidex_core.pointcloud._fps_grid import grid_fps
+
+    return grid_fps(xyz, n, [start])
+
+
+_IMPL = {"grid": _fps_grid, "numpy": _fps_numpy, "fpsample": _fps_fpsample, "open3d": _fps_open3d}
 
 
 def _xyz_of(points) -> np.ndarray:
@@ -143,8 +164,8 @@ def farthest_point_indices(points, n: int, *, start: int | None = 0, rng=None, b
         backend: ``"auto"`` or one of :data:`FPS_BACKENDS`.
 
     Returns:
-        ``(min(n, P),) int64`` distinct indices (pick order for numpy; see the module docstring for
-        the others). When ``P <= n`` every point is returned in its original order.
+        ``(min(n, P),) int64`` distinct indices (pick order for grid and numpy; see the module docstring
+        for the others). When ``P <= n`` every point is returned in its original order.
     """
     xyz = _xyz_of(points)
     if n < 1:

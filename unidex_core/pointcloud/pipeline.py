@@ -73,12 +73,21 @@ def points_from_aligned(aligned: dict, K, *, T_out_camera=None, box=None, n_poin
                         max_depth: float | None = MAX_DEPTH_M, stride: int = 1, rng=None, start: int = 0,
                         backend: str = "auto", return_count: bool = False):
     """The rest of :func:`scene_point_cloud` after :func:`align_frame`: back-project, frame, crop, FPS."""
-    pts = backproject(aligned["depth"], aligned["rgb"], K, max_depth, stride=stride)
-    if T_out_camera is not None:
-        pts = transform(pts, T_out_camera)
-    if box is not None:
-        lo, hi = box
-        pts = crop_box(pts, lo, hi)
+    from unidex_core.pointcloud.fps import numba_available
+
+    if T_out_camera is None and numba_available():  # back-project and crop in one compiled pass
+        if box is not None:
+            crop_box(np.zeros((0, 3), np.float32), *box)  # the box's own checks and error
+        from unidex_core.pointcloud import _kernels
+
+        pts = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, max_depth, stride, box)
+    else:
+        pts = backproject(aligned["depth"], aligned["rgb"], K, max_depth, stride=stride)
+        if T_out_camera is not None:
+            pts = transform(pts, T_out_camera)
+        if box is not None:
+            lo, hi = box
+            pts = crop_box(pts, lo, hi)
     out, n_real = farthest_point_sample(pts, n_points, start=start, rng=rng, backend=backend)
     out = np.ascontiguousarray(out, dtype=np.float32)
     return (out, n_real) if return_count else out

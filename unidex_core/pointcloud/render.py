@@ -115,6 +115,15 @@ def render_depth(
     setup = _triangle_setup(V, F.astype(np.int64), K, w, h, near) if len(F) else None
     if setup is not None:
         x0, y0, bw, bh, a, b, c, plane = setup
+        from unidex_core.pointcloud.fps import numba_available
+
+        if numba_available():  # the same fill, compiled: no per-pixel temporaries, so no batching
+            from unidex_core.pointcloud import _kernels
+
+            _kernels.raster_spans(izbuf, w, x0, y0, bw, bh, a, b, c, plane)
+            setup = None
+    if setup is not None:
+        x0, y0, bw, bh, a, b, c, plane = setup
         counts = bw * bh
         ends = np.cumsum(counts)
         start = 0

@@ -1,0 +1,114 @@
+"""Compiled (numba) inner loops of the point-cloud steps, used when numba imports (extra ``pointcloud``).
+
+Each kernel does exactly the arithmetic of its numpy counterpart, in the same order and precision,
+so the output is the same array (tests/test_pointcloud_kernels.py compares them):
+
+* :func:`backproject_crop`: :func:`.merge.backproject` then :func:`.merge.crop_box` in one pass over
+  the pixels, without the ``(H W, 6)`` intermediate (float32 throughout; the box and the depth cut
+  compared in float32, as numpy compares a float32 array with a Python float);
+* :func:`raster_spans`: the scanline fill of :func:`.render._raster_batch` (float64 edge functions,
+  the same tolerance and rounding), keeping the nearest ``1/z`` per pixel.
+
+Importing this module imports numba: callers check :func:`available` (in :mod:`unidex_core.pointcloud`)
+first and fall back to numpy otherwise. The kernels compile on first use and are cached on disk
+(numba's ``cache=True``: next to this file, else the user's cache folder).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["backproject_crop", "raster_spans"]
+
+@numba.njit(cache=True, nogil=True)
+def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out):
+    h, w = depth.shape
+    n = 0
+    inv255 = np.float32(255)
+    for v in range(0, h, stride):
+        vf = np.float32(v)
+        for u in range(0, w, stride):
+            z = depth[v, u]
+            if not (np.isfinite(z) and z > 0):
+                continue
+            if use_max and z > max_depth:
+                continue
+            uf = np.float32(u)
+            x = (uf - cx) * z / fx
+            y = (vf - cy) * z / fy
+            if use_box:
+                if x < lo[0] or x > hi[0] or y < lo[1] or y > hi[1] or z < lo[2] or z > hi[2]:
+                    continue
+            out[n, 0] = x
+            out[n, 1] = y
+            out[n, 2] = z
+            out[n, 3] = np.float32(rgb[v, u, 0]) / inv255
+            out[n, 4] = np.float32(rgb[v, u, 1]) / inv255
+            out[n, 5] = np.float32(rgb[v, u, 2]) / inv255
+            n += 1
+    return n
+
+@numba.njit(cache=True, nogil=True)
+def _spans(izbuf, w, x0, y0, bw, bh, a, b, c, plane):
+    tol = 1e-9
+    for t in range(len(bh)):
+        for r in range(bh[t]):
+            y = np.float64(y0[t] + r)
+            lo = np.float64(x0[t])
+            hi = lo + (bw[t] - 1)
+            empty = False
+            for i in range(3):
+                ai = a[t, i]
+                rr = -(b[t, i] * y + c[t, i])
+                if ai > tol:
+                    bound = rr / ai
+                    lo = max(lo, bound - tol)
+                elif ai < -tol:
+                    bound = rr / ai
+                    hi = min(hi, bound + tol)
+                elif rr > tol:
+                    empty = True
+            if empty:
+                continue
+            xs = np.int64(np.ceil(lo))
+            cnt = np.int64(np.floor(hi)) - xs + 1
+            if cnt <= 0:
+                continue
+            iz0 = plane[t, 0] * xs + plane[t, 1] * y + plane[t, 2]
+            row = np.int64(y) * w + xs
+            p0 = plane[t, 0]
+            for k in range(cnt):
+                iz = iz0 + p0 * k
+                if iz > izbuf[row + k]:
+                    izbuf[row + k] = iz
+
+
+
+
+def backproject_crop(depth: np.ndarray, rgb: np.ndarray | None, K: np.ndarray, max_depth: float | None,
+                     stride: int, box) -> np.ndarray:
+    """``(P, 6) float32`` points of the valid pixels inside ``box`` (``(lo, hi)`` camera frame, or ``None``).
+
+    Same result as ``crop_box(backproject(depth, rgb, K, max_depth, stride=stride), *box)``.
+    """
+    d = np.ascontiguousarray(depth, dtype=np.float32)
+    h, w = d.shape
+    col = np.zeros((h, w, 3), np.uint8) if rgb is None else np.ascontiguousarray(rgb)
+    K = np.asarray(K, dtype=np.float64)
+    f32 = np.float32
+    lo = np.zeros(3, np.float32) if box is None else np.asarray(box[0], dtype=np.float64).astype(np.float32)
+    hi = np.zeros(3, np.float32) if box is None else np.asarray(box[1], dtype=np.float64).astype(np.float32)
+    s = int(stride)
+    out = np.empty((((h + s - 1) // s) * ((w + s - 1) // s), 6), np.float32)
+    n = _bp_crop(d, col, f32(K[0, 0]), f32(K[1, 1]), f32(K[0, 2]), f32(K[1, 2]),
+                f32(0 if max_depth is None else max_depth), max_depth is not None, s, lo, hi, box is not None, out)
+    return out[:n]
+
+
+def raster_spans(izbuf: np.ndarray, w: int, x0, y0, bw, bh, a, b, c, plane) -> None:
+    """In place: ``izbuf`` ``(H W,) float64`` keeps the largest ``1/z`` of every covered pixel (see the module)."""
+    _spans(izbuf, int(w), np.ascontiguousarray(x0, np.int64), np.ascontiguousarray(y0, np.int64),
+          np.ascontiguousarray(bw, np.int64), np.ascontiguousarray(bh, np.int64),
+          np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64),
+          np.ascontiguousarray(c, np.float64), np.ascontiguousarray(plane, np.float64))
