@@ -302,6 +302,21 @@ def markdown(rows) -> str:
     return "\n".join(out)
 
 
+def offsets_markdown(rows) -> str:
+    """The official and the shipped offsets of the refit sides (x y z in m, roll pitch yaw in rad, as hand.toml)."""
+    def vec(v):
+        return "[" + ", ".join(f"{x:.4f}" for x in v[:3]) + "] / [" + ", ".join(f"{x:.5f}" for x in v[3:]) + "]"
+
+    out = ["| hand side | official xyz (m) / rpy (rad) | shipped (refit) xyz / rpy | axes held at the official value "
+           "(x y z in the wrist frame; roll pitch yaw about the official offset's own axes, not its Euler angles) |",
+           "|---|---|---|---|"]
+    for r in rows:
+        if "fit" in r:
+            out.append(f"| {r['hand']} {r['side']} | {vec(r['official'])} | {vec(r['shipped'])} | "
+                       f"{', '.join(r['fit_hold']) or '-'} |")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--root", type=Path, default=SAMPLE)
@@ -330,6 +345,8 @@ def main(argv=None) -> int:
                                      indent=1))
     if a.markdown:
         print(markdown(rows))
+        print()
+        print(offsets_markdown(rows))
     return 0
 
 
