@@ -12,7 +12,7 @@ import os
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -47,6 +47,9 @@ class Calibration(BaseModel):
     method: str = "manual"
 
 
+ModelT = TypeVar("ModelT", bound=BaseModel)
+
+
 def user_calibration_dir() -> Path:
     """The user's calibration folder (``UNIDEX_CALIBRATION_DIR`` or the platform's config dir)."""
     env = os.environ.get("UNIDEX_CALIBRATION_DIR")
@@ -57,9 +60,9 @@ def user_calibration_dir() -> Path:
     return Path(platformdirs.user_config_dir("unidex")) / "calibrations"
 
 
-def load_versioned_json(path: str | Path, model: type[BaseModel], fmt: str, version: int, what: str,
+def load_versioned_json(path: str | Path, model: type[ModelT], fmt: str, version: int, what: str,
                         hint: str = "",
-                        upgrades: dict[int, Callable[[dict, Path], dict]] | None = None) -> BaseModel:
+                        upgrades: dict[int, Callable[[dict, Path], dict]] | None = None) -> ModelT:
     """Read a small versioned JSON file (``"format"``, ``"version"`` fields) into ``model``.
 
     Every failure is a :class:`SpecError` naming the file and the field: unreadable file, invalid
@@ -78,7 +81,7 @@ def load_versioned_json(path: str | Path, model: type[BaseModel], fmt: str, vers
         got = data.get("format") if isinstance(data, dict) else None
         raise SpecError(str(p), f"field 'format' is {got!r}, expected '{fmt}'{hint}")
     while upgrades and data.get("version") != version and data.get("version") in upgrades:
-        old = data.get("version")
+        old = data["version"]
         data = upgrades[old](dict(data), p)
         if data.get("version") == old:  # pragma: no cover - an upgrade must move on
             break

@@ -343,7 +343,7 @@ def slot_ranges(specs: Iterable[HandSpec]) -> tuple[np.ndarray, np.ndarray]:
     for spec in specs:
         for side in spec.sides:
             fm = faas_map(spec, side)
-            limits = spec.urdf_info(side).limits()  # type: ignore[arg-type]
+            limits = spec.urdf_info(side).limits()
             for j, name in enumerate(fm.joint_names):
                 a, b = (fm.scale[j] * v + fm.offset[j] for v in limits[name])
                 s = fm.slots[j]

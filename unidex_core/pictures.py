@@ -98,7 +98,7 @@ def _finger_of_links(info, fingers: Iterable[str], tips: Iterable[str]) -> dict[
     parent = {j.child: j.parent for j in info.joints}
     owners: dict[str, set[str]] = {}
     for finger, tip in zip(fingers, tips):
-        lk = tip
+        lk: str | None = tip
         while lk is not None:
             owners.setdefault(lk, set()).add(finger)
             lk = parent.get(lk)
@@ -319,14 +319,14 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
         fm = faas_map(spec, side)
         mimic = set(info.mimic)
         groups: list[tuple[np.ndarray, list[tuple[int, bool]]]] = []
-        for j, name in enumerate(fm.joint_names):
+        for k, name in enumerate(fm.joint_names):
             p = poses[info.joint(name).child][:3, 3]
             for g in groups:
                 if np.linalg.norm(g[0] - p) < 0.004:  # joints at one spot share a label
-                    g[1].append((int(fm.slots[j]), name in mimic))
+                    g[1].append((int(fm.slots[k]), name in mimic))
                     break
             else:
-                groups.append((p, [(int(fm.slots[j]), name in mimic)]))
+                groups.append((p, [(int(fm.slots[k]), name in mimic)]))
         for p3, members in groups:
             members.sort()
             all_mimic = all(m for _, m in members)
@@ -347,7 +347,7 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
     pos = _spread_labels(start, box, obstacles=anchor)
     from matplotlib.collections import LineCollection
 
-    ax.add_collection(LineCollection(np.stack([anchor, pos], axis=1), colors=[lb["edge"] for lb in labels],
+    ax.add_collection(LineCollection(list(np.stack([anchor, pos], axis=1)), colors=[lb["edge"] for lb in labels],
                                      linewidths=0.6, zorder=7.5))
     for lb, p in zip(labels, pos):  # a plain line per label: annotate's arrows are slow to clip
         ax.text(p[0], p[1], lb["text"], ha="center", va="center", fontsize=lb["fontsize"], zorder=8,

@@ -260,7 +260,7 @@ class HandSpec(_Frozen):
             from unidex_core.errors import UnknownNameError
 
             raise UnknownNameError("side", side, self.sides, context=f"of hand '{self.name}'")
-        return self.sides[side]  # type: ignore[index]
+        return self.sides[side]
 
     def resolve_offset(self, side: str, source: str | None = None, override: Offset | None = None) -> Offset:
         """The dummy-base offset ``T_offset`` that applies to ``side`` for data from ``source``.

@@ -91,6 +91,11 @@ def _floats(text: str | None, n: int, default: tuple[float, ...], where: str) ->
     return vals
 
 
+def _vec3(text: str | None, default: tuple[float, float, float], where: str) -> tuple[float, float, float]:
+    x, y, z = _floats(text, 3, default, where)
+    return x, y, z
+
+
 def parse_urdf_info(xml_text: str, path: str = "<string>") -> UrdfInfo:
     """Parse the kinematic facts of a URDF document. Raises :class:`SpecError` naming the element."""
     try:
@@ -116,16 +121,18 @@ def parse_urdf_info(xml_text: str, path: str = "<string>") -> UrdfInfo:
             if lk not in links:
                 raise SpecError(where, f"refers to link '{lk}', which the URDF does not define")
         origin = el.find("origin")
-        xyz = _floats(origin.get("xyz") if origin is not None else None, 3, (0.0, 0.0, 0.0), where + " origin xyz")
-        rpy = _floats(origin.get("rpy") if origin is not None else None, 3, (0.0, 0.0, 0.0), where + " origin rpy")
+        xyz = _vec3(origin.get("xyz") if origin is not None else None, (0.0, 0.0, 0.0), where + " origin xyz")
+        rpy = _vec3(origin.get("rpy") if origin is not None else None, (0.0, 0.0, 0.0), where + " origin rpy")
         axis_el = el.find("axis")
-        axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, (1.0, 0.0, 0.0), where + " axis")
+        axis = _vec3(axis_el.get("xyz") if axis_el is not None else None, (1.0, 0.0, 0.0), where + " axis")
         lower, upper = -math.inf, math.inf
         limit = el.find("limit")
         if jtype in ("revolute", "prismatic"):
-            if limit is None or limit.get("lower") is None or limit.get("upper") is None:
+            lo_text = limit.get("lower") if limit is not None else None
+            hi_text = limit.get("upper") if limit is not None else None
+            if lo_text is None or hi_text is None:
                 raise SpecError(where, f"a {jtype} joint needs <limit lower=... upper=...>")
-            lower, upper = float(limit.get("lower")), float(limit.get("upper"))
+            lower, upper = float(lo_text), float(hi_text)
             if not lower <= upper:
                 raise SpecError(where, f"limit lower={lower} is above upper={upper}")
         mimic = None

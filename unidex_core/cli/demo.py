@@ -136,6 +136,7 @@ def faas_demo(hands: tuple[str, ...], seed: int, samples: int) -> None:
             if example is None:
                 example = (spec, side, q[0], vec[0], mask[0])
 
+    assert example is not None  # at least one hand is installed and every hand has a side
     spec, side, q0, v0, m0 = example
     names82 = faas.dim_names()
     click.echo(f"\nOne FAAS vector ({spec.name}/{side}, {int(m0.sum())} of 82 dims driven, the rest masked):")

@@ -72,7 +72,7 @@ def inspect_cmd(source: str | None, input_dir: Path, as_json: bool, keypoints_ou
         reg.sources.get(source)  # UnknownNameError with did-you-mean
     kwargs = parse_options(options)
     if mano_dir is not None:
-        kwargs["mano_dir"] = mano_dir
+        kwargs["mano_dir"] = str(mano_dir)
     if keypoints_out is not None and keypoints_out.suffix != ".npz":
         raise InputError(f"--keypoints-out {keypoints_out}: the file name must end in .npz")
     reader = open_reader(source, **kwargs)

@@ -120,15 +120,15 @@ class RunningStats:
         self.channels = spec.shape[-1]
         self.frames = 0
         c = self.channels
-        self._n = np.zeros(c)
-        self._mean = np.zeros(c)
-        self._m2 = np.zeros(c)
-        self._min = np.full(c, np.nan)
-        self._max = np.full(c, np.nan)
+        self._n: np.ndarray = np.zeros(c)
+        self._mean: np.ndarray = np.zeros(c)
+        self._m2: np.ndarray = np.zeros(c)
+        self._min: np.ndarray = np.full(c, np.nan)
+        self._max: np.ndarray = np.full(c, np.nan)
         self._k = int(quantile_samples)
         self._rng = np.random.default_rng(_seed(f"{spec.name}|{seed_text}"))
-        self._res_rows = np.empty((0, c))
-        self._res_pri = np.empty(0)
+        self._res_rows: np.ndarray = np.empty((0, c))  # (<= k, c)
+        self._res_pri: np.ndarray = np.empty(0)  # (<= k,)
         self.mask_name: str | None = MASKS.get(spec.name)
         self.masked = False
         """Whether a mask was applied (then never-present channels get :data:`NEUTRAL` values)."""
@@ -193,7 +193,7 @@ class RunningStats:
             self.masked = True
             batch = np.where(valid, batch.astype(np.float64), np.nan)
         self.frames += t
-        x = np.asarray(batch).reshape(-1, self.channels)
+        x: np.ndarray = np.asarray(batch).reshape(-1, self.channels)
         if x.dtype.kind == "f":
             finite = np.isfinite(x)
             all_finite = bool(finite.all())
@@ -225,7 +225,7 @@ class RunningStats:
         self._max = np.fmax(self._max, bmax)
         # bottom-k priority sample of rows (uniform without replacement): only rows whose priority
         # beats the current k-th smallest can enter, so a full sample costs little per batch
-        pri = self._rng.random(x.shape[0])
+        pri: np.ndarray = self._rng.random(x.shape[0])
         if self._res_pri.shape[0] >= self._k:
             cand = np.flatnonzero(pri < self._res_pri.max())
             x, pri = x[cand], pri[cand]
@@ -271,7 +271,7 @@ def update_episode_stats(stats: Mapping[str, RunningStats], batches: Mapping[str
     """Add one batch of every feature, each masked feature (:data:`MASKS`) with its mask's batch."""
     for name, batch in batches.items():
         mask = MASKS.get(name)
-        if mask in batches and np.shape(batches[mask]) == np.shape(batch):
+        if mask is not None and mask in batches and np.shape(batches[mask]) == np.shape(batch):
             stats[name].update(batch, valid=batches[mask])
         else:
             stats[name].update(batch)

@@ -136,8 +136,8 @@ class EpisodeSpool:
         self._stats = {n: RunningStats(s.stats_spec, key) for n, s in self.specs.items()}
         self._videos: dict[str, VideoStreamWriter] = {}
         self._video_frames = 0
-        self._sink = None
-        self._ipc = None
+        self._sink: Any = None  # pyarrow.OSFile, once the first batch is written
+        self._ipc: Any = None  # pyarrow.ipc.RecordBatchFileWriter on _sink
         self.state = "open"
 
     def __len__(self) -> int:

@@ -232,7 +232,7 @@ class VideoFrameReader:
                 best, best_dt = fr, dt
             if t > t_s + 1e-9:
                 break
-        if best is None or best_dt > 0.5 / fps + self.tolerance_s:
+        if best is None or best_dt is None or best_dt > 0.5 / fps + self.tolerance_s:
             raise InputError(f"{self.path}: no frame within half a frame of {t_s:.4f} s "
                              f"(nearest {'none' if best_dt is None else f'{best_dt:.4f} s away'})")
         return best.to_ndarray(format="rgb24")

@@ -56,7 +56,7 @@ import os
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -176,7 +176,7 @@ def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[
     for name, spec in specs.items():
         st = ep_stats[name]
         for k in STAT_KEYS:
-            v = np.asarray(st[k]).reshape(-1)
+            v: np.ndarray = np.asarray(st[k]).reshape(-1)
             if k in ("min", "max") and spec.stats_spec.np_dtype.kind in "biu" \
                     and not np.isfinite(v.astype(float)).all():
                 raise InputError(f"stats of '{name}': {k} is not finite")
@@ -229,7 +229,7 @@ class DatasetWriter:
         self.root = Path(root)
         self.durable = durable
         self._open_keys: set[str] = set()
-        self._lock_fh = None
+        self._lock_fh: IO[str] | None = None
         self._broken: BaseException | None = None
         self._closed = False
         extra = dict(info_extra or {})

@@ -43,7 +43,7 @@ class PoseSliderApp:
             from unidex_core.errors import InputError
 
             raise InputError(f"a pose slider app needs 6 axes and 6 numbers, got {len(axes)} and {len(pose)}")
-        self.axes = [tuple(a) for a in axes]
+        self.axes: list[SliderAxis] = [(str(n), float(lo), float(hi), float(st)) for n, lo, hi, st in axes]
         self.num_frames = max(1, int(num_frames))
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.frame = 0

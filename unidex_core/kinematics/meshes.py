@@ -25,7 +25,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -197,7 +197,8 @@ def _load_geometry(path: str, mtime: int) -> HandGeometry:
             parts.append(mesh)
         if parts:
             closed = all(bool(m.is_watertight and m.is_winding_consistent and m.volume > 0) for m in parts)
-            m = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
+            # trimesh annotates concatenate as returning any Geometry; of meshes it is a Trimesh
+            m = cast("trimesh.Trimesh", trimesh.util.concatenate(parts)) if len(parts) > 1 else parts[0]
             links.append(LinkGeometry(name, np.asarray(m.vertices, dtype=np.float64),
                                       np.asarray(m.faces, dtype=np.int64), closed))
     if not links:  # a kinematics-only URDF: empty geometry (pictures fall back to a stick figure)

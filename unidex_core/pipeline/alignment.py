@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from unidex_core.geometry import invert_transform, transform_points
-from unidex_core.specs import HandSpec
+from unidex_core.specs import HandSpec, Side
 
 __all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera", "pose_robot_batch"]
 
@@ -44,7 +44,7 @@ def robot_meshes_in_camera(spec: HandSpec, robot: dict) -> list[tuple[np.ndarray
     return out
 
 
-def _posed_in_camera(spec: HandSpec, side: str, q: np.ndarray, T_camera_base: np.ndarray):
+def _posed_in_camera(spec: HandSpec, side: Side, q: np.ndarray, T_camera_base: np.ndarray):
     """``q (B, n)``, ``T_camera_base (B, 4, 4)`` -> ``(vertices_cam (B, V, 3), faces (F, 3))``: one batched FK."""
     from unidex_core.kinematics.meshes import posed_vertices
     from unidex_core.kinematics.numpy_fk import link_poses_numpy

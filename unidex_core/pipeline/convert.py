@@ -492,6 +492,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
     if not tasks:
         raise InputError(f"--input {cfg.input}: the {cfg.source} reader found no clips"
                          + (f" ({len(summary.problems)} problem(s): {summary.problems[0]})" if summary.problems else ""))
+    assert plan.fps is not None  # set with the first clip, and there are clips
     source_fps = float(cfg.fps or plan.fps)
     fps = max(1, int(round(source_fps)))
     if abs(fps - source_fps) > 1e-3:

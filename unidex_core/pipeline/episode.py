@@ -300,7 +300,7 @@ def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callab
     for lo in range(0, rc.num_frames, b):
         hi = min(rc.num_frames, lo + b)
         batch = {k: v[lo:hi] for k, v in rc.frames.items()}
-        if with_pc:
+        if with_pc and pointcloud_fn is not None:
             batch["observation.pointcloud"] = _clouds(rc, frames, pointcloud_fn, lo, hi, options.points)
         if frame_fn is not None:
             per = [frame_fn(frames[int(rc.kept[t])], robot) for t, robot in zip(range(lo, hi), rc.robots(lo, hi))]

@@ -51,8 +51,8 @@ def _depth_normals(depth: np.ndarray, K: np.ndarray, edge_m: float) -> np.ndarra
             bwd[1:] = P[1:] - P[:-1]
         for d in (fwd, bwd):
             d[np.abs(d[..., 2]) > edge_m] = np.nan
-        both = np.isfinite(fwd).all(-1) & np.isfinite(bwd).all(-1)
-        g = np.where(np.isfinite(fwd).all(-1)[..., None], fwd, bwd)
+        both = np.all(np.isfinite(fwd), axis=-1) & np.all(np.isfinite(bwd), axis=-1)
+        g = np.where(np.all(np.isfinite(fwd), axis=-1)[..., None], fwd, bwd)
         g = np.where(both[..., None], 0.5 * (fwd + bwd), g)
         return g
 

@@ -54,6 +54,9 @@ class ChunkSpec:
 class TorchNormalizer(torch.nn.Module):
     """:class:`unidex_core.faas.Normalizer` as buffers (so it travels with the weights and the device)."""
 
+    low: torch.Tensor
+    high: torch.Tensor
+
     def __init__(self, norm: faas.Normalizer):
         super().__init__()
         self.register_buffer("low", torch.as_tensor(norm.low, dtype=torch.float32))

@@ -129,6 +129,8 @@ def policy_presets(config_class: type[RecipeConfig], param_counts, descriptions:
     out = []
     for name in config_class.PRESETS:
         cfg = config_class(preset=name)
+        if cfg.recipe is None:
+            raise ValueError(f"{config_class.__name__}: preset '{name}' names no recipe")
         out.append(PolicyPreset(name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
                                 description=descriptions.get(name, "") + note))
     return tuple(out)

@@ -91,7 +91,7 @@ class Runner:
             spec = reg.hands.get(name)
             dec = faas.decode(spec, absolute, sides=[s for s in present if s in spec.sides])
             joints[name] = {s: q for s, (q, _T) in dec.items()}
-        wrists = {s: faas.matrix_from_pose9d(absolute[:, faas.WRIST[s]]) for s in present}
+        wrists: dict[str, np.ndarray] = {s: faas.matrix_from_pose9d(absolute[:, faas.WRIST[s]]) for s in present}
         return Prediction(absolute, rel_raw[0].double().cpu().numpy(), wrists, joints)
 
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import torch
 
 from unidex_core.policy.batch import ChunkSpec, prepare_batch, prepare_observation
+from unidex_core.policy.config import RecipeConfig
 from unidex_core.policy.chunks import absolute_chunk
 from unidex_core.policy.schedule import lr_multiplier, resolve_steps
 
@@ -34,7 +35,8 @@ except ImportError as err:  # pragma: no cover
     raise ImportError("the LeRobot policy types of UniDex need lerobot >= 0.5 (Python >= 3.12)") from err
 
 
-if "unidex_recipe" not in LRSchedulerConfig.get_known_choices():
+# registered once: a re-imported module takes the registered class (mypy checks the definition)
+if TYPE_CHECKING or "unidex_recipe" not in LRSchedulerConfig.get_known_choices():
 
     @LRSchedulerConfig.register_subclass("unidex_recipe")
     @dataclass
@@ -87,6 +89,7 @@ class UniDexLeRobotMixin:
 
     inner: Any
     chunk: ChunkSpec
+    config: Any  # the LeRobot config (PreTrainedPolicy's)
 
     def init_unidex(self, config, family, dataset_meta=None) -> None:
         """Build the UniDex policy of a LeRobot config (call after ``PreTrainedPolicy.__init__``).
@@ -151,7 +154,7 @@ class UniDexLeRobotConfigMixin:
     one per name in the config's ``cameras`` when it has that field), and its own ``n_action_steps``.
     """
 
-    unidex_config_class: ClassVar[type]
+    unidex_config_class: ClassVar[type[RecipeConfig]]
     requires_points: ClassVar[bool] = True
     requires_images: ClassVar[bool] = False
 
@@ -164,7 +167,7 @@ class UniDexLeRobotConfigMixin:
 
     def __post_init__(self) -> None:
         PreTrainedConfig.__post_init__(self)
-        self.unidex_config_class.__post_init__(self)
+        self.unidex_config_class.__post_init__(cast(RecipeConfig, self))  # the concrete class is one
 
     @property
     def observation_delta_indices(self) -> None:

@@ -23,6 +23,7 @@ The layout and :func:`hand_from_metadata` are numpy-only; the torch parts exist 
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,16 +86,27 @@ def native_layout(spec, sides, normalizer: faas.Normalizer) -> NativeLayout:
     span, mid = high - low, (high + low) / 2
     ok = span > normalizer.eps
     hs = np.where(ok, span / 2, 1.0)
-    names, src, ea, eb = [], [], [], []
-    dst, dsrc, dc, dd = [], [], [], []
+    names: list[str] = []
+    src: list[int] = []
+    ea: list[float] = []
+    eb: list[float] = []
+    dst: list[int] = []
+    dsrc: list[int] = []
+    dc: list[float] = []
+    dd: list[float] = []
     for side in sides:
         if side not in spec.sides:
             raise ValueError(f"{spec.name} has no {side} side (sides: {', '.join(spec.sides)})")
         base = len(src)
         for k, i in enumerate(range(faas.WRIST[side].start, faas.WRIST[side].stop)):
             names.append(f"{side}.wrist[{k}]")
-            src.append(i), ea.append(1.0), eb.append(0.0)
-            dst.append(i), dsrc.append(base + k), dc.append(1.0), dd.append(0.0)
+            src.append(i)
+            ea.append(1.0)
+            eb.append(0.0)
+            dst.append(i)
+            dsrc.append(base + k)
+            dc.append(1.0)
+            dd.append(0.0)
         fm = faas.faas_map(spec, side)
         limits = spec.urdf_info(side).limits()
         mimic = {j: (m, mult, off) for j, m, mult, off in fm.mimic}
@@ -113,19 +125,22 @@ def native_layout(spec, sides, normalizer: faas.Normalizer) -> NativeLayout:
                 ea.append(hs[s] / (fm.scale[j] * qhs))
                 eb.append(((mid[s] - fm.offset[j]) / fm.scale[j] - qmid) / qhs)
             else:
-                ea.append(0.0), eb.append(0.0)
+                ea.append(0.0)
+                eb.append(0.0)
         for j in range(len(fm.joint_names)):
             r, a, b = _root(j, mimic)
             lo, hi = limits[fm.joint_names[r]]
             qmid, qhs = (lo + hi) / 2, (hi - lo) / 2
             s = j0 + int(fm.slots[j])
             # q_r = q_n qhs + qmid ; q_j = a q_r + b ; x = scale q_j + offset ; faas_n = (x - mid_s) / hs_s
-            dst.append(s), dsrc.append(col[r])
+            dst.append(s)
+            dsrc.append(col[r])
             if ok[s]:
                 dc.append(fm.scale[j] * a * qhs / hs[s])
                 dd.append((fm.scale[j] * (a * qmid + b) + fm.offset[j] - mid[s]) / hs[s])
             else:
-                dc.append(0.0), dd.append(0.0)
+                dc.append(0.0)
+                dd.append(0.0)
     arr = lambda x, t=float: np.asarray(x, dtype=t)  # noqa: E731
     return NativeLayout(spec.name, sides, tuple(names), arr(src, np.int64), arr(ea), arr(eb), arr(dst, np.int64),
                         arr(dsrc, np.int64), arr(dc), arr(dd))
@@ -165,16 +180,20 @@ def lerobot_dataset_unidex_meta(dataset_meta) -> dict:
     return json.loads(path.read_text()) if path is not None and path.is_file() else {}
 
 
-try:
+# the layout itself is numpy; its torch modules exist where torch is installed
+if importlib.util.find_spec("torch") is not None:
     import torch
-except ImportError:  # pragma: no cover - the layout itself is numpy
-    torch = None
-
-
-if torch is not None:
 
     class NativeActions(torch.nn.Module):
         """:class:`NativeLayout` in torch (non-persistent buffers: derived from the config and the hand)."""
+
+        src: torch.Tensor
+        dst: torch.Tensor
+        dec_src: torch.Tensor
+        enc_a: torch.Tensor
+        enc_b: torch.Tensor
+        dec_c: torch.Tensor
+        dec_d: torch.Tensor
 
         def __init__(self, layout: NativeLayout):
             super().__init__()
@@ -262,5 +281,3 @@ if torch is not None:
         if native is None:
             return x
         return native.to_faas(x, hold_chunk(batch, normalizer, x.shape[1]))
-else:  # pragma: no cover
-    NativeActions = build_native = model_state = model_targets = hold_chunk = model_chunk_to_faas = None

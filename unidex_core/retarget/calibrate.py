@@ -47,7 +47,7 @@ AXES = ("x", "y", "z", "roll", "pitch", "yaw")
 def prior_vector(prior_sigma) -> np.ndarray:
     """``(6,)`` prior 1-sigma per tangent axis from ``(sigma_xyz, sigma_rot)`` or six values (``x y z`` m,
     ``roll pitch yaw`` rad); a tiny sigma holds that axis at the prior's centre, ``inf`` leaves it free."""
-    v = np.asarray(prior_sigma, dtype=float).ravel()
+    v: np.ndarray = np.asarray(prior_sigma, dtype=float).ravel()
     if v.shape == (2,):
         v = np.repeat(v, 3)
     if v.shape != (6,) or not (v > 0).all():
@@ -77,6 +77,8 @@ class CalibrationResult:
     @property
     def uncertainty(self) -> np.ndarray:
         """1-sigma per tangent axis ``x y z`` (m) and ``roll pitch yaw`` (rad, about the offset's own axes)."""
+        if self.covariance is None:
+            raise ValueError("this calibration result holds no covariance")
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     @property
@@ -88,6 +90,8 @@ class CalibrationResult:
     def moved(self) -> tuple[float, float]:
         """How far the fit moved from the start: (mm, degrees)."""
         T0 = self.initial.matrix()
+        if self.T is None:
+            raise ValueError("this calibration result holds no fitted transform")
         return (float(np.linalg.norm(self.T[:3, 3] - T0[:3, 3]) * 1000),
                 float(np.rad2deg(rotation_angle(self.T[:3, :3], T0[:3, :3]))))
 

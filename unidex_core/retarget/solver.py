@@ -140,9 +140,9 @@ class Retargeter:
         torch = self._torch
         y_np = np.asarray(targets_base, dtype=np.float64)
         B = y_np.shape[0]
-        valid = np.isfinite(y_np).all(axis=(1, 2))
+        valid = np.all(np.isfinite(y_np), axis=(1, 2))  # (B,)
         if q_init is not None:
-            valid &= np.isfinite(np.asarray(q_init)).all(axis=1)
+            valid &= np.all(np.isfinite(np.asarray(q_init)), axis=1)
         cfg = self.config
         td = dict(dtype=self.dtype, device=self.device)
         S = 1 if q_init is not None else max(1, int(n_starts or cfg.n_starts))
@@ -156,7 +156,7 @@ class Retargeter:
             z = torch.minimum(torch.maximum(z, self._lo), self._hi)
         if q_prev is not None:
             qp = np.asarray(q_prev, dtype=np.float64)
-            has_prev = np.isfinite(qp).all(axis=1)
+            has_prev = np.all(np.isfinite(qp), axis=1)
             z_prev = torch.as_tensor(self.model.mimic.reduce(np.where(has_prev[:, None], qp, 0.0)), **td).repeat(S, 1)
             w_prev = torch.as_tensor(np.where(has_prev, cfg.w_prev, 0.0), **td)[:, None].repeat(S, 1)
         else:

@@ -254,7 +254,7 @@ class JointColumns:
         v = np.asarray(values, dtype=np.float64)
         q = np.zeros(v.shape[:-1] + (len(self.joint_names),))
         have = [i for i, c in enumerate(self.columns) if c is not None]
-        q[..., have] = v[..., [self.columns[i] for i in have]]
+        q[..., have] = v[..., [c for c in self.columns if c is not None]]
         derived = faas.faas_map(spec, side).mimic_map.enforce(q)  # the one owner of the mimic relations
         q[..., [i for i, c in enumerate(self.columns) if c is None]] = \
             derived[..., [i for i, c in enumerate(self.columns) if c is None]]
@@ -399,7 +399,7 @@ def write_robot_dataset(rec: RobotRecording, spec, side: str, output: str | Path
         notes.append("no --extrinsics: wrists and clouds are stored in the robot base frame (frames.state = 'base'); "
                      "unidex train will not mix this dataset with human data (camera frame). Give --extrinsics "
                      "FILE (T_base_camera) to store them in the robot camera's frame")
-    info = {
+    info: dict[str, Any] = {
         "unidex_version": __version__,
         "source": f"robot:{rec.format}",
         "data": "robot",

@@ -135,5 +135,5 @@ def export_keypoints(reader: SourceReader, root: str | Path, out: str | Path) ->
         arrays[f"{seq.id}/T_world_camera"] = np.stack([f.T_world_camera for f in frames])
         written[seq.id] = len(frames)
     out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out, **arrays)
+    np.savez_compressed(out, allow_pickle=True, **arrays)  # allow_pickle: numpy's default, named for mypy
     return written

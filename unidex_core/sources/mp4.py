@@ -110,7 +110,7 @@ def mp4_info(path: str | Path) -> VideoInfo:
     for t in tracks:
         if t.get("handler") == b"vide" and t.get("ticks") and t.get("timescale"):
             fps = t["samples"] * t["timescale"] / t["ticks"]
-            return VideoInfo(int(t["samples"]), float(fps), tuple(t.get("size", (0, 0))))  # type: ignore[arg-type]
+            return VideoInfo(int(t["samples"]), float(fps), tuple(t.get("size", (0, 0))))
     raise InputError(f"{p}: no video track with timing in the MP4 headers")
 
 

@@ -6,6 +6,7 @@ Each ``check_*`` raises ``AssertionError`` with every problem listed, or returns
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -375,7 +376,7 @@ def _policy_batch(hand: str, batch_size: int, horizon: int, points: int) -> dict
 
     ep = episode_arrays(get_hand(hand), batch_size + horizon, seed=0, points=points)
     idx = np.arange(batch_size)
-    raw = {k: torch.as_tensor(ep[k][idx]) for k in
+    raw: dict[str, Any] = {k: torch.as_tensor(ep[k][idx]) for k in
            ("observation.state", "observation.faas_mask", "observation.T_world_camera", "observation.pointcloud")}
     raw["action"] = torch.as_tensor(np.stack([ep["action"][i:i + horizon] for i in idx]))
     raw["action_is_pad"] = torch.zeros(batch_size, horizon, dtype=torch.bool)

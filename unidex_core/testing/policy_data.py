@@ -120,7 +120,8 @@ def write_policy_dataset(root: Path, spec, lengths=(40, 35), points: int = 64, f
         with w.begin_episode(f"clip{e}/{spec.name}") as rec:
             arrays = episode_arrays(spec, n, seed + e, points, moving_camera)
             if image_size is not None:
-                arrays["observation.images.ego"] = state_image(arrays["observation.state"], tuple(image_size))
+                arrays["observation.images.ego"] = state_image(arrays["observation.state"],
+                                                                        (int(image_size[0]), int(image_size[1])))
             rec.add_frames(arrays)
             rec.commit(task)
     w.finalize()

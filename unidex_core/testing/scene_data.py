@@ -89,7 +89,7 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
                      box0[2] + BOX_SIZE[2] / 2 + gap - rel[:, 2].min()])
     start = goal + np.array([-0.12, -0.08, 0.10])
     approach = max(2, int(round(0.6 * frames)))
-    arrays = {k: [] for k in ("pc", "mask_obj", "img")}
+    arrays: dict[str, list[np.ndarray]] = {k: [] for k in ("pc", "mask_obj", "img")}
     T_ww, box_c, T_wcs = [], [], []
     for t in range(frames):
         lift = 0.006 * max(0, t - approach + 1)

@@ -20,6 +20,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from unidex_core import faas
 from unidex_core._optional import require
 from unidex_core.viewer.frames import DatasetFrames, ViewFrame
 from unidex_core.viewer.pose import PosedSide, pose_frame, residual_table, slot_table
+
+if TYPE_CHECKING:
+    from viser import GuiImageHandle, LabelHandle, MeshHandle, PointCloudHandle
 
 __all__ = ["DatasetViewer", "ViewState", "MAX_DROPDOWN", "RED_MM", "ROBOT_RGB"]
 
@@ -103,9 +107,9 @@ class DatasetViewer:
         self._lock = threading.RLock()
         self._playing = False
         self._switching = False
-        self._links: dict[tuple[str, str, str], object] = {}  # (hand, side, link) -> mesh handle
-        self._tips: dict[str, object] = {}
-        self._labels: dict[tuple[str, str], object] = {}
+        self._links: dict[tuple[str, str, str], MeshHandle] = {}  # (hand, side, link) -> mesh handle
+        self._tips: dict[str, PointCloudHandle] = {}
+        self._labels: dict[tuple[str, str], LabelHandle] = {}
         self._fov, self._aspect = self._camera_model()
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         gui = self.server.gui
@@ -114,7 +118,7 @@ class DatasetViewer:
                          f"at {fr.ds.fps} fps" + ("" if fr.has_cloud else "; no point clouds")
                          + ("" if fr.ds.complete else "; **incomplete** (conversion not finished)"))
         if n <= MAX_DROPDOWN:
-            self._labels_ep = [self._episode_label(e) for e in range(n)]
+            self._labels_ep: list[str] | None = [self._episode_label(e) for e in range(n)]
             self.picker = gui.add_dropdown("episode", self._labels_ep, initial_value=self._labels_ep[first])
         else:
             self._labels_ep = None
@@ -123,7 +127,7 @@ class DatasetViewer:
         self.scrubber = gui.add_slider("frame", 0, max(1, fr.length(first) - 1), 1, 0)
         self.play = gui.add_checkbox("play", False)
         self.status = gui.add_markdown("")
-        self.images = {}
+        self.images: dict[str, GuiImageHandle] = {}
         for key in fr.video_keys:
             h, w = fr.ds.video_features[key].shape[:2]
             self.images[key] = gui.add_image(np.zeros((h, w, 3), np.uint8),
@@ -154,6 +158,8 @@ class DatasetViewer:
         """Vertical fov (rad) and aspect of the frustum: the images' ``K`` in meta/unidex.json, else 60 deg, 4:3."""
         info = (self.frames.ds.unidex or {}).get("images") or {}
         K, size = info.get("K"), info.get("size")
+        if K is None or size is None:
+            return math.radians(60), 4 / 3
         try:
             K = np.asarray(K, float)
             side = float(size[0] if isinstance(size, (list, tuple)) else size)
@@ -161,7 +167,7 @@ class DatasetViewer:
         except (TypeError, ValueError, IndexError):
             return math.radians(60), 4 / 3
 
-    def _hand_meshes(self, hand: str, side: str) -> dict[str, object]:
+    def _hand_meshes(self, hand: str, side: str) -> dict[str, MeshHandle]:
         """The link meshes of ``hand``'s ``side`` (created on first use, hidden until posed)."""
         from unidex_core.kinematics.meshes import hand_geometry
 
@@ -211,6 +217,7 @@ class DatasetViewer:
                     if tips is not None and tips.visible:
                         tips.visible = False
                     continue
+                assert hand is not None and spec is not None  # a side is posed only with its hand installed
                 for link, mh in self._hand_meshes(hand, side).items():
                     T = p.T_world_link[link]
                     mh.wxyz = self._tf.SO3.from_matrix(T[:3, :3]).wxyz
@@ -238,9 +245,9 @@ class DatasetViewer:
                     lab.visible = False
             self.state = ViewState(episode, frame, hand, data, posed, sent)
             self._panel(data, spec, posed, res)
-            for key, handle in self.images.items():
-                if key in data.images:
-                    handle.image = data.images[key]
+            for name, handle in self.images.items():
+                if name in data.images:
+                    handle.image = data.images[name]
             return self.state
 
     def _panel(self, data: ViewFrame, spec, posed, res) -> None:
@@ -278,6 +285,8 @@ class DatasetViewer:
     def _initial_view(self) -> None:
         """Look from above and behind the first frame's camera at its hands (else its cloud; the camera's -y is up)."""
         d = self.state.data
+        if d is None:  # no frame shown yet
+            return
         T = d.T_world_camera
         up = -T[:3, 1]
         if self.state.posed:

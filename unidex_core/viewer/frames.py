@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from unidex_core.exchange.features import CAMERA_POSE as CAMERA
 from unidex_core.exchange.features import CONVERGED, RESIDUAL, STATE
 from unidex_core.exchange.features import FAAS_MASK as MASK
 from unidex_core.exchange.features import POINTCLOUD as POINTS
+
+if TYPE_CHECKING:
+    from unidex_core.exchange.video import VideoFrameReader
 
 __all__ = ["DatasetFrames", "ViewFrame"]
 
@@ -93,7 +97,7 @@ class DatasetFrames:
         self._where: tuple[int, Path, np.ndarray, np.ndarray] | None = None  # episode, file, rows, rg starts
         self._rg: tuple | None = None  # the one cached table: (path, row group, first row, table, stream, next row)
         self._pf: tuple[Path, object] | None = None
-        self._videos: dict[str, tuple[Path, object]] = {}
+        self._videos: dict[str, tuple[Path, VideoFrameReader]] = {}
 
     # -- episodes --------------------------------------------------------------------------------
     @property

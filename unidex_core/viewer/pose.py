@@ -51,7 +51,7 @@ def pose_frame(spec: HandSpec, state: np.ndarray, mask: np.ndarray, T_world_came
     for side in sides:
         q, T_camera_base = base_from_state(spec, np.asarray(state, np.float64)[None], side)
         q = q[0]
-        info = spec.urdf_info(side)  # type: ignore[arg-type]
+        info = spec.urdf_info(side)
         names = tuple(info.actuated_joints)
         T_world_base = np.asarray(T_world_camera, np.float64) @ T_camera_base[0]
         poses = link_poses_numpy(info, {n: q[k:k + 1] for k, n in enumerate(names)}, 1)

@@ -96,7 +96,7 @@ def _densify(d: dict, field: str, path: Path) -> np.ndarray:
     shape = d.get("_shape", d.get("shape"))
     fmt = d.get("format") or ("coo" if "row" in d else None)
     try:
-        rows, cols = (int(s) for s in shape)
+        rows, cols = (int(s) for s in shape or ())  # no shape: a ValueError, reported below
         out = np.zeros((rows, cols), dtype=np.float64)
         data = np.asarray(d["data"], dtype=np.float64)
         if "row" in d and "col" in d:  # coo
