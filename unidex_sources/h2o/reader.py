@@ -27,6 +27,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -150,7 +151,7 @@ class H2OReader(BaseSourceReader):
             if not self._is_cam4(d / CAMERA):
                 continue
             sid = self.relative_id(root, d)
-            meta = {"camera": CAMERA}
+            meta: dict[str, Any] = {"camera": CAMERA}
             m = _SEQ_RE.match(sid)
             if m:
                 meta.update(subject=m.group(1), environment=m.group(2), take=int(m.group(3)))
@@ -311,7 +312,7 @@ class H2OReader(BaseSourceReader):
     def _spans(labels: np.ndarray | None, n: int) -> list[tuple[str | None, int, int]]:
         if labels is None:
             return [(None, 0, n)]
-        spans = []
+        spans: list[tuple[str | None, int, int]] = []
         start = 0
         for i in range(1, n + 1):
             if i == n or labels[i] != labels[start]:

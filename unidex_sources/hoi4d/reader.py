@@ -133,7 +133,7 @@ class _Layout:
 
 def _walk_keys(tree: Path) -> list[tuple[str, ...]]:
     keys: list[tuple[str, ...]] = []
-    level = [(tree, ())]
+    level: list[tuple[Path, tuple[str, ...]]] = [(tree, ())]
     for pat in _LEVELS:
         level = [(d, key + (d.name,)) for p, key in level for d in _subdirs(p, pat)]
     keys.extend(k for _, k in level)
@@ -198,6 +198,7 @@ class Hoi4dReader(BaseSourceReader):
             files = self._locate(layout, key, folders)
             main = next((f for f in folders if (f / "align_rgb").is_dir() or (f / "align_depth").is_dir()),
                         folders[0] if folders else files.hands.get("right") or files.hands.get("left"))
+            assert main is not None  # a key comes from a data folder or a hand-pose file
             try:
                 sid = self.relative_id(root, main)
             except ValueError:  # a hand-pose-only sequence next to the input folder

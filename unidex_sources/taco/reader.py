@@ -29,7 +29,7 @@ import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -158,9 +158,9 @@ class TacoReader(BaseSourceReader):
     def find_sequences(self, root: Path) -> list[Sequence]:
         keys: dict[tuple[str, str], dict[str, Path]] = {}
         for tree, folder in TREES.items():
-            for trip in _subdirs(root / folder):
-                for seq in _subdirs(trip):
-                    keys.setdefault((trip.name, seq.name), {})[tree] = seq
+            for trip_dir in _subdirs(root / folder):
+                for seq_dir in _subdirs(trip_dir):
+                    keys.setdefault((trip_dir.name, seq_dir.name), {})[tree] = seq_dir
         out = []
         for (trip, name), dirs in keys.items():
             files = self._list_files(trip, name, dirs)
@@ -268,6 +268,10 @@ class TacoReader(BaseSourceReader):
         files.cache["ext"] = E
         return E
 
+    @overload
+    def _num_frames(self, files: _SeqFiles, quiet: Literal[False] = False) -> int: ...
+    @overload
+    def _num_frames(self, files: _SeqFiles, quiet: Literal[True]) -> int | None: ...
     def _num_frames(self, files: _SeqFiles, quiet: bool = False) -> int | None:
         try:
             return len(self._extrinsics(files))
@@ -320,6 +324,7 @@ class TacoReader(BaseSourceReader):
             return files.cache[key]
         params: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n
         problems: list[tuple[str, str]] = []
+        result: tuple[tuple[list[tuple[np.ndarray, np.ndarray] | None], np.ndarray | None], list[tuple[str, str]]]
         result = ((params, None), problems)
         pose_file = files.file("hands", f"{side}_hand.pkl")
         shape_file = files.file("hands", f"{side}_hand_shape.pkl")

@@ -10,11 +10,15 @@ from the current value.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import transform_from_xyz_rpy, transform_points, xyz_rpy_from_transform
+
+if TYPE_CHECKING:
+    from unidex_sources.unidex_cap.fit import FitResult
 
 __all__ = ["RigCalibrationSession", "open_session"]
 
@@ -69,8 +73,8 @@ class RigCalibrationSession:
         self.T_default = np.asarray(s.calibration.matrix() if T_init is None else T_init, dtype=np.float64)
         self.T = self.T_default.copy()
         self.method = "manual"
-        self.last_fit = None
-        self._sample = None
+        self.last_fit: FitResult | None = None
+        self._sample: list[np.ndarray] | None = None
         self.residual_initial_mm = self.residual()[0]
 
     # -- the six numbers ---------------------------------------------------------------------------

@@ -73,11 +73,11 @@ class CapCalibration(BaseModel):
         U, _, Vt = np.linalg.svd(T[:3, :3])  # re-orthonormalise float noise
         T[:3, :3] = U @ Vt
         T[3] = (0, 0, 0, 1)
-        return cls(T_RS_VP=tuple(tuple(float(x) for x in row) for row in T), **fields)
+        return cls(T_RS_VP=tuple((float(r[0]), float(r[1]), float(r[2]), float(r[3])) for r in T), **fields)
 
 
 def identity_calibration(mount: str = "head") -> CapCalibration:
-    return CapCalibration(mount=mount, method="identity")
+    return CapCalibration.model_validate({"mount": mount, "method": "identity"})  # validates mount
 
 
 def default_cap_calibration_path() -> Path:

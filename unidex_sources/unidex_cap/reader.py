@@ -37,7 +37,7 @@ Every choice and figure (calibration, mount, robot camera, speed, fps, skew, dro
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -360,8 +360,8 @@ class UnidexCapReader(BaseSourceReader):
             T_wh = wrist_frame_from_keypoints(kp, side) if self.wrist_frame == "keypoints" else s.vp.wrist[side][j]
             hands[side] = HandObs(kp, T_wh, True)
         cpath, dpath = s.rs.color.get(stem), s.rs.depth.get(stem)
-        rgb = partial(_read_rgb, cpath) if cpath is not None else None
-        depth = partial(_read_depth, dpath, s.rs.depth_scale, s.rs.image_size) if dpath is not None else None
+        rgb: Callable[[], np.ndarray] | None = partial(_read_rgb, cpath) if cpath is not None else None
+        depth: Callable[[], np.ndarray] | None = partial(_read_depth, dpath, s.rs.depth_scale, s.rs.image_size) if dpath is not None else None
         if self.robot_camera is not None and depth is not None:
             warp = _Warp(rgb, depth, s.rs.K, invert_transform(self.robot_camera.T_RS_camera), K, size)
             rgb, depth = (warp.rgb if rgb is not None else None), warp.depth

@@ -35,8 +35,8 @@ def _import(name: str, purpose: str, install: str):
 
 
 def _copy_sample(sample: dict, t: float) -> dict:
-    out = {k: (np.array(v, dtype=np.float64) if not np.isscalar(v) else float(v)) for k, v in sample.items()
-           if not isinstance(v, (str, bytes))}
+    out = {k: (float(v) if isinstance(v, (int, float, np.number, np.bool_)) else np.array(v, dtype=np.float64))
+           for k, v in sample.items() if not isinstance(v, (str, bytes))}
     out["timestamp"] = float(t)
     return out
 

@@ -54,7 +54,7 @@ def vp_joints_from_keypoints(kp21, T_world_hand) -> np.ndarray:
         pos[base] = pos[0] + METACARPAL_FRACTION * (pos[knuckle] - pos[0])
     pos[25] = pos[0]
     pos[26] = pos[0] - 0.25 * W[:3, 0]
-    child = {0: None, 25: None, 26: None}
+    child: dict[int, int | None] = {0: None, 25: None, 26: None}
     for j in range(1, 25):
         child[j] = j + 1 if j not in (4, 9, 14, 19, 24) else None
     out = np.repeat(W[None], 27, axis=0)
@@ -88,7 +88,7 @@ def _ray_capsules(dirs, A, B, r) -> np.ndarray:
         qb = baba * rdoa - baoa * bard
         qc = baba * oaoa - baoa ** 2 - rad ** 2 * baba
         h = qb ** 2 - qa * qc
-        t = np.full(len(dirs), np.inf)
+        t: np.ndarray = np.full(len(dirs), np.inf)
         with np.errstate(invalid="ignore", divide="ignore"):
             tc = (-qb - np.sqrt(h)) / qa
             y = baoa + tc * bard

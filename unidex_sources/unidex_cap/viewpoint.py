@@ -122,9 +122,9 @@ def reproject_rgbd(depth, rgb, K_src, T_dst_src, K_dst, size_dst: tuple[int, int
     out_d[pix] = z[idx]
     out_c = np.zeros((h * w, 3), np.uint8)
     out_c[pix] = np.round(pts[idx, 3:6] * 255).astype(np.uint8)
-    out_m = None
+    out_m: np.ndarray | None = None
     if mask is not None:
-        out_m = np.zeros(h * w, bool)
-        out_m[pix] = m_src[idx]
-        out_m = out_m.reshape(h, w)
+        flat_m = np.zeros(h * w, bool)
+        flat_m[pix] = m_src[idx]
+        out_m = flat_m.reshape(h, w)
     return out_d.reshape(h, w), out_c.reshape(h, w, 3), out_m

@@ -26,6 +26,7 @@ import json
 import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -239,8 +240,8 @@ def _load_pickle(path: Path) -> VisionProTrack:
     data = read_param_pickle(path, what="Vision Pro (avp_stream) recording")
     if isinstance(data, dict) and "head" in data and np.asarray(data["head"]).ndim >= 3:
         samples = _columns_to_samples(data)
-    elif isinstance(data, dict) and isinstance(data.get("samples", data.get("recording")), list):
-        samples = data.get("samples", data.get("recording"))
+    elif isinstance(data, dict) and isinstance(recorded := data.get("samples", data.get("recording")), list):
+        samples = recorded
     elif isinstance(data, (list, tuple)):
         samples = list(data)
     else:
@@ -296,9 +297,9 @@ def _load_jsonl(path: Path) -> VisionProTrack:
     head = np.full((n, 4, 4), np.nan)
     ts = np.full(n, np.nan)
     st = np.full(n, np.nan)
-    wrist = {s: np.full((n, 4, 4), np.nan) for s in SIDES}
-    joints = {s: np.full((n, NUM_VP_JOINTS, 4, 4), np.nan) for s in SIDES}
-    incomplete = {s: 0 for s in SIDES}
+    wrist: dict[str, np.ndarray] = {s: np.full((n, 4, 4), np.nan) for s in SIDES}
+    joints: dict[str, np.ndarray] = {s: np.full((n, NUM_VP_JOINTS, 4, 4), np.nan) for s in SIDES}
+    incomplete: dict[str, int] = {s: 0 for s in SIDES}
     malformed = 0
     for i, r in enumerate(rows):
         try:
@@ -355,7 +356,7 @@ def load_vision_pro(path: str | Path) -> VisionProTrack:
 # writing (fixtures, cap-record)
 # --------------------------------------------------------------------------------------------
 def _sample_arrays(head, wrist: dict, local: dict, arm: dict | None, t: float | None) -> dict:
-    out = {"head": np.asarray(head, float).reshape(1, 4, 4)}
+    out: dict[str, np.ndarray | float] = {"head": np.asarray(head, float).reshape(1, 4, 4)}
     for side in SIDES:
         if side in wrist:
             out[f"{side}_wrist"] = np.asarray(wrist[side], float).reshape(1, 4, 4)
@@ -379,9 +380,9 @@ def write_streamer_recording(path: str | Path, samples: list[dict], stacked: boo
         keys = list(samples[0].keys())
         cols = {k: np.stack([np.asarray(s[k], dtype=np.float64) for s in samples]) for k in keys}
         if p.suffix.lower() == ".npz":
-            np.savez(p, **cols)
+            np.savez(p, allow_pickle=True, **cols)  # allow_pickle: numpy's default, named for mypy
             return p
-        data = cols
+        data: dict[str, np.ndarray] | list[dict[str, Any]] = cols
     else:
         data = [{k: (np.asarray(v) if not isinstance(v, float) else v) for k, v in s.items()} for s in samples]
     with open(p, "wb") as fh:
