@@ -123,15 +123,16 @@ def check_episodes(out: Path, reader, root, hands, points: int | None, reg) -> d
             # action = the next frame's state where the side is present there, its wrist in the world frame
             # (the camera pose from the reader, not from the dataset)
             st, act = ep["observation.state"], ep["action"]
-            T_wc = np.stack([f.T_world_camera for f in frames])[kept]
-            np.testing.assert_allclose(ep["observation.T_world_camera"], faas.pose9d_from_matrix(T_wc), atol=1e-6)
+            T_world_camera = np.stack([f.T_world_camera for f in frames])[kept]
+            np.testing.assert_allclose(ep["observation.T_world_camera"], faas.pose9d_from_matrix(T_world_camera),
+                                       atol=1e-6)
             for side in faas.SIDE_ORDER:
                 v = valid[side][kept]
                 for t in range(n):
                     nxt = min(t + 1, n - 1)
                     if v[nxt]:
                         np.testing.assert_array_equal(act[t, faas.JOINTS[side]], st[nxt, faas.JOINTS[side]])
-                        world = T_wc[nxt] @ faas.matrix_from_pose9d(st[nxt, faas.WRIST[side]])
+                        world = T_world_camera[nxt] @ faas.matrix_from_pose9d(st[nxt, faas.WRIST[side]])
                         np.testing.assert_allclose(act[t, faas.WRIST[side]], faas.pose9d_from_matrix(world),
                                                    atol=1e-5, err_msg=key)
             got[key] = (clip, ep)

@@ -47,8 +47,8 @@ def pose9(p):
     return T
 
 
-def world_points(cloud, T_wc):
-    return cloud[:, :3].astype(float) @ T_wc[:3, :3].T + T_wc[:3, 3]
+def world_points(cloud, T_world_camera):
+    return cloud[:, :3].astype(float) @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def _box_points(cloud_world, truth, t, min_height=1.5e-3):
     return inside & (cloud_world[:, 2] > min_height), inside
 
 
-def _moved_hand_mesh(spec, truth, t, d_world, s_t, T_wc):
+def _moved_hand_mesh(spec, truth, t, d_world, s_t, T_world_camera):
     import trimesh
 
     from unidex_core.kinematics.meshes import posed_vertices
@@ -107,10 +107,10 @@ def _moved_hand_mesh(spec, truth, t, d_world, s_t, T_wc):
 
     info = spec.urdf_info("right")
     poses = link_poses_numpy(info, {n: truth.q[k:k + 1] for k, n in enumerate(info.actuated_joints)}, 1)
-    T_ww = truth.T_world_wrist[t].copy()
-    T_ww[:3, 3] += s_t * d_world
-    T_cb = np.linalg.inv(T_wc) @ T_ww @ np.linalg.inv(wrist_link_in_base(spec, "right"))
-    verts, faces = posed_vertices(spec, "right", {k: T_cb @ v[0] for k, v in poses.items()})
+    T_world_wrist = truth.T_world_wrist[t].copy()
+    T_world_wrist[:3, 3] += s_t * d_world
+    T_camera_base = np.linalg.inv(T_world_camera) @ T_world_wrist @ np.linalg.inv(wrist_link_in_base(spec, "right"))
+    verts, faces = posed_vertices(spec, "right", {k: T_camera_base @ v[0] for k, v in poses.items()})
     return trimesh.Trimesh(verts, faces, process=False)
 
 
@@ -136,10 +136,10 @@ def test_objects_move_by_exactly_the_offset_and_nothing_else_does(run):
         d = np.asarray(rec["offset_world_m"])
         c = rec["contact_frame"]
         for t in range(FRAMES):
-            T_wc = truth.T_world_camera[t]
+            T_world_camera = truth.T_world_camera[t]
             P, Q = a["observation.pointcloud"][t], b["observation.pointcloud"][t]
             assert Q.shape == (POINTS, 6)
-            box, inside = _box_points(world_points(P, T_wc), truth, t)
+            box, inside = _box_points(world_points(P, T_world_camera), truth, t)
             src_rows = {r.tobytes() for r in P}
             unchanged = np.array([r.tobytes() in src_rows for r in Q])
             out_rows = {r.tobytes() for r in Q}
@@ -149,7 +149,7 @@ def test_objects_move_by_exactly_the_offset_and_nothing_else_does(run):
             box_rows = {r.tobytes() for r in P[box]}
             assert not any(r.tobytes() in box_rows for r in Q[unchanged])
             # moved points: a source box point + the offset in this frame's camera, colour kept
-            d_cam = T_wc[:3, :3].T @ d
+            d_cam = T_world_camera[:3, :3].T @ d
             moved_src = P[inside].astype(float)
             moved_src[:, :3] += d_cam
             dist, j = cKDTree(moved_src[:, :3]).query(Q[:, :3].astype(float))
@@ -160,7 +160,7 @@ def test_objects_move_by_exactly_the_offset_and_nothing_else_does(run):
             if not rest.any() or t % 2:  # the exact mesh distance on every other frame (trimesh is slow)
                 continue
             s_t = float(smooth(t / c))
-            mesh = _moved_hand_mesh(run.spec, truth, t, d, s_t, T_wc)
+            mesh = _moved_hand_mesh(run.spec, truth, t, d, s_t, T_world_camera)
             _, dist_mesh, _ = mesh.nearest.on_surface(Q[rest, :3].astype(float))
             assert dist_mesh.max() < 1e-3, (i, t, dist_mesh.max())
             moved_total += int(moved.sum())
@@ -214,9 +214,9 @@ def test_trajectory_ramps_before_contact_and_moves_rigidly_with_the_object_after
         a, b = run.src.episode(k), run.out.episode(i)
         d = np.asarray(rec["offset_world_m"])
         c = rec["contact_frame"]
-        T_wc = np.stack([pose9(p) for p in b["observation.T_world_camera"]])
+        T_world_camera = np.stack([pose9(p) for p in b["observation.T_world_camera"]])
         assert np.array_equal(a["observation.T_world_camera"], b["observation.T_world_camera"])
-        wrist_new = np.stack([T_wc[t] @ pose9(b["observation.state"][t, W]) for t in range(FRAMES)])
+        wrist_new = np.stack([T_world_camera[t] @ pose9(b["observation.state"][t, W]) for t in range(FRAMES)])
         wrist_old = truth.T_world_wrist
         # starts where the original starts
         assert np.allclose(b["observation.state"][0], a["observation.state"][0], atol=1e-6)

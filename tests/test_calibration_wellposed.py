@@ -78,7 +78,7 @@ def fk_problem(rt, n=60, seed=0, noise=0.002):
     T = np.tile(np.eye(4), (n, 1, 1))
     T[:, :3, :3] = Rotation.random(n, random_state=seed).as_matrix()
     T[:, :3, 3] = rng.normal(0, 0.3, (n, 3))
-    Tb = T @ rt.T_offset
+    Tb = T @ rt.T_hand_base
     x = np.einsum("fij,fnj->fni", Tb[:, :3, :3], p) + Tb[:, None, :3, 3]
     return x + rng.normal(0, noise, x.shape), T
 

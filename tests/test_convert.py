@@ -210,11 +210,11 @@ def test_frames_without_hand_trimmed_at_edges_masked_inside_clip_skipped(tmp_pat
     # the action holds the last present state where the next frame has no hand, and follows it otherwise
     # (joints as stored, wrists in the world frame: T_world_camera @ T_camera_wrist)
     st, act = ep["observation.state"], ep["action"]
-    T_wc = faas.matrix_from_pose9d(ep["observation.T_world_camera"])
+    T_world_camera = faas.matrix_from_pose9d(ep["observation.T_world_camera"])
     W = faas.WRIST["right"]
 
     def world(t):
-        return faas.pose9d_from_matrix(T_wc[t] @ faas.matrix_from_pose9d(st[t, W]))
+        return faas.pose9d_from_matrix(T_world_camera[t] @ faas.matrix_from_pose9d(st[t, W]))
 
     for t, src in ((0, 1), (2, 2), (3, 2), (4, 5), (7, 7)):
         np.testing.assert_array_equal(act[t, faas.JOINTS["right"]], st[src, faas.JOINTS["right"]])

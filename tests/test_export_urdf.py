@@ -77,9 +77,9 @@ def test_source_export_hangs_the_hand_from_the_dummy_base(spec, side, tmp_path):
     assert model.base_link == DUMMY_BASE_LINK
     names = spec.actuated_joints(side)
     model.update_cfg({n: float(v) for n, v in zip(names, q[0]) if n in model.actuated_joint_names})
-    T_off = spec.side(side).offset_for(source).matrix()
+    T_hand_base = spec.side(side).offset_for(source).matrix()
     for k, tip in enumerate(spec.side(side).fingertip_links):
-        np.testing.assert_allclose(model.get_transform(tip, DUMMY_BASE_LINK), T_off @ plain[0, k], atol=1e-9)
+        np.testing.assert_allclose(model.get_transform(tip, DUMMY_BASE_LINK), T_hand_base @ plain[0, k], atol=1e-9)
 
 
 def test_unknown_and_registered_sources(example_spec):

@@ -50,10 +50,10 @@ def random_poses(n, seed=1):
     return transform_from_xyz_rpy(rng.uniform(-0.5, 0.5, (n, 3)), rng.uniform(-np.pi, np.pi, (n, 3)))
 
 
-def world_targets(rt, q, T_world_hand, T_offset=None):
-    """Fingertips of ``q`` ``(N, n)`` in the world: ``T_world_hand @ T_offset @ p_base``."""
+def world_targets(rt, q, T_world_hand, T_hand_base=None):
+    """Fingertips of ``q`` ``(N, n)`` in the world: ``T_world_hand @ T_hand_base @ p_base``."""
     p = rt.model.fingertips(torch.as_tensor(q, dtype=torch.float64)).numpy()
-    T = T_world_hand @ (rt.T_offset if T_offset is None else T_offset)
+    T = T_world_hand @ (rt.T_hand_base if T_hand_base is None else T_hand_base)
     return np.einsum("nij,nkj->nki", T[:, :3, :3], p) + T[:, None, :3, 3]
 
 

@@ -30,7 +30,8 @@ SOURCE = {  # a robot driver's names for the six actuated Inspire joints
     "R_pinky": "pinky_proximal_joint",
 }
 POSE = ["x", "y", "z", "qx", "qy", "qz", "qw"]
-T_BC = np.array([[1.0, 0, 0, 0.05], [0, 0, 1.0, -0.4], [0, -1.0, 0, 0.3], [0, 0, 0, 1]])  # camera looking along -y_base
+# the camera looking along -y_base
+T_BASE_CAMERA = np.array([[1.0, 0, 0, 0.05], [0, 0, 1.0, -0.4], [0, -1.0, 0, 0.3], [0, 0, 0, 1]])
 LENGTHS = (10, 8)
 IMG = 32
 
@@ -101,7 +102,7 @@ def _map(tmp_path, **extra) -> str:
 
 def _extrinsics(tmp_path) -> str:
     p = tmp_path / "T.npy"
-    np.save(p, T_BC)
+    np.save(p, T_BASE_CAMERA)
     return str(p)
 
 
@@ -123,7 +124,7 @@ def test_lerobot_recording_maps_into_faas_and_lerobot_reads_it(installed, refere
     scale = table["retarget_joint_map_scale"]["Inspire"]["right"]
     offset = table["retarget_joint_map_offset"]["Inspire"]["right"]
     mimic = _mimic_from_urdf(installed.hands.get(HAND).urdf_path("right"))
-    T_cb = np.linalg.inv(T_BC)
+    T_camera_base = np.linalg.inv(T_BASE_CAMERA)
     for e, (q, pos, quat, img) in enumerate(truth):
         ep = ds.episode(e)
         st = ep["observation.state"].astype(np.float64)
@@ -133,9 +134,9 @@ def test_lerobot_recording_maps_into_faas_and_lerobot_reads_it(installed, refere
         assert set(vals) == set(jm)
         for j, slot in jm.items():
             np.testing.assert_allclose(st[:, 18 + slot], vals[j] * scale[j] + offset[j], atol=2e-6, err_msg=j)
-        T_bw = np.tile(np.eye(4), (len(pos), 1, 1))
-        T_bw[:, :3, :3], T_bw[:, :3, 3] = Rotation.from_quat(quat).as_matrix(), pos
-        want = T_cb @ T_bw
+        T_base_wrist = np.tile(np.eye(4), (len(pos), 1, 1))
+        T_base_wrist[:, :3, :3], T_base_wrist[:, :3, 3] = Rotation.from_quat(quat).as_matrix(), pos
+        want = T_camera_base @ T_base_wrist
         np.testing.assert_allclose(st[:, 0:3], want[:, :3, 0], atol=2e-6)
         np.testing.assert_allclose(st[:, 3:6], want[:, :3, 1], atol=2e-6)
         np.testing.assert_allclose(st[:, 6:9], want[:, :3, 3], atol=2e-6)
@@ -213,7 +214,7 @@ def pair(tmp_path_factory):
     try:
         spec = reg.hands.get(HAND)
         fx = write_teleop_zarr(tmp / "teleop.zarr", spec, episodes=4, frames=12, points=96)
-        np.save(tmp / "T.npy", T_BC)
+        np.save(tmp / "T.npy", T_BASE_CAMERA)
         robot, base = tmp / "robot", tmp / "robot_base"
         for out, extra in ((robot, ["--extrinsics", str(tmp / "T.npy")]), (base, [])):
             res = _cli("import-robot", "--hand", HAND, "--side", "right", "--input", str(fx.path), "--output",

@@ -21,7 +21,7 @@ Rotation = pytest.importorskip("scipy.spatial.transform").Rotation
 
 
 M = np.diag([1.0, -1.0, -1.0, 1.0])
-T_BC = np.array([[0.0, -1.0, 0.0, 0.1], [-0.6, 0.0, -0.8, 0.5], [0.8, 0.0, -0.6, 0.9], [0, 0, 0, 1.0]])  # rigid
+T_BASE_CAMERA = np.array([[0.0, -1.0, 0.0, 0.1], [-0.6, 0.0, -0.8, 0.5], [0.8, 0.0, -0.6, 0.9], [0, 0, 0, 1.0]])
 
 
 def _pose9_matrix(p9: np.ndarray) -> np.ndarray:
@@ -43,7 +43,7 @@ def _import(tmp_path, hand, side, src, name, *extra):
 
 def _ext(tmp_path):
     p = tmp_path / "T_base_camera.json"
-    p.write_text(json.dumps({"T_base_camera": T_BC.tolist()}))
+    p.write_text(json.dumps({"T_base_camera": T_BASE_CAMERA.tolist()}))
     return p
 
 
@@ -114,8 +114,8 @@ def test_teleop_wrist_convention_hand_computed(installed, tmp_path):
     assert "robot base frame" in res.output  # the user is told
     cam, res = _import(tmp_path, "inspire", "right", fx.path, "cam", "--extrinsics", str(_ext(tmp_path)))
     assert res.exit_code == 0, res.output
-    T_cb = np.linalg.inv(T_BC)
-    for root, T_ref in ((base, np.eye(4)), (cam, T_cb)):
+    T_camera_base = np.linalg.inv(T_BASE_CAMERA)
+    for root, T_ref in ((base, np.eye(4)), (cam, T_camera_base)):
         ds = load_dataset(root)
         ep = [ds.episode(i) for i in range(2)]
         st = np.concatenate([e["observation.state"] for e in ep])
@@ -134,7 +134,7 @@ def test_teleop_wrist_convention_hand_computed(installed, tmp_path):
             np.testing.assert_allclose(e["observation.pointcloud"][..., 3:], raw[..., 3:], atol=1e-6)
         assert ds.unidex["frames"]["state"] == ("base" if root == base else "camera")
     u = load_dataset(cam).unidex
-    np.testing.assert_allclose(u["robot"]["T_base_camera"], T_BC)
+    np.testing.assert_allclose(u["robot"]["T_base_camera"], T_BASE_CAMERA)
     assert u["robot"]["variant"] == "teleop" and u["robot"]["episode_ends"] == [10, 18]
 
 
@@ -171,7 +171,7 @@ def test_retarget_variant_reverses_bgr_and_uses_the_pose(installed, tmp_path):
     cloud = np.concatenate([ds.episode(i)["observation.pointcloud"] for i in range(2)]).astype(np.float64)
     raw = fx.arrays["pointcloud"].astype(np.float64)
     np.testing.assert_allclose(cloud[..., 3:6], raw[..., [5, 4, 3]], atol=1e-6)  # B, G, R -> R, G, B
-    T = np.linalg.inv(T_BC) @ M
+    T = np.linalg.inv(T_BASE_CAMERA) @ M
     np.testing.assert_allclose(cloud[..., :3], raw[..., :3] @ T[:3, :3].T + T[:3, 3], atol=2e-6)
     st = np.concatenate([ds.episode(i)["observation.state"] for i in range(2)]).astype(np.float64)
     np.testing.assert_allclose(_pose9_matrix(st[:, 0:9]), T @ fx.arrays["right_joint_poses"], atol=2e-6)

@@ -147,7 +147,7 @@ def test_frames_carry_calibrated_poses(sessions, fmt):
         np.testing.assert_allclose(f.T_world_camera, fx.T_world_RS[f.key], atol=1e-9)
         np.testing.assert_allclose(f.K, fx.K)
         assert f.image_size == fx.size and f.rgb().shape == (fx.size[1], fx.size[0], 3)
-        T_cw = invert_transform(f.T_world_camera)
+        T_camera_world = invert_transform(f.T_world_camera)
         for side in ("left", "right"):
             h = f.hand(side)
             if np.isnan(fx.joints[side][j]).all():
@@ -157,7 +157,7 @@ def test_frames_carry_calibrated_poses(sessions, fmt):
             np.testing.assert_allclose(h.keypoints, kp, atol=1e-9)
             # P_RS = T_RS_VP @ P_VP, P_VP in the head frame
             p_vp = transform_points(invert_transform(fx.head[j]), kp[None])[0]
-            np.testing.assert_allclose(transform_points(T_cw, h.keypoints[None])[0],
+            np.testing.assert_allclose(transform_points(T_camera_world, h.keypoints[None])[0],
                                        transform_points(fx.T_RS_VP, p_vp[None])[0], atol=1e-9)
             assert np.allclose(h.T_world_hand[:3, 3], kp[0])  # palm frame on the wrist keypoint
     assert not fr[1].hand("left").valid and fr[0].hand("left").valid

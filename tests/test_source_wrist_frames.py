@@ -73,7 +73,7 @@ def test_h2o_reader_wrist_frame_by_hand(tmp_path):
     from unidex_sources.h2o.synthetic import write_h2o
 
     fx = write_h2o(tmp_path / "h2o")
-    T_wc = np.array([[0.0, -1.0, 0.0, 1.0],
+    T_world_camera = np.array([[0.0, -1.0, 0.0, 1.0],
                      [1.0, 0.0, 0.0, 2.0],
                      [0.0, 0.0, 1.0, 3.0],
                      [0.0, 0.0, 0.0, 1.0]])
@@ -81,7 +81,7 @@ def test_h2o_reader_wrist_frame_by_hand(tmp_path):
     left_j0 = (-0.1, 0.05, 0.6)  # same directions, other origin: same rotation (one formula for both sides)
     line = [1.0, *_h2o_keypoints(left_j0).ravel(), 1.0, *_h2o_keypoints(right_j0).ravel()]
     (fx.cam4 / "hand_pose" / "000001.txt").write_text(" ".join(repr(float(v)) for v in line) + "\n")
-    (fx.cam4 / "cam_pose" / "000001.txt").write_text(" ".join(repr(float(v)) for v in T_wc.ravel()) + "\n")
+    (fx.cam4 / "cam_pose" / "000001.txt").write_text(" ".join(repr(float(v)) for v in T_world_camera.ravel()) + "\n")
     reader = H2OReader()
     (seq,) = reader.sequences(fx.root)
     (f,) = [f for f in sequence_frames(reader, seq) if f.index == 1]

@@ -97,8 +97,8 @@ def test_opengl_opencv_camera_conversion():
 
 @pytest.mark.parametrize("side", ["left", "right"])
 def test_wrist_frame_from_keypoints_means_the_same_on_both_sides(side):
-    T_wh = make_transform(rotation_from_rpy([0.4, -0.3, 0.9]), [0.1, 0.2, 0.5])
-    kp = human_hand_keypoints(T_wh, 0.3, side)
+    T_world_hand = make_transform(rotation_from_rpy([0.4, -0.3, 0.9]), [0.1, 0.2, 0.5])
+    kp = human_hand_keypoints(T_world_hand, 0.3, side)
     T = wrist_frame_from_keypoints(kp, side)
     R = T[:3, :3]
     np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)

@@ -97,11 +97,11 @@ def _write(root: Path, spec, episodes, cloud_points: int | None = 300, camera_po
         features.append(video_feature("observation.images.ego", SIZE, SIZE, FPS))
     w = DatasetWriter(root, fps=FPS, features=features, robot_type=HAND,
                       info_extra={"hands": [HAND], "source": "tests", "sides": ["right", "left"]})
-    for e, (truth, T_wc, present) in enumerate(episodes):
-        n = len(T_wc)
+    for e, (truth, T_world_camera, present) in enumerate(episodes):
+        n = len(T_world_camera)
         q = {s: v[0] for s, v in truth.items()}
-        T_cw = {s: invert_transform(T_wc) @ v[1] for s, v in truth.items()}
-        state, mask = faas.encode(spec, q, T_cw)
+        T_camera_world = {s: invert_transform(T_world_camera) @ v[1] for s, v in truth.items()}
+        state, mask = faas.encode(spec, q, T_camera_world)
         state[~present], mask[~present] = faas.encode(spec, {}, {})[0], False
         res = np.full((n, 10), np.nan, np.float32)
         for k, s in enumerate(faas.SIDE_ORDER):
@@ -112,7 +112,7 @@ def _write(root: Path, spec, episodes, cloud_points: int | None = 300, camera_po
                   "retarget.residual_mm": res,
                   "retarget.converged": np.stack([present & ("right" in truth), present & ("left" in truth)], 1)}
         if camera_pose:
-            frames["observation.T_world_camera"] = faas.pose9d_from_matrix(T_wc)
+            frames["observation.T_world_camera"] = faas.pose9d_from_matrix(T_world_camera)
         if cloud_points:
             rng = np.random.default_rng(e)
             pc = rng.random((n, cloud_points, 6)).astype(np.float32)
@@ -218,22 +218,22 @@ def test_pose_frame_links_match_the_reference_fk_at_the_ground_truth(reg, datase
     root, eps = dataset
     spec = reg.hands.get(HAND)
     fr = DatasetFrames(root)
-    for e, (truth, T_wc, present) in enumerate(eps):
-        for t in range(len(T_wc)):
+    for e, (truth, T_world_camera, present) in enumerate(eps):
+        for t in range(len(T_world_camera)):
             f = fr.frame(e, t, images=False)
             posed = pose_frame(spec, f.state, f.mask, f.T_world_camera)
             assert set(posed) == ({s for s in truth} if present[t] else set())
             for side, p in posed.items():
-                q, T_ww = truth[side]
+                q, T_world_wrist = truth[side]
                 np.testing.assert_allclose(p.q, q[t], atol=1e-5)  # stored float32
-                want = _expected_links(spec, side, q[t], T_ww[t])
+                want = _expected_links(spec, side, q[t], T_world_wrist[t])
                 assert set(p.T_world_link) == set(want)
                 for link, T in want.items():
                     np.testing.assert_allclose(p.T_world_link[link], T, atol=2e-5, err_msg=f"{side} {link}")
                 R_c = np.asarray(spec.side(side).R_wrist_canonical, float)
                 W = p.T_world_link[spec.wrist_link]
-                np.testing.assert_allclose(W[:3, :3] @ R_c, T_ww[t][:3, :3], atol=2e-5)  # the stored wrist
-                np.testing.assert_allclose(W[:3, 3], T_ww[t][:3, 3], atol=2e-5)
+                np.testing.assert_allclose(W[:3, :3] @ R_c, T_world_wrist[t][:3, :3], atol=2e-5)  # the stored wrist
+                np.testing.assert_allclose(W[:3, 3], T_world_wrist[t][:3, 3], atol=2e-5)
 
 
 # -- the viser app (no browser) -------------------------------------------------------------------
@@ -293,9 +293,9 @@ def test_dataset_without_clouds_images_or_camera_pose(registry, tmp_path):
         assert s.data.cloud is None and s.data.images == {} and not app.images
         np.testing.assert_array_equal(s.data.T_world_camera, np.eye(4))  # the world is the camera frame
         # without a camera pose the stored wrist is the world wrist up to the stored camera (here the ground truth's)
-        T_cw = np.linalg.inv(ep[1][2]) @ ep[0]["left"][1][2]
+        T_camera_world = np.linalg.inv(ep[1][2]) @ ep[0]["left"][1][2]
         W = s.posed["left"].T_world_link[spec.wrist_link]
-        np.testing.assert_allclose(W[:3, 3], T_cw[:3, 3], atol=2e-5)
+        np.testing.assert_allclose(W[:3, 3], T_camera_world[:3, 3], atol=2e-5)
         assert "no point cloud in this dataset" in app.status.content
     finally:
         app.stop()

@@ -125,7 +125,7 @@ class HandSide(_Frozen):
     R_wrist_canonical: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     """Rotation (rows) of the canonical FAAS wrist frame in the wrist link's frame."""
     retarget: dict[str, Offset]
-    """Dummy-base offset ``T_offset`` per source id (``default`` for any other source)."""
+    """Dummy-base offset ``T_hand_base`` per source id (``default`` for any other source)."""
 
     @field_validator("R_wrist_canonical")
     @classmethod
@@ -263,7 +263,7 @@ class HandSpec(_Frozen):
         return self.sides[side]
 
     def resolve_offset(self, side: str, source: str | None = None, override: Offset | None = None) -> Offset:
-        """The dummy-base offset ``T_offset`` that applies to ``side`` for data from ``source``.
+        """The dummy-base offset ``T_hand_base`` that applies to ``side`` for data from ``source``.
 
         The one rule, in order: ``override`` (the user's ``--offset``, a calibration file, a GUI session)
         when given; else the hand's own ``retarget`` entry for ``source``; else the offset the source

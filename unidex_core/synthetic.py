@@ -88,11 +88,11 @@ def human_hand_keypoints(T_world_hand: np.ndarray, flex: float, side: str = "rig
     return transform_points(T_world_hand, pts[None])[0]
 
 
-def _raycast_scene(K, T_wc, size, box_c, box_s):
+def _raycast_scene(K, T_world_camera, size, box_c, box_s):
     w, h = size
     u, v = np.meshgrid(np.arange(w), np.arange(h))
     rays_c = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1)  # z = 1
-    R, o = T_wc[:3, :3], T_wc[:3, 3]
+    R, o = T_world_camera[:3, :3], T_world_camera[:3, 3]
     d = rays_c @ R.T  # world directions, scaled so camera-z = 1 -> t is the camera depth
     depth = np.full((h, w), np.inf)
     color = np.zeros((h, w, 3))
@@ -160,14 +160,14 @@ def make_recording(frames: int = 30, size: tuple[int, int] = (320, 240), fps: fl
     rgb = np.zeros((frames, h, w, 3), np.uint8)
     depth = np.zeros((frames, h, w), np.float32)
     mask = np.zeros((frames, h, w), bool)
-    T_wc = np.zeros((frames, 4, 4))
+    T_world_camera = np.zeros((frames, 4, 4))
     kps = {s: np.full((frames, 21, 3), np.nan) for s in ("right", "left")}
-    Twh = {s: np.full((frames, 4, 4), np.nan) for s in ("right", "left")}
+    T_world_hand = {s: np.full((frames, 4, 4), np.nan) for s in ("right", "left")}
     for t in range(frames):
         a = t / max(1, frames - 1)
         eye = np.array([0.0, -0.25, 0.50]) + 0.01 * np.array([np.sin(3 * a), 0.0, np.cos(2 * a) - 1])
-        T_wc[t] = look_at(eye, [0.0, 0.25, 0.0])
-        scene_d, scene_c = _raycast_scene(K, T_wc[t], size, box_c, box_s)
+        T_world_camera[t] = look_at(eye, [0.0, 0.25, 0.0])
+        scene_d, scene_c = _raycast_scene(K, T_world_camera[t], size, box_c, box_s)
         hand_d = np.full((h, w), np.inf)
         for side in sides:
             sgn = 1.0 if side == "right" else -1.0
@@ -180,9 +180,9 @@ def make_recording(frames: int = 30, size: tuple[int, int] = (320, 240), fps: fl
             R = rotation_from_rpy([sgn * 1.5, 0.0, np.pi / 2 + sgn * np.pi / 2 * 0.95]) if side == "right" else \
                 rotation_from_rpy([sgn * 1.5, 0.0, np.pi / 2 + sgn * np.pi / 2 * 0.95])
             T = make_transform(R, pos)
-            Twh[side][t] = T
+            T_world_hand[side][t] = T
             kps[side][t] = human_hand_keypoints(T, 0.15 + 0.95 * grasp, side)
-            kp_c = transform_points(np.linalg.inv(T_wc[t]), kps[side][t][None])[0]
+            kp_c = transform_points(np.linalg.inv(T_world_camera[t]), kps[side][t][None])[0]
             hand_d = np.minimum(hand_d, _splat_hand(kp_c, K, size))
         hm = hand_d < scene_d
         d = np.where(hm, hand_d, scene_d)
@@ -191,4 +191,4 @@ def make_recording(frames: int = 30, size: tuple[int, int] = (320, 240), fps: fl
         rgb[t] = np.clip((c + noise) * 255, 0, 255).astype(np.uint8)
         depth[t] = np.where(np.isfinite(d), d, 0.0).astype(np.float32)
         mask[t] = hm
-    return SyntheticRecording(rgb, depth, mask, K, T_wc, kps, Twh, fps, "grab cocoa", box_c, box_s)
+    return SyntheticRecording(rgb, depth, mask, K, T_world_camera, kps, T_world_hand, fps, "grab cocoa", box_c, box_s)

@@ -168,9 +168,9 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
     pc = np.asarray(arrays[POINTCLOUD])
     n = len(state)
     if CAMERA_POSE in arrays:
-        T_wc = faas.matrix_from_pose9d(arrays[CAMERA_POSE])
+        T_world_camera = faas.matrix_from_pose9d(arrays[CAMERA_POSE])
     else:
-        T_wc = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        T_world_camera = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
     xyz = pc[..., :3].astype(np.float64)
     empty = ~np.any(xyz != 0, axis=(1, 2))
     hands = pose_hands(spec, state, mask)
@@ -178,7 +178,7 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
     for t in range(n):
         if not empty[t]:
             hand_pts[t] = hand_point_mask(spec, hands, t, xyz[t], o.hand_tolerance_m)
-    world = np.einsum("tij,tpj->tpi", T_wc[:, :3, :3], xyz) + T_wc[:, None, :3, 3]
+    world = np.einsum("tij,tpj->tpi", T_world_camera[:, :3, :3], xyz) + T_world_camera[:, None, :3, 3]
     full = np.flatnonzero(~empty)
     if not len(full):
         raise InputError(f"{where}: every point cloud is empty (no depth); nothing to augment")
@@ -188,8 +188,8 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
     if len(fit_pts) > 20_000:
         fit_pts = fit_pts[np.sort(rng.choice(len(fit_pts), 20_000, replace=False))]
     t0 = int(full[0])
-    table = table_plane(fit_pts, T_wc[t0][:3, 0], T_wc[t0][:3, 3], tolerance=o.table_tolerance_m, seed=o.seed,
-                        where=where)
+    table = table_plane(fit_pts, T_world_camera[t0][:3, 0], T_world_camera[t0][:3, 3], tolerance=o.table_tolerance_m,
+                        seed=o.seed, where=where)
     objects = np.zeros_like(hand_pts)
     if OBJECT_MASK in arrays:
         objects = np.asarray(arrays[OBJECT_MASK], dtype=bool) & ~hand_pts
@@ -208,10 +208,11 @@ def analyse_episode(spec, arrays: dict[str, np.ndarray], o: AugmentOptions, wher
     tips_cam = {side: h.fingertips_camera(spec) for side, h in hands.items()}  # (T, F, 3) per side
     for t in range(n):
         per = [tips_cam[side][t] for side, h in hands.items() if h.valid[t]]
-        tips.append(np.concatenate(per) @ T_wc[t][:3, :3].T + T_wc[t][:3, 3] if per else np.zeros((0, 3)))
+        tips.append(np.concatenate(per) @ T_world_camera[t][:3, :3].T + T_world_camera[t][:3, 3] if per
+                    else np.zeros((0, 3)))
     contact = contact_frame(tips, [world[t][objects[t]] for t in range(n)], o.contact_threshold_m)
-    rule = "next-frame" if follows_next_frame_rule(state, arrays[ACTION], mask, T_wc) else "shifted"
-    return EpisodeScene(T_wc, hands, hand_pts, objects, empty, table, contact, source, rule)
+    rule = "next-frame" if follows_next_frame_rule(state, arrays[ACTION], mask, T_world_camera) else "shifted"
+    return EpisodeScene(T_world_camera, hands, hand_pts, objects, empty, table, contact, source, rule)
 
 
 def _composite(spec, scene_pts: np.ndarray, robot: dict, n_points: int, o: AugmentOptions,
@@ -255,14 +256,14 @@ def augment_episode(spec, arrays: dict[str, np.ndarray], scene: EpisodeScene, of
 
     state, mask, pc = arrays[STATE], arrays[FAAS_MASK].astype(bool), np.asarray(arrays[POINTCLOUD])
     n, n_points = pc.shape[:2]
-    T_wc = scene.T_world_camera
+    T_world_camera = scene.T_world_camera
     d_world = scene.table.offset_world(float(offset_xy[0]), float(offset_xy[1]))
-    d_cam = np.einsum("tji,j->ti", T_wc[:, :3, :3], d_world)
+    d_cam = np.einsum("tji,j->ti", T_world_camera[:, :3, :3], d_world)
     s = ramp(n, scene.contact)
     out = dict(arrays)
-    out[STATE] = shift_state(state, mask, T_wc, s, d_world).astype(np.float32)
+    out[STATE] = shift_state(state, mask, T_world_camera, s, d_world).astype(np.float32)
     if scene.action_rule == "next-frame":
-        out[ACTION] = next_frame_actions(out[STATE], mask, T_wc).astype(np.float32)
+        out[ACTION] = next_frame_actions(out[STATE], mask, T_world_camera).astype(np.float32)
     else:
         out[ACTION] = shift_action(arrays[ACTION], mask, s, d_world).astype(np.float32)
     bases = {side: h.T_camera_base.copy() for side, h in scene.hands.items()}

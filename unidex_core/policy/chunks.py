@@ -75,11 +75,11 @@ def chunk_in_current_camera(action: torch.Tensor, T_world_camera: torch.Tensor, 
         if chunk_T_world_camera is None:
             raise ValueError("the 'official' chunk frame needs the chunk's camera poses (chunk.T_world_camera); "
                              "train with `unidex train`, which windows them")
-        T_cw = invert(matrix_from_pose9d(chunk_T_world_camera))  # (B, H, 4, 4)
+        T_camera_world = invert(matrix_from_pose9d(chunk_T_world_camera))  # (B, H, 4, 4)
     else:
-        T_cw = invert(matrix_from_pose9d(T_world_camera))[:, None]  # (B, 1, 4, 4)
+        T_camera_world = invert(matrix_from_pose9d(T_world_camera))[:, None]  # (B, 1, 4, 4)
     for sl in _WRISTS:
-        out[..., sl] = pose9d_from_matrix(T_cw @ matrix_from_pose9d(action[..., sl]))
+        out[..., sl] = pose9d_from_matrix(T_camera_world @ matrix_from_pose9d(action[..., sl]))
     return out
 
 

@@ -1,4 +1,4 @@
-"""Automatic calibration of the dummy-base offset ``T_offset`` for a (source, hand) pair.
+"""Automatic calibration of the dummy-base offset ``T_hand_base`` for a (source, hand) pair.
 
 A maximum-a-posteriori fit of the offset and every sample frame's joints, jointly:
 
@@ -148,7 +148,7 @@ def calibrate_offset(
     iters: int = 60,
     max_frames: int = 400,
 ) -> CalibrationResult:
-    """Fit ``T_offset`` over sample frames (a MAP estimate, see the module docstring).
+    """Fit ``T_hand_base`` over sample frames (a MAP estimate, see the module docstring).
 
     Args:
         retargeter: a built retargeter of the (hand, side); its offset is the default start.
@@ -168,8 +168,8 @@ def calibrate_offset(
         iters: outer LM iterations. ``max_frames``: frames sampled (evenly) from valid ones.
     """
     torch = retargeter._torch
-    tips, T_wh = retargeter.check_inputs(tips_world, T_world_hand)
-    ok = np.isfinite(tips).all(axis=(1, 2)) & np.isfinite(T_wh).all(axis=(1, 2))
+    tips, T_world_hand = retargeter.check_inputs(tips_world, T_world_hand)
+    ok = np.isfinite(tips).all(axis=(1, 2)) & np.isfinite(T_world_hand).all(axis=(1, 2))
     palm = None
     if palm_world is not None:
         palm = np.asarray(palm_world, float)
@@ -181,7 +181,7 @@ def calibrate_offset(
         raise InputError("calibration needs at least one frame with finite fingertips and wrist pose")
     if len(idx) > max_frames:
         idx = idx[np.linspace(0, len(idx) - 1, max_frames).round().astype(int)]
-    x, T_wh = tips[idx], T_wh[idx]
+    x, T_world_hand = tips[idx], T_world_hand[idx]
     init = initial if initial is not None else retargeter.config.resolved_offset()
     T0 = init.matrix()
     R0, t0 = T0[:3, :3].copy(), T0[:3, 3].copy()
@@ -192,8 +192,8 @@ def calibrate_offset(
     lo, hi = model.lower_ind, model.upper_ind
     z_rest = retargeter.z_rest
     w_rest = w_joint
-    # targets in the wrist frame: ||T_wh T_off p - x|| = ||T_off p - inv(T_wh) x||
-    y = np.einsum("fji,fnj->fni", T_wh[:, :3, :3], x - T_wh[:, None, :3, 3])
+    # targets in the wrist frame: ||T_world_hand T_hand_base p - x|| = ||T_hand_base p - inv(T_world_hand) x||
+    y = np.einsum("fji,fnj->fni", T_world_hand[:, :3, :3], x - T_world_hand[:, None, :3, 3])
     s_n = 1.0 / noise
     inv_sig = 1.0 / prior_vector(prior_sigma)  # 0 where sigma = inf
     palm_A = palm_B = None
@@ -201,7 +201,7 @@ def calibrate_offset(
         from unidex_core.pipeline.episode import wrist_link_in_base
 
         palm = palm[idx]
-        palm_A = np.einsum("fji,fjk->fik", palm, T_wh[:, :3, :3])  # R_palm^T R_wh, (F, 3, 3)
+        palm_A = np.einsum("fji,fjk->fik", palm, T_world_hand[:, :3, :3])  # R_palm^T R_wh, (F, 3, 3)
         palm_B = wrist_link_in_base(retargeter.config.hand, retargeter.config.side)[:3, :3]
 
     def evaluate(R, t, z):
@@ -241,11 +241,11 @@ def calibrate_offset(
     if ch.decoupled:
         groups = [(i, ch.zidx[i][ch.zvalid[i] > 0]) for i in range(m)]
 
-    def solve_joints(T_off, z_init):
+    def solve_joints(T_hand_base, z_init):
         """Per-frame joints: the solver's multi-start (``n_starts`` seeds, the best per finger; from the rest pose
         alone the IK ends in local minima on far-flexed many-joint fingers, and the offset would then absorb their
         error), and ``z_init`` as one more start when given."""
-        yy = retargeter.targets_in_base(x, T_wh, T_off)
+        yy = retargeter.targets_in_base(x, T_world_hand, T_hand_base)
         res = retargeter.solve_base(yy, n_starts=n_starts)
         best_z, best_r = model.mimic.reduce(res.q), res.residual
         if z_init is not None:

@@ -31,7 +31,7 @@ class RetargetConfig(BaseModel):
     source: str | None = None
     """Source id whose default dummy-base offset is used when ``offset`` is not given."""
     offset: Offset | None = None
-    """Dummy-base offset ``T_offset`` (xyz m, rpy rad); default: the hand's per-source default."""
+    """Dummy-base offset ``T_hand_base`` (xyz m, rpy rad); default: the hand's per-source default."""
     # json_schema_extra "ik": what a calibration's "ik" table may set ("weight": also a GUI slider and a CLI
     # option --w-...; "help": that option's help). IK_FIELDS / WEIGHT_FIELDS below are read from these marks.
     w_rest: float = Field(1e-6, ge=0, json_schema_extra={"ik": "weight", "help": "Rest-pose weight."})

@@ -122,7 +122,7 @@ class SequenceRetargeter:
         init[vidx] = mm.expand(z)
         return init
 
-    def process(self, tips_world, T_world_hand, T_offset=None, *, fps: float | None = None,
+    def process(self, tips_world, T_world_hand, T_hand_base=None, *, fps: float | None = None,
                 timestamps_s=None) -> RetargetResult:
         """Retarget ``T`` consecutive frames: tips ``(T, m, 3)``, wrist poses ``(T, 4, 4)``.
 
@@ -133,7 +133,7 @@ class SequenceRetargeter:
 
         rt = self.retargeter
         tips, T = rt.check_inputs(tips_world, T_world_hand)
-        y = rt.targets_in_base(tips, T, T_offset)
+        y = rt.targets_in_base(tips, T, T_hand_base)
         n = len(y)
         valid = np.isfinite(y).all(axis=(1, 2))
         q1 = self._keyframe_init(y, valid)

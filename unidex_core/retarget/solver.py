@@ -1,7 +1,7 @@
 """The stateless, batched fingertip IK (projected Levenberg-Marquardt over the independent joints).
 
 Model (paper eq. 2-3): fingertip ``i`` sits at
-``x_i(q) = trans(T_world_hand @ T_offset @ T_base_tip_i(q))``; we minimise, per frame,
+``x_i(q) = trans(T_world_hand @ T_hand_base @ T_base_tip_i(q))``; we minimise, per frame,
 
     sum_i ||x_i(q) - x_i*||^2 + w_rest ||z - z_rest||^2 + w_prev ||z - z_prev||^2
 
@@ -60,7 +60,7 @@ class Retargeter:
     def __init__(self, config):
         self.config = config
         self.model = load_hand_model(config.hand, config.side)
-        self.T_offset = config.resolved_offset().matrix()
+        self.T_hand_base = config.resolved_offset().matrix()
         torch = require("torch")
         self._torch = torch
         self.dtype = torch.float64 if config.dtype == "float64" else torch.float32
@@ -78,11 +78,11 @@ class Retargeter:
     def n_tips(self) -> int:
         return self.model.n_tips
 
-    def targets_in_base(self, tips_world, T_world_hand, T_offset=None) -> np.ndarray:
-        """``(B, m, 3)`` world targets -> the hand base frame: ``inv(T_world_hand @ T_offset) @ x``."""
-        T_off = self.T_offset if T_offset is None else T_offset
+    def targets_in_base(self, tips_world, T_world_hand, T_hand_base=None) -> np.ndarray:
+        """``(B, m, 3)`` world targets -> the hand base frame: ``inv(T_world_hand @ T_hand_base) @ x``."""
+        T_hand_base = self.T_hand_base if T_hand_base is None else T_hand_base
         with np.errstate(invalid="ignore", over="ignore"):  # NaN/inf frames become NaN targets (marked invalid)
-            T_world_base = np.asarray(T_world_hand, float) @ T_off
+            T_world_base = np.asarray(T_world_hand, float) @ T_hand_base
             T_base_world = invert_transform(T_world_base)
             x = np.asarray(tips_world, float)
             return np.einsum("bij,bnj->bni", T_base_world[:, :3, :3], x) + T_base_world[:, None, :3, 3]
@@ -100,7 +100,7 @@ class Retargeter:
             raise InputError(f"T_world_hand: expected shape ({tips.shape[0]}, 4, 4), got {T.shape}")
         return tips, T
 
-    def solve(self, tips_world, T_world_hand, q_init=None, q_prev=None, T_offset=None) -> RetargetResult:
+    def solve(self, tips_world, T_world_hand, q_init=None, q_prev=None, T_hand_base=None) -> RetargetResult:
         """Retarget a batch of frames.
 
         Args:
@@ -110,10 +110,10 @@ class Retargeter:
             T_world_hand: ``(B, 4, 4)`` human wrist poses.
             q_init: ``(B, n)`` initial guess (actuated joints); default: the rest pose.
             q_prev: ``(B, n)`` previous-frame solutions for the temporal term (``w_prev``); default: none.
-            T_offset: ``(4, 4)`` dummy-base offset overriding the config's.
+            T_hand_base: ``(4, 4)`` dummy-base offset overriding the config's.
         """
         tips, T = self.check_inputs(tips_world, T_world_hand)
-        y = self.targets_in_base(tips, T, T_offset)
+        y = self.targets_in_base(tips, T, T_hand_base)
         return self.solve_base(y, q_init=q_init, q_prev=q_prev)
 
     def start_poses(self, n_starts: int) -> np.ndarray:

@@ -324,15 +324,15 @@ def episode_features(spec, side: str, ep: RobotEpisode, T_base_camera: np.ndarra
     if not (np.isfinite(ep.q).all() and np.isfinite(ep.T_base_wrist).all()):
         bad = np.flatnonzero(~(np.isfinite(ep.q).all(axis=1) & np.isfinite(ep.T_base_wrist).all(axis=(1, 2))))
         raise InputError(f"episode {ep.key}: non-finite joint values or wrist poses at frame(s) {bad[:10].tolist()}")
-    T_bc = np.eye(4) if T_base_camera is None else np.asarray(T_base_camera, dtype=np.float64)
-    state, mask = faas.encode(spec, {side: ep.q}, {side: invert_transform(T_bc) @ ep.T_base_wrist})
-    T_wc = np.broadcast_to(T_bc, (n, 4, 4))
-    action = world_actions(state, T_wc, {side: np.ones(n, dtype=bool)})
+    T_base_camera = np.eye(4) if T_base_camera is None else np.asarray(T_base_camera, dtype=np.float64)
+    state, mask = faas.encode(spec, {side: ep.q}, {side: invert_transform(T_base_camera) @ ep.T_base_wrist})
+    T_world_camera = np.broadcast_to(T_base_camera, (n, 4, 4))
+    action = world_actions(state, T_world_camera, {side: np.ones(n, dtype=bool)})
     return {
         "observation.state": state.astype(np.float32),
         "action": action.astype(np.float32),
         "observation.faas_mask": mask,
-        "observation.T_world_camera": faas.pose9d_from_matrix(T_wc).astype(np.float32),
+        "observation.T_world_camera": faas.pose9d_from_matrix(T_world_camera).astype(np.float32),
     }
 
 

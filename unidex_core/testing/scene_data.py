@@ -90,7 +90,7 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
     start = goal + np.array([-0.12, -0.08, 0.10])
     approach = max(2, int(round(0.6 * frames)))
     arrays: dict[str, list[np.ndarray]] = {k: [] for k in ("pc", "mask_obj", "img")}
-    T_ww, box_c, T_wcs = [], [], []
+    T_world_wrists, box_c, T_world_cameras = [], [], []
     for t in range(frames):
         lift = 0.006 * max(0, t - approach + 1)
         pos = start + (goal - start) * _smooth(t / (approach - 1)) + np.array([0, 0, lift])
@@ -98,16 +98,16 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
         a = t / max(1, frames - 1)
         eye = np.array([0.05, -0.2, 0.5]) + (0.02 * np.array([np.sin(2 * a), 0.3 * a, -0.5 * a]) if moving_camera
                                              else 0.0)
-        T_wc = look_at(eye, [0.0, 0.25, 0.0])
+        T_world_camera = look_at(eye, [0.0, 0.25, 0.0])
         T_world_wrist = np.eye(4)
         T_world_wrist[:3, :3], T_world_wrist[:3, 3] = R, pos
-        T_cam_base = invert_transform(T_wc) @ T_world_wrist @ T_wrist_base
-        depth, colour = _raycast_scene(K, T_wc, size, c, BOX_SIZE)
+        T_camera_base = invert_transform(T_world_camera) @ T_world_wrist @ T_wrist_base
+        depth, colour = _raycast_scene(K, T_world_camera, size, c, BOX_SIZE)
         depth = np.where(np.isfinite(depth), depth, 0.0).astype(np.float32)
         rgb = np.clip(colour * 255, 0, 255).astype(np.uint8)
         aligned = align_frame(depth, rgb, K, robot_meshes=robot_meshes_in_camera(
-            spec, {"right": {"q": q, "T_camera_base": T_cam_base}}))
-        world = points_from_aligned(aligned, K, T_out_camera=T_wc, box=WORLD_CROP, n_points=points, start=0)
+            spec, {"right": {"q": q, "T_camera_base": T_camera_base}}))
+        world = points_from_aligned(aligned, K, T_out_camera=T_world_camera, box=WORLD_CROP, n_points=points, start=0)
         lo, hi = c - BOX_SIZE / 2 - 1e-4, c + BOX_SIZE / 2 + 1e-4
         in_box = ((world[:, :3] >= lo) & (world[:, :3] <= hi)).all(axis=1)
         if object_mask == "top":
@@ -121,29 +121,29 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
                    + 0.025 * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2))
             world[-forearm:, :3] = arm
             world[-forearm:, 3:] = np.array([0.85, 0.65, 0.55])
-        arrays["pc"].append(transform(world, invert_transform(T_wc)).astype(np.float32))
+        arrays["pc"].append(transform(world, invert_transform(T_world_camera)).astype(np.float32))
         arrays["mask_obj"].append(in_box)
         if images:
             from unidex_core.pointcloud import aligned_image
 
             arrays["img"].append(aligned_image(aligned, K, images))
-        T_ww.append(T_world_wrist)
+        T_world_wrists.append(T_world_wrist)
         box_c.append(c)
-        T_wcs.append(T_wc)
-    T_wc = np.stack(T_wcs)
-    T_ww = np.stack(T_ww)
-    T_cw = invert_transform(T_wc)
-    vec, mask = faas.encode(spec, {"right": np.tile(q, (frames, 1))}, {"right": T_cw @ T_ww})
+        T_world_cameras.append(T_world_camera)
+    T_world_camera = np.stack(T_world_cameras)
+    T_world_wrist = np.stack(T_world_wrists)
+    T_camera_world = invert_transform(T_world_camera)
+    vec, mask = faas.encode(spec, {"right": np.tile(q, (frames, 1))}, {"right": T_camera_world @ T_world_wrist})
     nxt = np.minimum(np.arange(frames) + 1, frames - 1)
     action = vec[nxt].copy()
-    action[:, faas.WRIST["right"]] = faas.pose9d_from_matrix(T_ww[nxt])
+    action[:, faas.WRIST["right"]] = faas.pose9d_from_matrix(T_world_wrist[nxt])
     res = np.full((frames, 10), np.nan, np.float32)
     res[:, :5] = 1.0
     out = {
         "observation.state": vec.astype(np.float32),
         "action": action.astype(np.float32),
         "observation.faas_mask": mask,
-        "observation.T_world_camera": faas.pose9d_from_matrix(T_wc).astype(np.float32),
+        "observation.T_world_camera": faas.pose9d_from_matrix(T_world_camera).astype(np.float32),
         "observation.pointcloud": np.stack(arrays["pc"]),
         "retarget.residual_mm": res,
         "retarget.converged": np.stack([np.ones(frames, bool), np.zeros(frames, bool)], axis=1),
@@ -154,7 +154,7 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
         from unidex_core.augment.scene import OBJECT_MASK
 
         out[OBJECT_MASK] = np.stack(arrays["mask_obj"])
-    return out, SceneTruth(np.stack(box_c), BOX_SIZE.copy(), T_wc, T_ww, q, approach, int(forearm))
+    return out, SceneTruth(np.stack(box_c), BOX_SIZE.copy(), T_world_camera, T_world_wrist, q, approach, int(forearm))
 
 
 def write_scene_dataset(root: Path, spec, episodes: int = 2, frames: int = 12, points: int = 1536, fps: int = 10,

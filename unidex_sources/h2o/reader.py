@@ -178,14 +178,14 @@ class H2OReader(BaseSourceReader):
         n = len(keys)
         # camera
         K, size = self._intrinsics(cam, keys, problem)
-        T_wc = np.full((n, 4, 4), np.nan)
+        T_world_camera = np.full((n, 4, 4), np.nan)
         bad_cam: list[str] = []
         for i, k in enumerate(keys):
             try:
                 v = _floats(cam / "cam_pose" / f"{k}.txt")
                 if v.size != 16:
                     raise InputError(f"has {v.size} numbers, expected 16")
-                T_wc[i] = v.reshape(4, 4)
+                T_world_camera[i] = v.reshape(4, 4)
             except InputError:
                 bad_cam.append(k)
         if bad_cam:
@@ -204,7 +204,7 @@ class H2OReader(BaseSourceReader):
             if v.size != POSE_LEN:
                 truncated.append(f"{k}.txt ({v.size} numbers)")
                 continue
-            if not np.isfinite(T_wc[i]).all():
+            if not np.isfinite(T_world_camera[i]).all():
                 continue
             for side, flag, sl in (("left", 0, slice(1, 64)), ("right", 64, slice(65, 128))):
                 if v[flag] != 1:
@@ -213,7 +213,7 @@ class H2OReader(BaseSourceReader):
                 if np.linalg.norm(p_cam, axis=1).max() > MAX_CAMERA_DISTANCE_M:
                     far.append(f"{k} {side}")
                     continue
-                kp[side][i] = transform_points(T_wc[i], p_cam)
+                kp[side][i] = transform_points(T_world_camera[i], p_cam)
                 valid[side][i] = True
         if truncated:
             problem("error", f"hand_pose/ file(s) without the {POSE_LEN} numbers "
@@ -235,7 +235,7 @@ class H2OReader(BaseSourceReader):
             if extra:
                 problem("warning", f"{sub}/ has {len(extra)} frame(s) without a hand pose: {_few(extra)}")
         labels = self._labels(cam, keys, problem)
-        return _Loaded(keys, T_wc, {s: (valid[s], kp[s]) for s in valid}, K, size, labels, problems)
+        return _Loaded(keys, T_world_camera, {s: (valid[s], kp[s]) for s in valid}, K, size, labels, problems)
 
     @staticmethod
     def _intrinsics(cam: Path, keys: list[str], problem) -> tuple[np.ndarray, tuple[int, int]]:

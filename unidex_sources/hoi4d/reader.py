@@ -445,9 +445,9 @@ class Hoi4dReader(BaseSourceReader):
 
         K = self._K(files)
         try:
-            T_wc = self._camera_poses(files)
+            T_world_camera = self._camera_poses(files)
         except InputError:
-            T_wc = np.broadcast_to(np.eye(4), (files.num_frames, 4, 4))  # reported by problems()
+            T_world_camera = np.broadcast_to(np.eye(4), (files.num_frames, 4, 4))  # reported by problems()
         fps = self._fps(files)[0]
         probe = files.rgb[min(files.rgb)] if files.rgb else (files.depth[min(files.depth)] if files.depth else None)
         size = image_size(probe) if probe is not None else DEFAULT_SIZE
@@ -457,8 +457,8 @@ class Hoi4dReader(BaseSourceReader):
         hands = {}
         for side in ("left", "right"):
             kp_c, T_c, valid = self._hands_camera(files, side)
-            kp_w = transform_points(T_wc, kp_c)
-            hands[side] = (kp_w, T_wc @ T_c, valid)
+            kp_w = transform_points(T_world_camera, kp_c)
+            hands[side] = (kp_w, T_world_camera @ T_c, valid)
         c = int(files.key[2][1:])
         colours = [palette_colour(RIGHT_HAND_LABEL)]
         if c in LEFT_HAND_LABEL:
@@ -469,7 +469,7 @@ class Hoi4dReader(BaseSourceReader):
             yield Frame(
                 index=i,
                 timestamp_s=i / fps,
-                T_world_camera=T_wc[i],
+                T_world_camera=T_world_camera[i],
                 K=K,
                 image_size=size,
                 hands=obs,

@@ -199,8 +199,8 @@ class Hot3DReader(BaseSourceReader):
                 kp[m] = umetrack.unified_keypoints(profile, tr.angles[m], tr.T_world_wrist[m], side)
                 tr.keypoints = kp
             hands[side] = tr
-        T_wd = self._headset(seq, d / HEADSET_FILE, ts, problems)
-        loaded = _Loaded(ts, hands, T_wd, problems, stream=stream)
+        T_world_device = self._headset(seq, d / HEADSET_FILE, ts, problems)
+        loaded = _Loaded(ts, hands, T_world_device, problems, stream=stream)
         self._images(seq, d, loaded)
         return loaded
 

@@ -392,7 +392,7 @@ class TacoReader(BaseSourceReader):
 
         E = self._extrinsics(files)
         n = len(E)
-        T_wc = invert_transform(E)
+        T_world_camera = invert_transform(E)
         fps = self._video(files)[0]
         use_rgb = bool(files.rgb) and set(files.rgb) == set(range(n))
         use_depth = bool(files.depth) and set(files.depth) == set(range(n))
@@ -412,7 +412,7 @@ class TacoReader(BaseSourceReader):
             yield Frame(
                 index=i,
                 timestamp_s=i / fps,
-                T_world_camera=T_wc[i],
+                T_world_camera=T_world_camera[i],
                 K=K,
                 image_size=size,
                 hands=obs,

@@ -311,7 +311,7 @@ class UnidexCapReader(BaseSourceReader):
                 ok &= ~no_head
         keep, vp_idx, skew = keep[ok], vp_idx[ok], skew[ok]
         T_inv = invert_transform(cal.matrix())
-        T_w_rs = vp.head[vp_idx] @ T_inv if mount == "head" else np.broadcast_to(T_inv, (len(keep), 4, 4)).copy()
+        T_world_RS = vp.head[vp_idx] @ T_inv if mount == "head" else np.broadcast_to(T_inv, (len(keep), 4, 4)).copy()
         language = self.config.get("language")
         if language is None and (session / "task.txt").is_file():
             lines = [x.strip() for x in (session / "task.txt").read_text(encoding="utf-8").splitlines() if x.strip()]
@@ -334,7 +334,7 @@ class UnidexCapReader(BaseSourceReader):
             "frames_dropped_unsynchronised": int((~ok).sum()),
             "wrist_frame": self.wrist_frame,
         }
-        return SyncedSession(rs, vp, keep, vp_idx, skew, cal, cal_src, mount, T_w_rs, fps_src, fps_out, language,
+        return SyncedSession(rs, vp, keep, vp_idx, skew, cal, cal_src, mount, T_world_RS, fps_src, fps_out, language,
                              meta, problems)
 
     # -- frames -----------------------------------------------------------------------------------
@@ -350,23 +350,24 @@ class UnidexCapReader(BaseSourceReader):
     def _frame(self, s: SyncedSession, k: int) -> Frame:
         i, j = int(s.rs_index[k]), int(s.vp_index[k])
         stem = s.rs.stems[i]
-        T_wc, K, size = self._camera(s, k)
+        T_world_camera, K, size = self._camera(s, k)
         hands = {}
         for side in ("left", "right"):
             if not s.vp.valid(side)[j]:
                 hands[side] = HandObs.missing()
                 continue
             kp = s.vp.keypoints(side)[j]
-            T_wh = wrist_frame_from_keypoints(kp, side) if self.wrist_frame == "keypoints" else s.vp.wrist[side][j]
-            hands[side] = HandObs(kp, T_wh, True)
+            T_world_hand = (wrist_frame_from_keypoints(kp, side) if self.wrist_frame == "keypoints"
+                            else s.vp.wrist[side][j])
+            hands[side] = HandObs(kp, T_world_hand, True)
         cpath, dpath = s.rs.color.get(stem), s.rs.depth.get(stem)
         rgb: Callable[[], np.ndarray] | None = partial(_read_rgb, cpath) if cpath is not None else None
         depth: Callable[[], np.ndarray] | None = partial(_read_depth, dpath, s.rs.depth_scale, s.rs.image_size) if dpath is not None else None
         if self.robot_camera is not None and depth is not None:
             warp = _Warp(rgb, depth, s.rs.K, invert_transform(self.robot_camera.T_RS_camera), K, size)
             rgb, depth = (warp.rgb if rgb is not None else None), warp.depth
-        return Frame(index=k, timestamp_s=float(s.rs.timestamp_s[i]), T_world_camera=T_wc, K=K, image_size=size,
-                     hands=hands, rgb=rgb, depth=depth, key=stem)
+        return Frame(index=k, timestamp_s=float(s.rs.timestamp_s[i]), T_world_camera=T_world_camera, K=K,
+                     image_size=size, hands=hands, rgb=rgb, depth=depth, key=stem)
 
     def sequence_clips(self, seq: Sequence) -> Iterator[Clip]:
         s = self.synced(seq)

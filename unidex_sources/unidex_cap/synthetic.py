@@ -126,9 +126,9 @@ def render_hand_depth(K, size, T_camera_world, hands_joints, table_z: float | No
     z_hand = t_hand / norm
     z = z_hand.copy()
     if table_z is not None:
-        T_wc = invert_transform(T_camera_world)
-        d_world = dirs @ T_wc[:3, :3].T
-        o = T_wc[:3, 3]
+        T_world_camera = invert_transform(T_camera_world)
+        d_world = dirs @ T_world_camera[:3, :3].T
+        o = T_world_camera[:3, 3]
         with np.errstate(divide="ignore", invalid="ignore"):
             tt = (table_z - o[2]) / d_world[:, 2]
         z_table = np.where(tt > 0, tt / norm, np.inf)
@@ -203,7 +203,7 @@ def write_cap_session(root: str | Path, vp_format: str = "pickle", frames: int =
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
-    T_rs_vp = TRUE_T_RS_VP if T_RS_VP is None else np.asarray(T_RS_VP, float)
+    T_RS_VP = TRUE_T_RS_VP if T_RS_VP is None else np.asarray(T_RS_VP, float)
     w, h = size
     f = 0.9 * w
     K = intrinsics_matrix(f, f, (w - 1) / 2, (h - 1) / 2)
@@ -213,33 +213,33 @@ def write_cap_session(root: str | Path, vp_format: str = "pickle", frames: int =
     table = np.array([0.0, 0.25, 0.0])
     head = np.zeros((m, 4, 4))
     joints = {s: np.full((m, 27, 4, 4), np.nan) for s in ("left", "right")}
-    T_w_rs = np.zeros((m, 4, 4))
+    T_world_RS = np.zeros((m, 4, 4))
     for j, t in enumerate(vp_t):
         a = t * RS_RATE / max(1, frames - 1)
         if mount == "head":
             eye = np.array([0.02 * np.sin(2 * a), -0.28 + 0.02 * a, 0.52 - 0.02 * np.cos(3 * a)])
-            T_w_rs[j] = look_at(eye, table + [0.01 * np.sin(a), 0.0, 0.0])
-            head[j] = T_w_rs[j] @ T_rs_vp
+            T_world_RS[j] = look_at(eye, table + [0.01 * np.sin(a), 0.0, 0.0])
+            head[j] = T_world_RS[j] @ T_RS_VP
         else:
-            T_w_rs[j] = look_at([0.0, -0.28, 0.52], table)
+            T_world_RS[j] = look_at([0.0, -0.28, 0.52], table)
             head[j] = look_at([0.03 * np.sin(a), -0.3, 0.6 + 0.01 * a], table) @ transform_from_xyz_rpy(
                 [0, 0, 0], [-np.pi / 2, 0, 0])  # a head pose the world mount does not use
         for side in sides:
             if side == "left" and missing_left_at is not None and missing_left_at * per_rs <= j < (missing_left_at + 1) * per_rs:
                 continue
-            T_wh = _hand_pose(side, a, table)
-            kp = human_hand_keypoints(T_wh, 0.2 + 0.6 * a, side)
-            joints[side][j] = vp_joints_from_keypoints(kp, T_wh)
+            T_world_hand = _hand_pose(side, a, table)
+            kp = human_hand_keypoints(T_world_hand, 0.2 + 0.6 * a, side)
+            joints[side][j] = vp_joints_from_keypoints(kp, T_world_hand)
     if mount == "world":
-        T_w_rs[:] = invert_transform(T_rs_vp)
+        T_world_RS[:] = invert_transform(T_RS_VP)
     # RealSense frames: rendered from the sample at their time, stamped RS_LAG_S later
     writer = SessionWriter(root, K, size)
     rs_stems, rs_times, rs_sample, rs_pose = [], [], {}, {}
     for k in range(frames):
         j = k * per_rs
-        T_cw = invert_transform(T_w_rs[j])
+        T_camera_world = invert_transform(T_world_RS[j])
         hj = [joints[s][j] for s in ("left", "right") if np.isfinite(joints[s][j]).all()]
-        z, mask = render_hand_depth(K, size, T_cw, hj)
+        z, mask = render_hand_depth(K, size, T_camera_world, hj)
         d = np.where(np.isfinite(z), z, 0.0)
         if depth_noise_m:
             d = np.where(d > 0, d + rng.normal(scale=depth_noise_m, size=d.shape), 0.0)
@@ -254,7 +254,7 @@ def write_cap_session(root: str | Path, vp_format: str = "pickle", frames: int =
         rs_stems.append(stem)
         rs_times.append(t_rs)
         rs_sample[stem] = j
-        rs_pose[stem] = T_w_rs[j]
+        rs_pose[stem] = T_world_RS[j]
     writer.close()
     # Vision Pro stream, minus the samples around RealSense frame 3
     keep = np.ones(m, bool)
@@ -287,10 +287,11 @@ def write_cap_session(root: str | Path, vp_format: str = "pickle", frames: int =
     else:
         raise ValueError(f"vp_format {vp_format!r}: use pickle, pickle-stacked, npz or jsonl")
     if write_calibration:
-        save_cap_calibration(CapCalibration.from_matrix(T_rs_vp, mount=mount, method="fixture"), root / "calibration.json")
+        save_cap_calibration(CapCalibration.from_matrix(T_RS_VP, mount=mount, method="fixture"),
+                             root / "calibration.json")
     if language:
         (root / "task.txt").write_text(language + "\n", encoding="utf-8")
-    return CapFixture(root, vp_file, T_rs_vp, mount, K, size, rs_stems, np.asarray(rs_times), vp_t, head, joints,
+    return CapFixture(root, vp_file, T_RS_VP, mount, K, size, rs_stems, np.asarray(rs_times), vp_t, head, joints,
                       rs_sample, skewed_stem, rs_pose)
 
 
