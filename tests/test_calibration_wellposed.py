@@ -5,9 +5,9 @@ known offset (smooth joint motion over 10-90 % of every range, 2 mm Gaussian noi
   default sits at pitch pi/2), the fit recovers it within 5 mm / 3 deg from 2 cm / 10 deg away, through
   ``unidex retarget --calibrate`` end to end for Inspire;
 * started at the true offset (each hand's own default, three of them at pitch +-pi/2), it stays within
-  1.5 deg on every hand and within 2 mm where the fingertips pin it; the hands where it does not are marked
-  with the measured drift and its cause (see DRIFTS and docs/retargeting.md); on every hand the drift lies
-  inside the reported posterior's 99 % ellipsoid;
+  2 mm / 1.5 deg on every hand, also with 240 frames; plain least squares on the boundary contacts (targets out
+  of a finger's reach) does not (2.6-3.5 mm on Leap and Xhand: the bias the dead zone of
+  ``calibrate_offset`` removes); on every hand the drift lies inside the reported posterior's 99 % ellipsoid;
 * the prior lets a fit move 5 cm / 30 deg where the data demand it and biases a well-determined fit by
   less than 1 mm / 0.5 deg; the reported 1-sigma shows an undetermined direction as such.
 """
@@ -23,17 +23,6 @@ from unidex_core.geometry import rotation_angle, rpy_from_rotation
 from unidex_core.specs import Offset
 
 HANDS = ["ability", "allegro", "inspire", "leap", "oymotion", "shadow", "wuji", "xhand"]
-# measured translation drift from the true offset (right side, 60 frames, 2 mm noise, seed 0; seeds 1-2 in
-# docs/retargeting.md). Not local minima (16 IK starts = a start at the true joints) nor joint limits: the fingertips
-# left unfitted at the truth sit at the straight-finger singularity (max reach), where noise pushing a target out of
-# reach costs and noise pushing it in is absorbed by the joints, so the fit moves the base toward the fingers (+x);
-# the drift grows with more frames (Xhand 2.8 -> 4.6 mm at 240 frames): a bias of the fingertip-only model.
-DRIFTS = {
-    "leap": "drifts 3.6 mm (2.6-3.6 over seeds 0-2), toward the fingers: straight-finger reach boundary",
-    "xhand": "drifts 2.8 mm (2.3-2.8 over seeds 0-2), toward the fingers: reach boundary",
-    "allegro": "drifts 2.7 mm (2.7-4.0 over seeds 0-2; reported undetermined in y z roll pitch yaw)",
-    "wuji": "drifts 2.5 mm (0.1-2.5 over seeds 0-2; reported undetermined in every axis)",
-}
 CHI2_6_99 = 16.81
 """The 99 % quantile of chi-square with 6 degrees of freedom."""
 
@@ -97,20 +86,14 @@ def moved_start(true: Offset, mm: float, deg: float, seed=5) -> Offset:
     return Offset.from_vector(np.r_[T[:3, 3] + mm / 1000 * d / np.linalg.norm(d), rpy_from_rotation(R)])
 
 
-def setup(registry, hand, side="right"):
+def setup(registry, hand, side="right", n=60):
     from unidex_core.retarget import RetargetConfig
 
     spec = registry.hands.get(hand)
     true = spec.side(side).offset_for(None)
     rt = RetargetConfig(hand=spec, side=side, offset=true).build()
-    x, T = fk_problem(rt)
+    x, T = fk_problem(rt, n=n)
     return spec, true, rt, x, T
-
-
-def _cases():
-    for h in HANDS:
-        marks = [pytest.mark.xfail(reason=DRIFTS[h], strict=True)] if h in DRIFTS else []
-        yield pytest.param(h, marks=marks, id=h)
 
 
 @pytest.fixture(scope="module")
@@ -130,11 +113,32 @@ def from_truth(_installed):
         reg_mod.set_registry(prev)
 
 
-@pytest.mark.parametrize("hand", list(_cases()))
-def test_started_at_the_truth_it_stays(from_truth, hand):
+@pytest.mark.parametrize("hand", HANDS)
+def test_started_at_the_truth_it_stays_within_2mm(from_truth, hand):
     res, true = from_truth[hand]
     mm, deg = errors(res.T, true)
     assert mm < 2.0, (hand, mm, deg, res.summary()["uncertainty"])
+
+
+@pytest.mark.parametrize("hand", ["xhand", "allegro"])
+def test_started_at_the_truth_it_stays_with_four_times_the_frames(registry, hand):
+    """The least-squares bias grew with the frames (Xhand 2.8 -> 4.6 mm, Allegro 2.7 -> 3.8 at 240): no more."""
+    from unidex_core.retarget import calibrate_offset
+
+    _, true, rt, x, T = setup(registry, hand, n=240)
+    mm, deg = errors(calibrate_offset(rt, x, T, initial=true).T, true)
+    assert mm < 2.0 and deg < 1.5, (hand, mm, deg)
+
+
+@pytest.mark.parametrize("hand", ["leap", "xhand"])
+def test_least_squares_on_the_boundary_contacts_drifts(registry, hand):
+    """The cause, shown: with the dead zone off (every out-of-reach residual counted in full) the same fit drifts
+    3.5 mm on Leap (3.2 of them toward the fingertips) and 2.6 mm on Xhand (seed 0), beyond the 2 mm bound."""
+    from unidex_core.retarget import calibrate_offset
+
+    _, true, rt, x, T = setup(registry, hand)
+    res = calibrate_offset(rt, x, T, initial=true, boundary_deadzone=0.0)
+    assert errors(res.T, true)[0] > 2.0, hand
 
 
 @pytest.mark.parametrize("hand", HANDS)

@@ -1,23 +1,35 @@
-"""Automatic calibration of the dummy-base offset ``T_hand_base`` for a (source, hand) pair.
+"""Automatic calibration of the dummy-base offset ``T_offset`` for a (source, hand) pair.
 
-A maximum-a-posteriori fit of the offset and every sample frame's joints, jointly:
+A maximum-a-posteriori fit of the offset, every sample frame's joints solved by the IK at each offset
+(variable projection: the joints are nuisance parameters, profiled out frame by frame):
 
-    sum_f,i ||R_off p_i(q_f) + t_off - y_fi||^2 / noise^2          fingertips (wrist frame)
-  + w_joint / noise^2 * sum_f ||z_f - z_rest||^2                    a tiny joint regulariser
-  (fingertip terms under a Huber loss beyond 3 noise sigmas)
-  + ||t_off - t_0||^2 / sigma_xyz^2 + ||log(R_0^T R_off)||^2 / sigma_rot^2     Gaussian prior
-  + ||mean_f log(R_palm,f^T R_wh,f R_off R_canon)||^2 / sigma_palm^2           optional palm orientation
+    sum_f,i rho(|P_n e_fi|) + rho((|P_c e_fi| - d)_+)                              fingertips
+        e_fi = (R_off p_i(q_f) + t_off - y_fi) / noise                            (wrist frame, whitened)
+  + ||t_off - t_0||^2 / sigma_xyz^2 + ||log(R_0^T R_off)||^2 / sigma_rot^2          Gaussian prior
+  + ||mean_f log(R_palm,f^T R_wh,f R_off R_canon)||^2 / sigma_palm^2                optional palm orientation
+
+``rho`` is a Huber loss (quadratic to 3 noise sigmas). ``P_c`` projects onto the directions fingertip ``i``'s
+joints move it in at ``q_f`` (the span of its Jacobian's first ``r_i`` left singular vectors, ``r_i`` its rank at
+generic poses: 1 on a one-joint finger, 2 on a planar two-joint one, 3 on a finger that reaches a volume), ``P_n``
+onto the rest. With the joints solved, a residual inside ``P_c`` exists only where the target is out of the
+finger's reach (at the straight-finger singularity or a joint limit): a *boundary contact*. Noise pushing a target
+out of reach shows there, noise pushing it in is absorbed by the joints, so under least squares the contacts move
+the offset outward by a bias that grows with the number of frames (2-4 mm on four-joint fingers at 2 mm noise,
+docs/retargeting.md). A contact counts only beyond a dead zone ``d`` (``boundary_deadzone``, 2 noise sigmas): one
+within it is what noise alone gives; one beyond it is an offset the data demand. The regular part ``P_n e``
+(normal to a one- or two-joint finger's curve or surface) is unbiased and counts in full.
 
 ``T_0`` (the start, ``--offset`` or the source's default) is also the prior's centre. The offset's
 rotation moves on SO(3) by a local step ``R <- R exp([delta]x)`` (no Euler angles, so offsets at pitch
-+-pi/2 are no special case), its translation additively; every Jacobian is analytic (the fingertip
-kernel's own joint Jacobian; ``d(R p)/d delta = -R [p]x``). Levenberg-Marquardt, with the per-frame
-joint blocks eliminated by a Schur complement (cost linear in the number of frames).
++-pi/2 are no special case), its translation additively; every Jacobian is analytic (``d(R p)/d delta = -R [p]x``;
+the joints' response drops out: ``P_n`` removes the directions they move the tip in, and a contact's distance does
+not change to first order with joints that cannot follow it). Levenberg-Marquardt on the six offset numbers.
 
-At the optimum the Schur complement of the Gauss-Newton Hessian is the offset's marginal
-information; its inverse is the posterior covariance, reported as 1-sigma per tangent axis
-(``x y z`` of the translation in the wrist frame, rotations about the offset frame's own axes).
-A direction the data do not determine keeps the prior's sigma and is reported as undetermined.
+At the optimum the Gauss-Newton Hessian is the offset's information; its inverse is the posterior covariance,
+reported as 1-sigma per tangent axis (``x y z`` of the translation in the wrist frame, rotations about the offset
+frame's own axes). A direction the data do not determine keeps the prior's sigma and is reported as undetermined:
+a hand whose fingers all have three or more joints (Leap, Allegro, Wuji, Shadow) is pinned only by contacts beyond
+the dead zone, and shows as undetermined once the fit has none left.
 """
 
 from __future__ import annotations
@@ -101,9 +113,10 @@ class CalibrationResult:
         return {
             "offset": list(self.offset.as_vector()),
             "T": np.asarray(self.T).tolist(),
-            "uncertainty": {a: float(v * 1000 if i < 3 else np.rad2deg(v)) for i, (a, v) in enumerate(zip(AXES, u))},
+            "uncertainty": {a: float(v * 1000 if i < 3 else np.rad2deg(v))
+                            for i, (a, v) in enumerate(zip(AXES, u, strict=True))},
             "uncertainty_units": "mm (x y z, wrist frame), deg (about the offset's own axes)",
-            "undetermined": [a for a, d in zip(AXES, self.determined) if not d],
+            "undetermined": [a for a, d in zip(AXES, self.determined, strict=True) if not d],
             "moved_mm": self.moved[0], "moved_deg": self.moved[1],
             "before_mm": self.residual_before_mm, "after_mm": self.residual_after_mm,
             "iterations": self.iterations, "frames": self.n_frames,
@@ -142,8 +155,8 @@ def calibrate_offset(
     noise: float = DEFAULT_NOISE,
     palm_world=None,
     palm_sigma: float = float(np.deg2rad(15.0)),
-    w_joint: float = 1e-9,
     huber: float = 3.0,
+    boundary_deadzone: float = 2.0,
     n_starts: int = 8,
     iters: int = 60,
     max_frames: int = 400,
@@ -160,10 +173,9 @@ def calibrate_offset(
         palm_world: optional ``(F, 3, 3)`` human palm orientations in the canonical wrist convention
             (:func:`unidex_core.sources.keypoints.wrist_frame_from_keypoints`); adds one residual between their
             mean and the robot's canonical wrist frame, with ``palm_sigma`` (rad). Off by default.
-        w_joint: weight (m^2 per rad^2) pulling the fitted joints toward the rest pose. Much smaller than
-            the solver's ``w_rest``: a rest-pose pull would move the offset toward relaxed joints wherever the
-            fingertips do not pin it (many-joint fingers), so those directions are left to the prior.
         huber: fingertip errors above ``huber * noise`` count linearly (Huber loss).
+        boundary_deadzone: a boundary contact (a target out of the finger's reach, see the module docstring) counts
+            only beyond this many noise sigmas; 0 gives plain least squares.
         n_starts: IK starts per frame for the joints (:meth:`Retargeter.start_poses`; the best per finger).
         iters: outer LM iterations. ``max_frames``: frames sampled (evenly) from valid ones.
     """
@@ -188,10 +200,6 @@ def calibrate_offset(
     model = retargeter.model
     A = model.mimic.A
     F, m = x.shape[:2]
-    k = A.shape[1]
-    lo, hi = model.lower_ind, model.upper_ind
-    z_rest = retargeter.z_rest
-    w_rest = w_joint
     # targets in the wrist frame: ||T_world_hand T_hand_base p - x|| = ||T_hand_base p - inv(T_world_hand) x||
     y = np.einsum("fji,fnj->fni", T_world_hand[:, :3, :3], x - T_world_hand[:, None, :3, 3])
     s_n = 1.0 / noise
@@ -204,22 +212,48 @@ def calibrate_offset(
         palm_A = np.einsum("fji,fjk->fik", palm, T_world_hand[:, :3, :3])  # R_palm^T R_wh, (F, 3, 3)
         palm_B = wrist_link_in_base(retargeter.config.hand, retargeter.config.side)[:3, :3]
 
+    # the directions each fingertip moves in with its own joints: its Jacobian's rank at generic poses (1 on a
+    # one-joint finger, 2 on a planar two-joint one, 3 on a finger that reaches a volume)
+    seeds = retargeter.start_poses(max(int(n_starts), 3))
+    _, J_s = model.tips_and_jacobian(torch.as_tensor(model.mimic.expand(seeds), dtype=torch.float64))
+    sv_s = np.linalg.svd(J_s.numpy() @ A, compute_uv=False)  # (S, m, min(3, k))
+    rank = (sv_s > 1e-6 * sv_s.max()).sum(-1).max(0)  # (m,)
+    nominal = np.arange(sv_s.shape[-1])[None, :] < rank[:, None]  # (m, min(3, k))
+    dead = boundary_deadzone
+
+    def huber_cost(a):
+        return np.where(a > huber, 2 * huber * a - huber ** 2, a ** 2), np.where(
+            a > huber, huber / np.maximum(a, 1e-300), 1.0)
+
     def evaluate(R, t, z):
+        """Cost, gradient and Gauss-Newton Hessian of the offset's tangent step, the joints ``z`` solved at
+        ``(R, t)``: per fingertip, the regular residual (normal to the directions its joints move it in) and the
+        boundary contact (the residual inside those directions: the target out of reach), dead-zoned."""
         q = torch.as_tensor(model.mimic.expand(z), dtype=torch.float64)
         p, J = model.tips_and_jacobian(q)
         p, J = p.numpy(), J.numpy()
+        U = np.linalg.svd(np.einsum("ij,fnjk->fnik", R, J @ A), full_matrices=False)[0]  # (F, m, 3, min(3, k))
+        Un = U * nominal[None, :, None, :]
         e = s_n * (np.einsum("ij,fnj->fni", R, p) + t - y)  # (F, m, 3) whitened
-        # Huber per fingertip (IRLS): a frame whose IK sits in a local minimum must not drag the offset
-        a = np.linalg.norm(e, axis=-1)
-        w = np.where(a > huber, huber / np.maximum(a, 1e-300), 1.0)[..., None]  # (F, m, 1)
-        data_cost = float(np.where(a > huber, 2 * huber * a - huber ** 2, a ** 2).sum())
-        sw = np.sqrt(w)
-        r = (sw * e).reshape(F, -1)  # (F, 3m)
-        Jq = (sw[..., None] * s_n * np.einsum("ij,fnjk->fnik", R, J) @ A).reshape(F, 3 * m, -1)  # (F, 3m, k)
+        e_c = np.einsum("fnij,fnkj,fnk->fni", Un, Un, e)  # contact part (inside the joints' directions)
+        e_n = e - e_c  # regular part
         Jx = np.empty((F, m, 3, 6))
         Jx[..., :3] = s_n * np.eye(3)
         Jx[..., 3:] = -s_n * np.einsum("ij,fnjk->fnik", R, skew(p))
-        Jx = (sw[..., None] * Jx).reshape(F, 3 * m, 6)
+        # regular part: d e_n / d x = P_n Jx (the joints move the tip only inside P_c), Huber (IRLS)
+        a_n = np.linalg.norm(e_n, axis=-1)
+        c_n, w_n = huber_cost(a_n)
+        Jn = Jx - np.einsum("fnij,fnkj,fnkd->fnid", Un, Un, Jx)
+        sw = np.sqrt(w_n)[..., None]
+        r_n, Jn = (sw * e_n).reshape(-1), (sw[..., None] * Jn).reshape(-1, 6)
+        # contact: its distance beyond the dead zone, d |e_c| / d x = e_c^T Jx / |e_c| (the joints at the reach or
+        # limit boundary cannot follow along e_c), Huber beyond that
+        a_c = np.linalg.norm(e_c, axis=-1)
+        b = np.maximum(a_c - dead, 0.0)
+        c_c, w_c = huber_cost(b)
+        g_c = np.einsum("fni,fnid->fnd", e_c / np.maximum(a_c, 1e-300)[..., None], Jx) * (b > 0)[..., None]
+        sw = np.sqrt(w_c)
+        r_c, Jc = (sw * b).reshape(-1), (sw[..., None] * g_c).reshape(-1, 6)
         # prior on the offset (tangent residuals) and the palm term: small dense blocks
         phi = so3_log(R0.T @ R)
         rp = np.concatenate([(t - t0), phi]) * inv_sig
@@ -232,20 +266,26 @@ def calibrate_offset(
             d = (so3_jr_inv(ph) @ palm_B.T).mean(0)  # d mean(phi) / d delta
             rp = np.concatenate([rp, ph.mean(0) / palm_sigma])
             Jp = np.vstack([Jp, np.hstack([np.zeros((3, 3)), d / palm_sigma])])
-        rz = s_n * np.sqrt(w_rest) * (z - z_rest)
-        cost = float(data_cost + (rp ** 2).sum() + (rz ** 2).sum())
-        return r, Jq, Jx, rp, Jp, cost
+        H_data = Jn.T @ Jn + Jc.T @ Jc
+        g = Jn.T @ r_n + Jc.T @ r_c + Jp.T @ rp
+        cost = float(c_n.sum() + c_c.sum() + (rp ** 2).sum())
+        dof = float((3 - nominal.sum(-1)).sum() * F)
+        rms = float(np.sqrt((a_n ** 2).sum() / dof)) * noise if dof > 0 else 0.0
+        return H_data, Jp, g, cost, rms
 
     ch = model.finger_chains
     groups = None  # per fingertip: its independent joints (decoupled hands), else one group of all
     if ch.decoupled:
         groups = [(i, ch.zidx[i][ch.zvalid[i] > 0]) for i in range(m)]
 
-    def solve_joints(T_hand_base, z_init):
+    def solve_joints(T_hand_base, z_init, multi=True):
         """Per-frame joints: the solver's multi-start (``n_starts`` seeds, the best per finger; from the rest pose
         alone the IK ends in local minima on far-flexed many-joint fingers, and the offset would then absorb their
-        error), and ``z_init`` as one more start when given."""
+        error), and ``z_init`` as one more start when given; ``multi=False``: from ``z_init`` only."""
         yy = retargeter.targets_in_base(x, T_world_hand, T_hand_base)
+        if not multi:
+            res = retargeter.solve_base(yy, q_init=model.mimic.expand(np.array(z_init)))
+            return model.mimic.reduce(res.q), float(np.nanmean(res.residual) * 1000)
         res = retargeter.solve_base(yy, n_starts=n_starts)
         best_z, best_r = model.mimic.reduce(res.q), res.residual
         if z_init is not None:
@@ -256,49 +296,30 @@ def calibrate_offset(
                 best_z[better], best_r[better] = zz[better], rr[better]
             else:
                 for i, cols in groups:
-                    b = rr[:, i] < best_r[:, i]
-                    best_z[np.ix_(b, cols)] = zz[np.ix_(b, cols)]
-                    best_r[b, i] = rr[b, i]
+                    better = rr[:, i] < best_r[:, i]
+                    best_z[np.ix_(better, cols)] = zz[np.ix_(better, cols)]
+                    best_r[better, i] = rr[better, i]
         return best_z, float(np.nanmean(best_r) * 1000)
-
-    def normal_equations(z, r, Jq, Jx, rp, Jp, lam):
-        gq = np.einsum("fek,fe->fk", Jq, r) + (s_n ** 2) * w_rest * (z - z_rest)
-        held = ((z <= lo) & (gq > 0)) | ((z >= hi) & (gq < 0))
-        free = (~held).astype(float)
-        Hqq = np.einsum("fek,fel->fkl", Jq, Jq) + (s_n ** 2) * w_rest * np.eye(k)
-        Hqq = Hqq + lam * np.einsum("fkk->fk", Hqq)[..., None] * np.eye(k)
-        Hqq = Hqq * free[:, :, None] * free[:, None, :] + np.einsum("fk,kl->fkl", 1 - free, np.eye(k))
-        Hqx = np.einsum("fek,fed->fkd", Jq, Jx) * free[:, :, None]
-        gq = gq * free
-        Hxx_data = np.einsum("fed,feg->dg", Jx, Jx)
-        Hxx = Hxx_data + Jp.T @ Jp
-        gx = np.einsum("fed,fe->d", Jx, r) + Jp.T @ rp
-        Hinv_Hqx = np.linalg.solve(Hqq, Hqx)  # (F, k, 6)
-        Hinv_gq = np.linalg.solve(Hqq, gq[..., None])[..., 0]
-        S_data = Hxx_data - np.einsum("fkd,fkg->dg", Hqx, Hinv_Hqx)
-        return gx, Hxx, Hqx, Hinv_Hqx, Hinv_gq, S_data
 
     z, before = solve_joints(T0, None)
     R, t = R0.copy(), t0.copy()
     st = evaluate(R, t, z)
-    cost = st[-1]
+    cost = st[3]
     lam = 1e-3
     history = [cost]
     it = 0
     while it < iters:
         it += 1
-        r, Jq, Jx, rp, Jp, _ = st
-        gx, Hxx, Hqx, Hinv_Hqx, Hinv_gq, S_data = normal_equations(z, r, Jq, Jx, rp, Jp, lam)
-        S = S_data + Jp.T @ Jp
+        H_data, Jp, g, _, _ = st
+        S = H_data + Jp.T @ Jp
         S = S + lam * np.diag(np.diag(S)) + 1e-12 * np.eye(6)
-        dx = np.linalg.solve(S, -gx + np.einsum("fkd,fk->d", Hqx, Hinv_gq))
-        dz = -Hinv_gq - np.einsum("fkd,d->fk", Hinv_Hqx, dx)
+        dx = np.linalg.solve(S, -g)
         R_c, t_c = R @ so3_exp(dx[3:]), t + dx[:3]
-        z_c = np.clip(z + dz, lo, hi)
+        z_c, _ = solve_joints(make_transform(R_c, t_c), z, multi=False)
         st_c = evaluate(R_c, t_c, z_c)
-        if st_c[-1] < cost:
-            done = cost - st_c[-1] < 1e-10 * max(cost, 1e-12) + 1e-14
-            R, t, z, st, cost = R_c, t_c, z_c, st_c, st_c[-1]
+        if st_c[3] < cost:
+            done = cost - st_c[3] < 1e-10 * max(cost, 1e-12) + 1e-14
+            R, t, z, st, cost = R_c, t_c, z_c, st_c, st_c[3]
             lam = max(lam * 0.3, 1e-9)
             history.append(cost)
             if done:
@@ -307,12 +328,10 @@ def calibrate_offset(
             lam = min(lam * 10, 1e8)
             if lam >= 1e8:
                 break
-    # posterior covariance at the optimum (undamped Gauss-Newton), noise scale at least the rms residual
-    r, Jq, Jx, rp, Jp, _ = st
-    rms = float(np.sqrt((r ** 2).mean())) * noise
+    # posterior covariance at the optimum (undamped Gauss-Newton), noise scale at least the rms regular residual
+    H_data, Jp, _, _, rms = st
     scale = max(noise, rms)
-    _, _, _, _, _, S_data = normal_equations(z, r, Jq, Jx, rp, Jp, 0.0)
-    S = S_data * (noise / scale) ** 2 + Jp.T @ Jp
+    S = H_data * (noise / scale) ** 2 + Jp.T @ Jp
     try:
         cov = np.linalg.inv(S)
     except np.linalg.LinAlgError:
