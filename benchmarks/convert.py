@@ -160,7 +160,8 @@ def main(argv=None) -> None:
         return
     if args.quick:
         args.frames, args.clips = 8, 1
-    size = tuple(int(v) for v in args.size.split("x"))
+    width, height = (int(v) for v in args.size.split("x"))
+    size = (width, height)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="unidex-bench-convert-"))
     work.mkdir(parents=True, exist_ok=True)
     cache: dict = {}

@@ -31,7 +31,9 @@ import platform
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -40,10 +42,13 @@ W, H = 640, 480
 K = np.array([[600.0, 0.0, 319.5], [0.0, 600.0, 239.5], [0.0, 0.0, 1.0]])
 
 
-def timed(fn, repeats: int) -> tuple[float, object]:
-    """Median wall time in ms over ``repeats`` calls, and the last result."""
-    times, out = [], None
-    for _ in range(repeats):
+Result = TypeVar("Result")
+
+
+def timed(fn: Callable[[], Result], repeats: int) -> tuple[float, Result]:
+    """Median wall time in ms over ``repeats`` calls (at least one), and the last result."""
+    times: list[float] = []
+    for _ in range(max(1, repeats)):
         t = time.perf_counter()
         out = fn()
         times.append((time.perf_counter() - t) * 1e3)
@@ -163,17 +168,16 @@ def main(argv=None) -> int:
     fps: dict = {}
     backends = available_fps_backends()
     for label, cloud in (("full", pts), ("stride2", pts2)):
-        row = {}
+        row: dict[str, float] = {}
         for b in backends:
             if args.quick and label == "full" and b != "fpsample":
                 continue
             run = functools.partial(farthest_point_indices, cloud, args.points, backend=b)
             row[b] = timed(run, 1 if b != "fpsample" else reps)[0]
         if "numpy" in row:
-            row = {b: {"ms": t, "speedup_vs_numpy": row["numpy"] / t} for b, t in row.items()}
+            fps[label] = {b: {"ms": t, "speedup_vs_numpy": row["numpy"] / t} for b, t in row.items()}
         else:
-            row = {b: {"ms": t} for b, t in row.items()}
-        fps[label] = row
+            fps[label] = {b: {"ms": t} for b, t in row.items()}
     res["fps"] = fps
     ms["scene_point_cloud(auto)"], _ = timed(
         lambda: scene_point_cloud(depth, rgb, K, human_mask=mask, robot_meshes=[(V, F)], n_points=args.points),
@@ -184,15 +188,16 @@ def main(argv=None) -> int:
 
     m = res["machine"]
     print(f"point-cloud benchmark: {W}x{H}, python {m['python']}, {m['cpus']} cpus, load {m['loadavg_1min']}")
-    print(f"robot mesh: {name} ({len(F)} triangles, {res['pixels']['robot']} px); human mask "
-          f"{res['pixels']['mask']} px; cloud {res['pixels']['points']} points ({res['pixels']['points_stride2']} at stride 2)")
+    px = res["pixels"]
+    print(f"robot mesh: {name} ({len(F)} triangles, {px['robot']} px); human mask "
+          f"{px['mask']} px; cloud {px['points']} points ({px['points_stride2']} at stride 2)")
     print(f"{'step':36s} {'ms':>10s}")
     for k, t in ms.items():
         print(f"{k:36s} {t:10.1f}")
     print(f"\nFPS -> {args.points} points")
-    for label, row in fps.items():
+    for label, by_backend in fps.items():
         n = res["pixels"]["points" if label == "full" else "points_stride2"]
-        for b, r in row.items():
+        for b, r in by_backend.items():
             ratio = f"  x{r['speedup_vs_numpy']:.1f} vs numpy" if "speedup_vs_numpy" in r else ""
             print(f"  {label:8s} ({n:6d} pts) {b:9s} {r['ms']:10.1f} ms{ratio}")
     if args.json:

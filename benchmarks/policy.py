@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 
@@ -69,7 +70,7 @@ def latency(preset: str, repeats: int) -> dict:
     cfg = UniDexVLAConfig(preset=preset)
     pol = FAMILY.build(cfg, make_normalizer()).eval()
     g = torch.Generator().manual_seed(0)
-    batch = {"points": torch.rand(1, 2048, 6, generator=g), "state": torch.zeros(1, 82),
+    batch: dict[str, Any] = {"points": torch.rand(1, 2048, 6, generator=g), "state": torch.zeros(1, 82),
              "prompts": ["Use Inspire hands to grab cocoa."]}
     out = {}
     for mode in (True, False):

@@ -67,13 +67,13 @@ class Problem:
 
 
 def smooth_trajectory(lo: np.ndarray, hi: np.ndarray, frames: int, rng: np.random.Generator,
-                      n_sines: int = 3, f_range=(0.05, 0.6), fill: float = 0.9) -> np.ndarray:
+                      n_sines: int = 3, f_range: tuple[float, float] = (0.05, 0.6), fill: float = 0.9) -> np.ndarray:
     """``(frames, k)`` joint values: a sum of ``n_sines`` random sines per joint (30 fps) in the central ``fill``."""
     k = len(lo)
     t = np.arange(frames)[:, None] / FPS
     s = np.zeros((frames, k))
     for _ in range(n_sines):
-        f = rng.uniform(*f_range, k)
+        f = rng.uniform(f_range[0], f_range[1], k)
         phase = rng.uniform(0, 2 * np.pi, k)
         w = rng.uniform(0.3, 1.0, k)
         s += w * np.sin(2 * np.pi * f * t + phase)
@@ -322,6 +322,15 @@ def fk_bound(spec, prob: Problem, repeats: int = 5) -> tuple[float, float]:
 
 
 # --- report ----------------------------------------------------------------------------------------
+def _values(r: Row) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float], tuple[int, float],
+                             float, float]:
+    """``(fps, fps_cpu, err_mm, gt_err_mm, limit_viol, mimic_err, jitter)`` of a row that ran (not skipped)."""
+    if (r.fps is None or r.fps_cpu is None or r.err_mm is None or r.gt_err_mm is None or r.limit_viol is None
+            or r.mimic_err is None or r.jitter is None):
+        raise ValueError(f"{r.method}: not measured ({r.skipped or 'no scores'})")
+    return r.fps, r.fps_cpu, r.err_mm, r.gt_err_mm, r.limit_viol, r.mimic_err, r.jitter
+
+
 def fmt3(t):
     return "-" if t is None else f"{t[0]:6.2f} {t[1]:6.2f} {t[2]:7.2f}"
 
@@ -343,9 +352,10 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
         if r.skipped:
             print(f"   {r.method:<12}skipped: {r.skipped}", file=out)
             continue
-        lv = f"{r.limit_viol[0]} / {r.limit_viol[1]:.1e}"
-        print(f"   {r.method:<12}{r.fps:>8,.0f} {r.fps_cpu:>8,.0f}  {fmt3(r.err_mm):>22}  {fmt3(r.gt_err_mm):>22}  {lv:>16}  "
-              f"{r.mimic_err:9.1e}  {r.jitter:.4f} ({gt_jit:.4f})", file=out)
+        fps, fps_cpu, err, gt_err, viol, mimic_err, jitter = _values(r)
+        lv = f"{viol[0]} / {viol[1]:.1e}"
+        print(f"   {r.method:<12}{fps:>8,.0f} {fps_cpu:>8,.0f}  {fmt3(err):>22}  {fmt3(gt_err):>22}  "
+              f"{lv:>16}  {mimic_err:9.1e}  {jitter:.4f} ({gt_jit:.4f})", file=out)
     for r in rows:
         if r.note and not r.skipped:
             print(f"     {r.method}: {r.note}", file=out)
@@ -353,25 +363,27 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
     peers = [r for r in rows if r.method in ("pybullet", "dex") and not r.skipped]
     if ours is None:
         return
+    o_fps, o_cpu, o_err, o_gt, o_lv, o_mimic, o_jit = _values(ours)
     for p in peers:
-        print(f"   ours/{p.method}: speed x{ours.fps / p.fps:,.1f} (CPU time x{ours.fps_cpu / p.fps_cpu:,.1f}), mean err (noisy) x{ours.err_mm[0] / p.err_mm[0]:.2f}, "
-              f"mean err (clean) x{ours.gt_err_mm[0] / p.gt_err_mm[0]:.2f}, jitter x{ours.jitter / p.jitter:.2f}",
+        p_fps, p_cpu, p_err, p_gt, _, _, p_jit = _values(p)
+        print(f"   ours/{p.method}: speed x{o_fps / p_fps:,.1f} (CPU time x{o_cpu / p_cpu:,.1f}), mean err (noisy) "
+              f"x{o_err[0] / p_err[0]:.2f}, mean err (clean) x{o_gt[0] / p_gt[0]:.2f}, jitter x{o_jit / p_jit:.2f}",
               file=out)
     checks = [
-        ("zero limit violations", ours.limit_viol[0] == 0),
-        ("mimic err < 1e-6", not ours.mimic_err > 1e-6),
-        (f"jitter <= 1.2 x GT ({ours.jitter / gt_jit:.2f} x)", ours.jitter <= 1.2 * gt_jit),
+        ("zero limit violations", o_lv[0] == 0),
+        ("mimic err < 1e-6", not o_mimic > 1e-6),
+        (f"jitter <= 1.2 x GT ({o_jit / gt_jit:.2f} x)", o_jit <= 1.2 * gt_jit),
     ]
     need = {"pybullet": 50.0, "dex": 10.0}
     for p in peers:
-        checks.append((f"speed >= {need[p.method]:.0f} x {p.method} ({ours.fps / p.fps:.1f} x)",
-                       ours.fps >= need[p.method] * p.fps))
+        p_fps = _values(p)[0]
+        checks.append((f"speed >= {need[p.method]:.0f} x {p.method} ({o_fps / p_fps:.1f} x)",
+                       o_fps >= need[p.method] * p_fps))
     if peers:
         # accuracy is judged against the noise-free fingertips (the motion to recover); the error to the
         # noisy targets is printed above: a method can only beat it by fitting the noise, i.e. by jitter
-        best = min(p.gt_err_mm[0] for p in peers)
-        checks.append((f"mean err to clean tips <= best peer ({ours.gt_err_mm[0]:.2f} vs {best:.2f} mm)",
-                       ours.gt_err_mm[0] <= best))
+        best = min(_values(p)[3][0] for p in peers)
+        checks.append((f"mean err to clean tips <= best peer ({o_gt[0]:.2f} vs {best:.2f} mm)", o_gt[0] <= best))
     print("   targets: " + "; ".join(f"{name} {'PASS' if ok else 'FAIL'}" for name, ok in checks), file=out)
 
 

@@ -33,7 +33,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     if hasattr(sys, "_unidex_testing"):
-        del sys._unidex_testing  # type: ignore[attr-defined]
+        del sys._unidex_testing
 
 
 @pytest.fixture(scope="session")

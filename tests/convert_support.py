@@ -6,13 +6,17 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from unidex_core.registry import Registry
 
 REPO = Path(__file__).resolve().parents[1]
 HOT3D_SAMPLE = REPO.parent / "shared" / "reference" / "hot3d-sample"
 
-_REGISTRY = {}
+_REGISTRY: dict[str, Registry] = {}
 
 
 def installed_registry():

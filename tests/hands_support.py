@@ -13,7 +13,7 @@ import pytest
 
 from unidex_core import faas
 from unidex_core.kinematics.numpy_fk import link_poses_numpy
-from unidex_core.specs import HandSpec
+from unidex_core.specs import HandSpec, Side
 
 # SPEC section 3: all joints (mimic included) / independent joints, the same on both sides
 FIRST_PARTY_DOF: dict[str, tuple[int, int]] = {
@@ -58,14 +58,14 @@ def hand_side_params(first_party_only: bool = False) -> list:
     return [pytest.param(s, side, id=f"{s.name}-{side}") for s in hands(first_party_only) for side in s.sides]
 
 
-def limits(spec: HandSpec, side: str) -> tuple[np.ndarray, np.ndarray]:
+def limits(spec: HandSpec, side: Side) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper limits ``(n,)`` of the actuated joints in ``q`` order."""
     lim = spec.urdf_info(side).limits()
     names = faas.faas_map(spec, side).joint_names
     return np.array([lim[n][0] for n in names]), np.array([lim[n][1] for n in names])
 
 
-def decode_slots(spec: HandSpec, side: str, slots, enforce_mimic: bool = True) -> np.ndarray:
+def decode_slots(spec: HandSpec, side: Side, slots, enforce_mimic: bool = True) -> np.ndarray:
     """Joint slots ``(B, 32)`` -> joint values ``(B, n)`` via :func:`unidex_core.faas.decode`, clipped to the limits."""
     slots = np.atleast_2d(np.asarray(slots, dtype=float))
     vec = np.zeros((len(slots), faas.DIM))
@@ -76,12 +76,12 @@ def decode_slots(spec: HandSpec, side: str, slots, enforce_mimic: bool = True) -
     return np.clip(q, lo, hi)
 
 
-def open_pose(spec: HandSpec, side: str) -> np.ndarray:
+def open_pose(spec: HandSpec, side: Side) -> np.ndarray:
     """``(n,)``: the all-zero FAAS joint slots ("0 = open"), clipped to the joint limits."""
     return decode_slots(spec, side, np.zeros(faas.SLOTS_PER_HAND))[0]
 
 
-def link_positions(spec: HandSpec, side: str, q, links, canonical: bool = False) -> np.ndarray:
+def link_positions(spec: HandSpec, side: Side, q, links, canonical: bool = False) -> np.ndarray:
     """Positions ``(B, len(links), 3)`` of ``links`` for joint values ``q`` ``(B, n)``.
 
     In the URDF root frame, or with ``canonical`` in the hand's canonical FAAS wrist frame
@@ -99,7 +99,7 @@ def link_positions(spec: HandSpec, side: str, q, links, canonical: bool = False)
     return np.einsum("bji,bnj->bni", R, pts - t[:, None, :])
 
 
-def finger_chain(spec: HandSpec, side: str, tip: str) -> list[str]:
+def finger_chain(spec: HandSpec, side: Side, tip: str) -> list[str]:
     """Movable joints from the root to ``tip``, root first."""
     info = spec.urdf_info(side)
     by_child = {j.child: j for j in info.joints}

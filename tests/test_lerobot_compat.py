@@ -273,9 +273,12 @@ def run_lerobot_checks(lr, root: Path, meta: dict, episodes: list[dict], referen
                        robot_type: str | None) -> Report:
     """Every check above; an exception in a step is reported as a failed check of that step."""
     rep = Report()
-    for step, fn in (("read", lambda: check_dataset(lr, root, meta, episodes, rep)),
-                     ("reference", lambda: (write_reference(lr, reference_out, meta, episodes, robot_type),
-                                            compare_layouts(root, reference_out, rep)))):
+
+    def reference() -> None:
+        write_reference(lr, reference_out, meta, episodes, robot_type)
+        compare_layouts(root, reference_out, rep)
+
+    for step, fn in (("read", lambda: check_dataset(lr, root, meta, episodes, rep)), ("reference", reference)):
         try:
             fn()
         except Exception:  # noqa: BLE001 - report it as a failed check

@@ -8,7 +8,8 @@ import os
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
+pytest.importorskip("torch")
+import torch  # noqa: E402
 pytest.importorskip("timm")
 
 from unidex_policies.unidex_vla.checkpoints import CheckpointError  # noqa: E402

@@ -127,6 +127,7 @@ def data(tmp_path_factory) -> dict[str, Path]:
     finally:
         registry.set_registry(prev)
     np.testing.assert_array_equal(held.T_base_camera, demos.T_base_camera)  # one robot camera
+    assert demos.T_base_camera is not None
     (tmp / "T_base_camera.json").write_text(json.dumps({"T_base_camera": demos.T_base_camera.tolist()}))
     out = {"robot": tmp / "robot", "held_out": tmp / "robot_held_out", "augmented": tmp / "robot_aug",
            "human": tmp / "human"}

@@ -47,7 +47,7 @@ def _mimic_from_urdf(path) -> dict[str, tuple[str, float, float]]:
     for j in ET.parse(path).getroot().iter("joint"):
         m = j.find("mimic")
         if m is not None:
-            out[j.get("name")] = (m.get("joint"), float(m.get("multiplier", 1)), float(m.get("offset", 0)))
+            out[j.get("name", "")] = (m.get("joint", ""), float(m.get("multiplier", 1)), float(m.get("offset", 0)))
     return out
 
 

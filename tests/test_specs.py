@@ -128,7 +128,7 @@ def test_missing_and_broken_urdf(tmp_path):
 
 def test_specs_are_frozen_and_hashable(example_spec):
     with pytest.raises(Exception, match="frozen"):
-        example_spec.name = "other"  # type: ignore[misc]
+        example_spec.name = "other"
     assert hash(example_spec) == hash(example_spec.model_copy())
     assert {example_spec: 1}[example_spec] == 1
 

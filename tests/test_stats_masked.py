@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -55,7 +56,8 @@ EPISODES = [
 
 
 def write(root, episodes=EPISODES, resume_after: int | None = None):
-    kw = dict(fps=30, features=faas_features(residuals=False), robot_type="toy", info_extra={"source": "tests"})
+    kw: dict[str, Any] = dict(fps=30, features=faas_features(residuals=False), robot_type="toy",
+                              info_extra={"source": "tests"})
     w = DatasetWriter(root, **kw)
     for e, ep in enumerate(episodes):
         if resume_after is not None and e == resume_after:

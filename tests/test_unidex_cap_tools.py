@@ -177,7 +177,8 @@ class _FakeRS:
         self.clock = clock
         self.stream = types.SimpleNamespace(color="color", depth="depth")
         self.format = types.SimpleNamespace(rgb8="rgb8", bgr8="bgr8", z16="z16")
-        self.enabled, self.from_file, self.real_time = [], None, True
+        self.enabled: list[tuple] = []
+        self.from_file, self.real_time = None, True
         rs = self
 
         class _Frame:

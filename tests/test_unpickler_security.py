@@ -27,8 +27,8 @@ def writer_code(marker) -> str:
     return f"open({str(marker)!r}, 'w').write('pwned')"
 
 
-def payloads(marker) -> dict[str, tuple[str, bytes]]:
-    """Refused global -> (label, pickle bytes); each would create ``marker``."""
+def payloads(marker) -> dict[str, bytes]:
+    """Refused global (its label) -> pickle bytes; each would create ``marker``."""
     out = {
         "os.system": call_pickle("os", "system", (f"touch '{marker}'",)),
         "posix.system": call_pickle("posix", "system", (f"touch '{marker}'",)),

@@ -59,6 +59,15 @@ def _floats(text: str | None, default=(0.0, 0.0, 0.0)) -> np.ndarray:
     return np.array([float(x) for x in text.split()]) if text else np.array(default, float)
 
 
+def _link_of(joint: ET.Element, which: str) -> str:
+    """The ``link`` of a joint's ``<parent>`` or ``<child>``."""
+    el = joint.find(which)
+    link = el.get("link") if el is not None else None
+    if link is None:
+        raise SystemExit(f"joint '{joint.get('name')}': no <{which} link=...>")
+    return link
+
+
 def _figure(text: str) -> str:
     """The reference figure string with whitespace normalised (numbers stay as written)."""
     return " ".join(text.split())
@@ -73,16 +82,16 @@ class Reference:
         robot = self.tree.getroot()
         self.items = [el for el in robot if el.tag in ("link", "joint")]
         self.joints = [el for el in self.items if el.tag == "joint"]
-        children = {j.find("child").get("link") for j in self.joints}
+        children = {_link_of(j, "child") for j in self.joints}
         roots = [el.get("name") for el in self.items if el.tag == "link" and el.get("name") not in children]
         if len(roots) != 1:
             raise SystemExit(f"{path}: expected one root link, found {roots}")
         self.root = roots[0]
-        root_joints = [j for j in self.joints if j.find("parent").get("link") == self.root]
+        root_joints = [j for j in self.joints if _link_of(j, "parent") == self.root]
         if len(root_joints) != 1 or root_joints[0].get("type") != "fixed":
             raise SystemExit(f"{path}: the root link '{self.root}' must have exactly one fixed child joint")
         self.root_joint = root_joints[0]
-        self.base = self.root_joint.find("child").get("link")
+        self.base = _link_of(self.root_joint, "child")
 
     def root_offset(self) -> tuple[np.ndarray, np.ndarray]:
         o = self.root_joint.find("origin")
@@ -94,8 +103,8 @@ def _children(joints) -> dict[str, list[tuple[str, np.ndarray, bool]]]:
     for j in joints:
         o = j.find("origin")
         xyz = _floats(o.get("xyz") if o is not None else None)
-        child, movable = j.find("child").get("link"), j.get("type") != "fixed"
-        out.setdefault(j.find("parent").get("link"), []).append((child, xyz, movable))
+        child, movable = _link_of(j, "child"), j.get("type") != "fixed"
+        out.setdefault(_link_of(j, "parent"), []).append((child, xyz, movable))
     return out
 
 
@@ -105,8 +114,8 @@ def _rigid_to_root(base: str, joints) -> set[str]:
     while frontier:
         p = frontier.pop()
         for j in joints:
-            if j.find("parent").get("link") == p and j.get("type") == "fixed":
-                c = j.find("child").get("link")
+            if _link_of(j, "parent") == p and j.get("type") == "fixed":
+                c = _link_of(j, "child")
                 rigid.add(c)
                 frontier.append(c)
     return rigid
@@ -193,6 +202,8 @@ def author(ref_path: Path, robot_name: str, source_label: str) -> str:
     ]
     for el in ref.items:
         name = el.get("name")
+        if name is None:
+            raise SystemExit(f"{ref_path}: a <{el.tag}> without a name")
         if el.tag == "link":
             if name == ref.root:
                 continue
@@ -202,24 +213,24 @@ def author(ref_path: Path, robot_name: str, source_label: str) -> str:
         if el is ref.root_joint:
             continue
         parts = [f'  <joint name="{name}" type="{el.get("type")}">',
-                 f'    <parent link="{el.find("parent").get("link")}"/>',
-                 f'    <child link="{el.find("child").get("link")}"/>']
+                 f'    <parent link="{_link_of(el, "parent")}"/>',
+                 f'    <child link="{_link_of(el, "child")}"/>']
         o = el.find("origin")
         if o is not None:
-            attrs = " ".join(f'{k}="{_figure(o.get(k))}"' for k in ("xyz", "rpy") if o.get(k) is not None)
+            attrs = " ".join(f'{k}="{_figure(v)}"' for k in ("xyz", "rpy") if (v := o.get(k)) is not None)
             parts.append(f"    <origin {attrs}/>")
         a = el.find("axis")
         if a is not None and el.get("type") != "fixed":
-            parts.append(f'    <axis xyz="{_figure(a.get("xyz"))}"/>')
+            parts.append(f'    <axis xyz="{_figure(a.get("xyz", "1 0 0"))}"/>')
         lim = el.find("limit")
         if lim is not None and el.get("type") != "fixed":
-            attrs = " ".join(f'{k}="{_figure(lim.get(k))}"' for k in ("lower", "upper", "effort", "velocity")
-                             if lim.get(k) is not None)
+            attrs = " ".join(f'{k}="{_figure(v)}"' for k in ("lower", "upper", "effort", "velocity")
+                             if (v := lim.get(k)) is not None)
             parts.append(f"    <limit {attrs}/>")
         m = el.find("mimic")
         if m is not None:
-            attrs = " ".join(f'{k}="{_figure(m.get(k))}"' for k in ("joint", "multiplier", "offset")
-                             if m.get(k) is not None)
+            attrs = " ".join(f'{k}="{_figure(v)}"' for k in ("joint", "multiplier", "offset")
+                             if (v := m.get(k)) is not None)
             parts.append(f"    <mimic {attrs}/>")
         lines += parts + ["  </joint>"]
     lines.append("</robot>")
