@@ -24,6 +24,11 @@ RECIPE_FIELDS = ("lr", "betas", "eps", "weight_decay", "warmup_steps", "decay_st
 """The fields a recipe sets (``unidex train`` builds AdamW and the schedule from them)."""
 
 
+FROM_PRESET: Any = None
+"""The default of a field that the preset (then the recipe) fills in ``__post_init__``: ``None`` until then. The
+field's annotation is its type after that, the type every reader of a built config sees."""
+
+
 @dataclass
 class RecipeConfig:
     """Preset, recipe and data fields of a policy config (module docstring)."""
@@ -37,21 +42,21 @@ class RecipeConfig:
 
     preset: str = "tiny"
 
-    chunk_size: int | None = None
+    chunk_size: int = FROM_PRESET
     """Actions per chunk (the horizon ``H``)."""
 
     # --- training recipe (``recipe`` names one of RECIPES; explicit fields override it)
-    recipe: str | None = None
-    lr: float | None = None
-    betas: tuple[float, float] | None = None
-    eps: float | None = None
-    weight_decay: float | None = None
-    warmup_steps: float | None = None
+    recipe: str = FROM_PRESET
+    lr: float = FROM_PRESET
+    betas: tuple[float, float] = FROM_PRESET
+    eps: float = FROM_PRESET
+    weight_decay: float = FROM_PRESET
+    warmup_steps: float = FROM_PRESET
     """Steps, or a fraction of the run when < 1."""
-    decay_steps: float | None = None
+    decay_steps: float = FROM_PRESET
     """Steps, or a fraction of the run when <= 1.0 and given as a float."""
-    decay_lr_ratio: float | None = None
-    schedule: str | None = None
+    decay_lr_ratio: float = FROM_PRESET
+    schedule: str = FROM_PRESET
     grad_clip_norm: float = 1.0
 
     # --- data

@@ -38,7 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import REFERENCE_NATIVE_DIM, NativeActionConfig
+from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM, NativeActionConfig
 from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
 __all__ = ["DPConfig", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "BACKBONES", "IMAGENET_MEAN", "IMAGENET_STD",
@@ -86,7 +86,7 @@ class DPConfig(NativeActionConfig):
     # --- vision (LeRobot's DiffusionRgbEncoder, one per camera)
     cameras: tuple[str, ...] = ("ego",)
     """Cameras read from ``observation.images.<camera>`` (``ego``: the frame after visual alignment)."""
-    image_size: tuple[int, int] | None = None
+    image_size: tuple[int, int] = FROM_PRESET
     """``(H, W)`` the encoder resizes every image to (LeRobot's ``resize_shape``)."""
     crop_ratio: float = 1.0
     """< 1: crop ``image_size x crop_ratio`` (random in training, from torch's global generator; centre in eval)."""
@@ -98,10 +98,10 @@ class DPConfig(NativeActionConfig):
     n_obs_steps: int = 1
 
     # --- U-Net (LeRobot's DiffusionConditionalUnet1d)
-    down_dims: tuple[int, ...] | None = None
+    down_dims: tuple[int, ...] = FROM_PRESET
     kernel_size: int = 5
     n_groups: int = 8
-    diffusion_step_embed_dim: int | None = None
+    diffusion_step_embed_dim: int = FROM_PRESET
     use_film_scale_modulation: bool = True
 
     # --- diffusion (LeRobot's noise scheduler: diffusers' DDPM/DDIM)
@@ -111,14 +111,15 @@ class DPConfig(NativeActionConfig):
     beta_schedule: str = "squaredcos_cap_v2"
     beta_start: float = 1e-4
     beta_end: float = 0.02
-    prediction_type: str | None = None
+    prediction_type: str = FROM_PRESET
     """``epsilon`` (the paper's DP and LeRobot's default) or ``sample`` (``tiny``: learns within a few hundred steps)."""
     clip_sample: bool = True
     clip_sample_range: float = 1.0
 
     def apply_preset(self) -> None:
         super().apply_preset()
-        self.image_size = tuple(int(d) for d in self.image_size)
+        h, w = (int(d) for d in self.image_size)
+        self.image_size = (h, w)
 
     def checks(self) -> list[tuple[bool, str]]:
         levels = len(self.down_dims)

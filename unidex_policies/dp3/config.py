@@ -32,7 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import REFERENCE_NATIVE_DIM, NativeActionConfig
+from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM, NativeActionConfig
 from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
 __all__ = ["DP3Config", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "param_counts", "preset_names"]
@@ -67,25 +67,25 @@ class DP3Config(NativeActionConfig):
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_widths", "state_widths", "down_dims", "sides")
 
     # --- point encoder
-    pc_num_points: int | None = None
+    pc_num_points: int = FROM_PRESET
     pc_sampling: str = "fps"
     """``fps`` (deterministic farthest-point sampling from point 0), ``random`` (a random subset per sample,
     from the policy's generator) or ``none`` (every point)."""
     pc_use_rgb: bool = False
-    pc_widths: tuple[int, ...] | None = None
-    pc_out_dim: int | None = None
+    pc_widths: tuple[int, ...] = FROM_PRESET
+    pc_out_dim: int = FROM_PRESET
     pc_final_norm: bool = True
 
     # --- state
-    state_widths: tuple[int, ...] | None = None
+    state_widths: tuple[int, ...] = FROM_PRESET
     """MLP on the state (the native state, or the 82-D FAAS state), ReLU between layers."""
     n_obs_steps: int = 1
 
     # --- U-Net (lerobot's DiffusionConditionalUnet1d)
-    down_dims: tuple[int, ...] | None = None
+    down_dims: tuple[int, ...] = FROM_PRESET
     kernel_size: int = 5
     n_groups: int = 8
-    diffusion_step_embed_dim: int | None = None
+    diffusion_step_embed_dim: int = FROM_PRESET
     use_film_scale_modulation: bool = True
 
     # --- diffusion

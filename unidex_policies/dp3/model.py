@@ -78,7 +78,8 @@ class StateMLP(nn.Module):
 
     def __init__(self, in_dim: int, widths: tuple[int, ...]):
         super().__init__()
-        layers, w_prev = [], in_dim
+        layers: list[nn.Module] = []
+        w_prev = in_dim
         for i, w in enumerate(widths):
             layers.append(nn.Linear(w_prev, w))
             if i < len(widths) - 1:

@@ -29,9 +29,13 @@ else must match exactly (:func:`unidex_policies.unidex_vla.checkpoints.strict_lo
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from unidex_policies.unidex_vla.checkpoints import CheckpointError, LoadReport, strict_load
 from unidex_policies.unidex_vla.paligemma import safetensors_files
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = ["map_pi0_key", "load_pi0_weights", "UNUSED", "IO_MODULES", "WHAT"]
 
@@ -99,7 +103,9 @@ def load_pi0_weights(model, path) -> LoadReport:
     from safetensors import safe_open
 
     path = Path(path)
-    state, source, ignored = {}, {}, {}
+    state: dict[str, torch.Tensor] = {}
+    source: dict[str, str] = {}
+    ignored: dict[str, str] = {}
     lm_head = None
     for f in safetensors_files(path, WHAT):
         try:

@@ -29,7 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import RecipeConfig
+from unidex_core.policy.config import FROM_PRESET, RecipeConfig
 from unidex_policies.unidex_vla.config import _gemma_layer, _linear
 
 __all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts", "preset_names"]
@@ -81,28 +81,28 @@ class Pi0Config(RecipeConfig):
     # --- SigLIP vision tower (transformers' SiglipVisionModel, no pooling head, as PaliGemma's)
     cameras: tuple[str, ...] = ("ego",)
     """Cameras of the prefix, in order (``observation.images.<camera>``); each gives (image/patch)^2 tokens."""
-    image_size: int | None = None
+    image_size: int = FROM_PRESET
     """Square input resolution: images are resized keeping their aspect ratio and centre-padded with black."""
-    patch_size: int | None = None
-    vision_width: int | None = None
-    vision_mlp: int | None = None
-    vision_layers: int | None = None
-    vision_heads: int | None = None
+    patch_size: int = FROM_PRESET
+    vision_width: int = FROM_PRESET
+    vision_mlp: int = FROM_PRESET
+    vision_layers: int = FROM_PRESET
+    vision_heads: int = FROM_PRESET
     vision_layer_norm_eps: float = 1e-6
-    resize_antialias: bool | None = None
+    resize_antialias: bool = FROM_PRESET
     """Antialiased resize (tiny: the 224 px frames become 32 px); π0/openpi resize bilinear without it."""
 
     # --- backbone: the mixture of transformers (vlm + action expert)
-    vlm_width: int | None = None
-    vlm_mlp: int | None = None
-    vocab_size: int | None = None
-    n_layers: int | None = None
-    n_heads: int | None = None
-    n_kv_heads: int | None = None
-    head_dim: int | None = None
-    expert_width: int | None = None
-    expert_mlp: int | None = None
-    max_text_tokens: int | None = None
+    vlm_width: int = FROM_PRESET
+    vlm_mlp: int = FROM_PRESET
+    vocab_size: int = FROM_PRESET
+    n_layers: int = FROM_PRESET
+    n_heads: int = FROM_PRESET
+    n_kv_heads: int = FROM_PRESET
+    head_dim: int = FROM_PRESET
+    expert_width: int = FROM_PRESET
+    expert_mlp: int = FROM_PRESET
+    max_text_tokens: int = FROM_PRESET
     """Prompt tokens after the image tokens (``<bos>`` + prompt + ``"\\n"``, right-padded; π0: 48)."""
     rope_theta_vlm: float = 10_000.0
     rope_theta_expert: float = 10_000.0

@@ -26,6 +26,9 @@ _OPTIONS = ("use_kv_cache", "num_steps", "prev_chunk", "delay", "execution_horiz
 class Pi0Policy(torch.nn.Module):
     """The trainable policy: ``loss(batch)``, ``predict_chunk(batch)``; ``forward`` is the loss (for DDP)."""
 
+    load_report: dict[str, Any]
+    """What :meth:`build` loaded from the configured checkpoints (empty for none)."""
+
     def __init__(self, config: Pi0Config, normalizer: Normalizer):
         super().__init__()
         self.config = config

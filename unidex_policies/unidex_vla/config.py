@@ -21,9 +21,9 @@ works). The official dimensions (``paper``) are those of ../shared/docs/research
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
-from unidex_core.policy.config import RecipeConfig
+from unidex_core.policy.config import FROM_PRESET, RecipeConfig
 
 __all__ = ["UniDexVLAConfig", "PRESETS", "PC_VARIANTS", "RECIPES", "param_counts", "preset_names"]
 
@@ -96,37 +96,37 @@ class UniDexVLAConfig(RecipeConfig):
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_patch_widths",)
 
     # --- Uni3D point encoder
-    pc_variant: str | None = None
-    pc_groups: int | None = None
-    pc_group_size: int | None = None
-    pc_encoder_dim: int | None = None
-    pc_patch_widths: tuple[int, int, int] | None = None
+    pc_variant: str = FROM_PRESET
+    pc_groups: int = FROM_PRESET
+    pc_group_size: int = FROM_PRESET
+    pc_encoder_dim: int = FROM_PRESET
+    pc_patch_widths: tuple[int, int, int] = FROM_PRESET
     """Widths ``(c1, c2, c3)`` of the PointNet patch encoder's convolutions (official ``(128, 256, 512)``)."""
-    pc_width: int | None = None
-    pc_depth: int | None = None
-    pc_heads: int | None = None
-    pc_mlp_ratio: float | None = None
-    pc_swiglu: bool | None = None
-    pc_scale_mlp: bool | None = None
-    pc_qkv_fused: bool | None = None
+    pc_width: int = FROM_PRESET
+    pc_depth: int = FROM_PRESET
+    pc_heads: int = FROM_PRESET
+    pc_mlp_ratio: float = FROM_PRESET
+    pc_swiglu: bool = FROM_PRESET
+    pc_scale_mlp: bool = FROM_PRESET
+    pc_qkv_fused: bool = FROM_PRESET
     """One fused ``attn.qkv`` projection (timm's ti/s/g) or separate q/k/v projections (b/l): the checkpoint key layout."""
     pc_use_rgb: bool = True
     pc_drop_last_group: bool = False
     """Reproduce the official encoder's accidental drop of the last group token (official: True)."""
 
     # --- backbone: mixture of transformers
-    vlm_width: int | None = None
-    vlm_mlp: int | None = None
-    vocab_size: int | None = None
-    image_token_id: int | None = None
+    vlm_width: int = FROM_PRESET
+    vlm_mlp: int = FROM_PRESET
+    vocab_size: int = FROM_PRESET
+    image_token_id: int = FROM_PRESET
     """Token id of the point-cloud placeholder (PaliGemma's ``<image>``, 257152)."""
-    n_layers: int | None = None
-    n_heads: int | None = None
-    n_kv_heads: int | None = None
-    head_dim: int | None = None
-    expert_width: int | None = None
-    expert_mlp: int | None = None
-    max_text_tokens: int | None = None
+    n_layers: int = FROM_PRESET
+    n_heads: int = FROM_PRESET
+    n_kv_heads: int = FROM_PRESET
+    head_dim: int = FROM_PRESET
+    expert_width: int = FROM_PRESET
+    expert_mlp: int = FROM_PRESET
+    max_text_tokens: int = FROM_PRESET
     """Text tokens after the point tokens (``<bos>`` + prompt + ``"\\n"``, right-padded; official 540 - 512 = 28)."""
     rope_theta_vlm: float = 10_000.0
     rope_theta_expert: float = 100.0
@@ -180,7 +180,15 @@ def _linear(i: int, o: int, bias: bool = True) -> int:
     return i * o + (o if bias else 0)
 
 
-def _gemma_layer(d: int, mlp: int, c: UniDexVLAConfig) -> int:
+class GemmaSizes(Protocol):
+    """The attention sizes of a Gemma layer (UniDex-VLA's and pi0's configs have them)."""
+
+    n_heads: int
+    n_kv_heads: int
+    head_dim: int
+
+
+def _gemma_layer(d: int, mlp: int, c: GemmaSizes) -> int:
     q = d * c.n_heads * c.head_dim
     kv = 2 * d * c.n_kv_heads * c.head_dim
     o = c.n_heads * c.head_dim * d

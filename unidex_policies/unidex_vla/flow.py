@@ -114,12 +114,14 @@ def euler_integrate(velocity_fn: VelocityFn, x0: torch.Tensor, num_steps: int, c
 
     With ``prev_chunk`` (and its RTC ``weights``) each velocity is the guided one (:func:`guided_velocity`).
     """
+    if prev_chunk is not None and weights is None:
+        raise ValueError("euler_integrate: prev_chunk needs its RTC weights")
     b = x0.shape[0]
     dt = 1.0 / num_steps
     x = x0
     for k in range(num_steps):
         t = torch.full((b,), k * dt, device=x0.device, dtype=torch.float32)
-        if prev_chunk is not None:
+        if prev_chunk is not None and weights is not None:
             v = guided_velocity(velocity_fn, x, t, prev_chunk, weights, beta)
         else:
             v = velocity_fn(x, t)

@@ -90,7 +90,7 @@ class UniDexVLAModel(nn.Module):
         if feats.shape[1] != c.num_point_tokens:
             raise ValueError(f"unidex-vla: point encoder gave {feats.shape[1]} tokens, expected "
                              f"{c.num_point_tokens}")
-        vlm, pro = self.mot.vlm, self.mot.proprio
+        vlm, pro = self.mot.mixture("vlm"), self.mot.mixture("proprio")
         pc = self.projector(feats) / math.sqrt(c.vlm_width)
         txt = vlm.embed_tokens(text_ids)
         x_vlm = torch.cat([pc.to(txt.dtype), txt], 1) * vlm.normalizer
@@ -98,7 +98,7 @@ class UniDexVLAModel(nn.Module):
         return {"vlm": x_vlm, "proprio": x_pro}
 
     def _action_embeds(self, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        return self.action_encoder(x_t, t) * self.mot.action.normalizer
+        return self.action_encoder(x_t, t) * self.mot.mixture("action").normalizer
 
     def velocity(self, prefix: dict, x_t: torch.Tensor, t: torch.Tensor, allowed: torch.Tensor,
                  positions: dict) -> torch.Tensor:
@@ -193,8 +193,11 @@ class UniDexVLAModel(nn.Module):
         """
         out = {}
         if self.cfg.uni3d_checkpoint:
-            from .uni3d import load_uni3d_weights
+            from .uni3d import Uni3DEncoder, load_uni3d_weights
 
+            if not isinstance(self.point_encoder, Uni3DEncoder):
+                raise TypeError(f"unidex-vla: uni3d_checkpoint loads into the Uni3D point encoder, not into "
+                                f"{type(self.point_encoder).__name__}")
             out["uni3d"] = load_uni3d_weights(self.point_encoder, self.cfg.uni3d_checkpoint)
         if self.cfg.paligemma_path:
             from .paligemma import load_paligemma_weights

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import cast
 
 import torch
 from torch import nn
@@ -112,6 +113,10 @@ class Mixture(nn.Module):
     def normalizer(self) -> float:
         """Input scale ``sqrt(hidden size)`` (Gemma / PaliGemma / official)."""
         return math.sqrt(self.dim)
+
+    def layer(self, i: int) -> GemmaLayer:
+        """Layer ``i`` of the stack (``layers`` holds only GemmaLayers; nn.ModuleList is not generic)."""
+        return cast(GemmaLayer, self.layers[i])
 
 
 # --- functional pieces ---------------------------------------------------------------------------------------
@@ -242,7 +247,7 @@ class MixtureOfTransformers(nn.Module):
             ks, vs, qs = [], [], []
             for n in active:
                 mix = self.mixture(n)
-                layer = mix.layers[i]
+                layer = mix.layer(i)
                 h = layer.input_layernorm(hidden[n])
                 pos = positions[n]
                 k, v = layer.self_attn.kv(h)
@@ -264,7 +269,7 @@ class MixtureOfTransformers(nn.Module):
             off = 0
             for n in need_q:
                 ln = hidden[n].shape[1]
-                layer = self.mixture(n).layers[i]
+                layer = self.mixture(n).layer(i)
                 x = hidden[n] + layer.self_attn.o_proj(att[:, off:off + ln])
                 hidden[n] = x + layer.mlp(layer.post_attention_layernorm(x))
                 off += ln

@@ -21,8 +21,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .checkpoints import CheckpointError, LoadReport, strict_load
+
+if TYPE_CHECKING:
+    import torch
 
 __all__ = ["load_paligemma_weights", "classify_paligemma_key", "safetensors_files", "LANGUAGE_PREFIXES", "IGNORED"]
 
@@ -40,7 +44,7 @@ IGNORED: dict[str, str] = {
 }
 
 
-def classify_paligemma_key(key: str) -> tuple[str, str | None]:
+def classify_paligemma_key(key: str) -> tuple[str, str]:
     """``("ignore", reason)``, ``("load", our_name)`` or ``("unexpected", key)`` for a checkpoint key."""
     for pre, reason in IGNORED.items():
         if key.startswith(pre):
@@ -88,7 +92,8 @@ def load_paligemma_weights(vlm, path) -> LoadReport:
     from safetensors import safe_open
 
     path = Path(path)
-    state, ignored = {}, {}
+    state: dict[str, torch.Tensor] = {}
+    ignored: dict[str, str] = {}
     for f in safetensors_files(path):
         try:
             with safe_open(str(f), framework="pt") as fh:

@@ -24,6 +24,9 @@ __all__ = ["UniDexVLAPolicy", "UniDexVLAFamily", "FAMILY"]
 class UniDexVLAPolicy(torch.nn.Module):
     """The trainable policy: ``loss(batch)``, ``predict_chunk(batch)``; ``forward`` is the loss (for DDP)."""
 
+    load_report: dict[str, Any]
+    """What :meth:`build` loaded from the configured checkpoints (empty for none)."""
+
     def __init__(self, config: UniDexVLAConfig, normalizer: Normalizer):
         super().__init__()
         self.config = config

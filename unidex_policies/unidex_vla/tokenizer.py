@@ -16,10 +16,14 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
 from .config import UniDexVLAConfig
+
+if TYPE_CHECKING:
+    from unidex_policies.pi0.config import Pi0Config
 
 __all__ = ["PromptTokenizer", "TokenizerError", "TINY_TOKENIZER", "resolve_tokenizer_path"]
 
@@ -31,7 +35,7 @@ class TokenizerError(ValueError):
     """A tokenizer file that is missing, unreadable or does not fit the config."""
 
 
-def resolve_tokenizer_path(cfg: UniDexVLAConfig) -> Path | None:
+def resolve_tokenizer_path(cfg: UniDexVLAConfig | Pi0Config) -> Path | None:
     """The ``tokenizer.model`` the config names (``None`` = the shipped tiny one)."""
     for field, value in (("tokenizer_path", cfg.tokenizer_path),
                          ("paligemma_path", getattr(cfg, "paligemma_path", None))):
@@ -57,7 +61,7 @@ def _owner(cfg) -> str:
 class PromptTokenizer:
     """Sentencepiece prompt tokenizer producing the fixed-length text part of the VLM prefix."""
 
-    def __init__(self, model_proto: bytes, cfg: UniDexVLAConfig, source: str):
+    def __init__(self, model_proto: bytes, cfg: UniDexVLAConfig | Pi0Config, source: str):
         import sentencepiece as spm
 
         self.cfg = cfg
@@ -78,7 +82,7 @@ class PromptTokenizer:
         elif n != image_token_id or cfg.vocab_size < image_token_id + 1:
             raise TokenizerError(
                 f"{_owner(cfg)} tokenizer: {source} has a vocabulary of {n} pieces, but the config (preset "
-                f"'{cfg.preset}') has image_token_id {cfg.image_token_id} and vocab_size {cfg.vocab_size}; "
+                f"'{cfg.preset}') has image_token_id {image_token_id} and vocab_size {cfg.vocab_size}; "
                 f"the tokenizer needs exactly image_token_id pieces and vocab_size >= image_token_id + 1")
         self.bos_id = self.sp.bos_id()
         if self.bos_id < 0:
@@ -88,7 +92,7 @@ class PromptTokenizer:
             raise TokenizerError(f"{_owner(cfg)} tokenizer: max_text_tokens must be >= 1, got {self.max_len}")
 
     @classmethod
-    def from_config(cls, cfg: UniDexVLAConfig) -> PromptTokenizer:
+    def from_config(cls, cfg: UniDexVLAConfig | Pi0Config) -> PromptTokenizer:
         """The tokenizer the config names (see the module docstring), checked against the config."""
         path = resolve_tokenizer_path(cfg)
         if path is None:

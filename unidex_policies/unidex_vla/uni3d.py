@@ -130,8 +130,10 @@ class Uni3DEncoder(nn.Module):
                         if m.bias is not None:
                             nn.init.zeros_(m.bias)
                 scale = math.sqrt(2.0 * (i + 1))
-                blk.attn.proj.weight.div_(scale)
-                blk.mlp.fc2.weight.div_(scale)
+                for name in ("attn.proj", "mlp.fc2"):
+                    lin = blk.get_submodule(name)
+                    assert isinstance(lin, nn.Linear)
+                    lin.weight.div_(scale)
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         """points (B, N, C>=3 or 6) float [xyz metres, rgb 0..1] -> (B, cfg.num_point_tokens, cfg.pc_width).
