@@ -10,6 +10,7 @@ import pytest
 
 pytest.importorskip("torch")
 import torch  # noqa: E402
+
 pytest.importorskip("timm")
 
 from unidex_policies.unidex_vla.checkpoints import CheckpointError  # noqa: E402

@@ -134,7 +134,6 @@ def test_convert_end_to_end_for_one_hand(unidex_registry, session, tmp_path):
     import unidex_sources.unidex_cap
     from unidex_core.cli._app import cli
     from unidex_core.exchange.reader import load_dataset
-
     from unidex_core.registry import HandManifest
 
     unidex_registry(unidex_sources.unidex_cap, HandManifest("unidex_hands.inspire:hand.toml", name="inspire"))

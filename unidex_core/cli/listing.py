@@ -191,7 +191,7 @@ def show_hand(name: str, side: str | None, as_json: bool, image: str | None) -> 
     click.echo(f"  upstream: {spec.upstream}; distribution: {spec.distribution}")
     for s, sd in d["sides"].items():
         click.echo(f"\n[{s}] {sd['urdf']} (root link {sd['root_link']}, wrist link {spec.wrist_link})")
-        click.echo("  fingertips: " + ", ".join(f"{f}={l}" for f, l in sd["fingertip_links"].items()))
+        click.echo("  fingertips: " + ", ".join(f"{f}={link}" for f, link in sd["fingertip_links"].items()))
         rows = []
         for j in sd["joints"]:
             m = j["mimic"]

@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, cast
 import torch
 
 from unidex_core.policy.batch import ChunkSpec, prepare_batch, prepare_observation
-from unidex_core.policy.config import RecipeConfig
 from unidex_core.policy.chunks import absolute_chunk
+from unidex_core.policy.config import RecipeConfig
 from unidex_core.policy.schedule import lr_multiplier, resolve_steps
 
 __all__ = ["UniDexRecipeSchedulerConfig", "optimizer_preset", "scheduler_preset", "own_fields", "chunk_spec",
