@@ -220,7 +220,8 @@ def main() -> None:
         r = latency(preset, repeats)
         print(f"  {preset:6s} cached {r['cached'] * 1000:8.1f} ms   uncached {r['uncached'] * 1000:8.1f} ms   "
               f"(observation encoding {r['encode'] * 1000:6.1f} ms, shared)   KV-cache speed-up: chunk "
-              f"{r['speedup']:.2f}x, the 10 steps {r['steps_speedup']:.2f}x   max |cached - uncached| {r['max_diff']:.1e}")
+              f"{r['speedup']:.2f}x, the 10 steps {r['steps_speedup']:.2f}x   "
+              f"max |cached - uncached| {r['max_diff']:.1e}")
     print("== training, unidex-vla tiny, batch 8")
     with tempfile.TemporaryDirectory() as d:
         rows = training(2, 10 if args.quick else 30, Path(d))
@@ -242,7 +243,8 @@ def every_policy(repeats: int, steps: int) -> None:
         print(f"  video {v['video_bytes_per_frame'] / 1024:7.1f} KiB/frame   data parquet (state, action, 2,000-point "
               f"cloud, ...) {v['data_bytes_per_frame'] / 1024:7.1f} KiB/frame   ratio "
               f"{v['video_bytes_per_frame'] / v['data_bytes_per_frame']:.2f}")
-        print(f"  decode one random frame {v['decode_ms']:6.2f} ms   read one frame's cloud (row group not cached) {v['cloud_ms']:6.2f} ms   "
+        print(f"  decode one random frame {v['decode_ms']:6.2f} ms   "
+              f"read one frame's cloud (row group not cached) {v['cloud_ms']:6.2f} ms   "
               f"ratio {v['decode_ms'] / max(v['cloud_ms'], 1e-9):.2f}")
         print(f"== every policy, tiny preset, on that dataset (chunk: batch 1, median of {repeats}; training: batch 8, "
               f"{steps} steps)")

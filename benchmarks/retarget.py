@@ -339,7 +339,8 @@ def print_hand(prob: Problem, rows: list[Row], bound, out=sys.stdout):
     gt_jit = float(np.abs(np.diff(prob.q_gt, axis=0)).mean())
     n = len(prob.joint_names)
     print(f"\n== {prob.hand}/{prob.side}: {n} joints ({prob.n_independent} independent), {len(prob.tip_links)} tips, "
-          f"{len(prob.tips)} frames; noise mean {np.linalg.norm(prob.tips - prob.tips_gt, axis=-1).mean() * 1000:.2f} mm; "
+          f"{len(prob.tips)} frames; "
+          f"noise mean {np.linalg.norm(prob.tips - prob.tips_gt, axis=-1).mean() * 1000:.2f} mm; "
           f"ground-truth jitter {gt_jit:.4f} rad/frame", file=out)
     if bound:
         print(f"   FK bound (our kernel, one call on batch {len(prob.tips)}, CPU time): {bound[0]:,.0f} frames/s "
@@ -429,7 +430,8 @@ def peer_versions() -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--frames", type=int, default=2000, help="frames per hand (default 2000)")
     ap.add_argument("--hands", default="allegro,inspire,shadow", help="comma-separated hand names")
     ap.add_argument("--side", default="right", choices=["left", "right"])

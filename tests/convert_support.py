@@ -48,7 +48,8 @@ def write_synthetic_h2o(root: Path, sequences: int = 1, frames: int = 12, size=(
             for v in kps.values():
                 v[hide[i]] = np.nan
         write_h2o_recording(root, rec.rgb, rec.depth, rec.K, rec.T_world_camera, kps,
-                            labels=np.ones(frames, int), mask=rec.hand_mask if with_mask else None, sequence=f"subject1/h1/{i}")
+                            labels=np.ones(frames, int), mask=rec.hand_mask if with_mask else None,
+                            sequence=f"subject1/h1/{i}")
     return root
 
 

@@ -35,7 +35,8 @@ def main() -> None:
     Path(out).mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous().cpu() for k, v in raw.state_dict().items()}
     save_file(state, str(Path(out) / f"rank{rank}.safetensors"),
-              metadata={"world_size": str(acc.num_processes), "wrapper": wrapper, "env_rank": os.environ.get("RANK", "")})
+              metadata={"world_size": str(acc.num_processes), "wrapper": wrapper,
+                        "env_rank": os.environ.get("RANK", "")})
 
 
 if __name__ == "__main__":

@@ -236,7 +236,8 @@ def test_trajectory_ramps_before_contact_and_moves_rigidly_with_the_object_after
         assert step_new.max() <= step_old.max() + 1.5 * np.linalg.norm(d) / c + 1e-5
         assert np.all(step_new <= step_old + 1.5 * np.linalg.norm(d) / c + 1e-5)
         # joints and mask unchanged
-        assert np.array_equal(b["observation.state"][:, faas.JOINTS["right"]], a["observation.state"][:, faas.JOINTS["right"]])
+        right = faas.JOINTS["right"]
+        assert np.array_equal(b["observation.state"][:, right], a["observation.state"][:, right])
         assert np.array_equal(b["observation.faas_mask"], a["observation.faas_mask"])
         # action (docs/dataset.md): the next frame's state, wrist T_world_wrist (the last frame: its own)
         for t in range(FRAMES):

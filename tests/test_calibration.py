@@ -153,7 +153,8 @@ def test_calibrate_auto_cli_writes_file(registry, h2o_root, tmp_path):
     summary = json.loads(r.output)
     assert summary["residual_after_mm"] < summary["residual_before_mm"]
     assert load_calibration(out).hand == "inspire"
-    r = CliRunner().invoke(cli, ["calibrate", "--source", "h2o", "--hand", "inspre", "--input", str(h2o_root), "--auto"])
+    r = CliRunner().invoke(cli, ["calibrate", "--source", "h2o", "--hand", "inspre", "--input", str(h2o_root),
+                                 "--auto"])
     assert r.exit_code == 1 and "did you mean 'inspire'" in r.output
 
 

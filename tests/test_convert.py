@@ -17,7 +17,7 @@ from click.testing import CliRunner
 pytest.importorskip("pyarrow")
 pytest.importorskip("torch")
 
-from convert_support import HOT3D_SAMPLE, check_episodes, installed, write_synthetic_h2o  # noqa: E402,F401
+from convert_support import HOT3D_SAMPLE, check_episodes, write_synthetic_h2o  # noqa: E402
 from unidex_core import faas  # noqa: E402
 
 
@@ -76,7 +76,8 @@ def test_reference_frame_names_what_the_reader_gives(tmp_path, installed):
     # images but no extrinsics: T_world_camera is still the headset pose, and so labelled
     fx3 = write_hot3d(tmp_path / "hot3d_rgb", with_images=True)
     _convert("hot3d", ["inspire"], fx3.root, tmp_path / "out_rgb")
-    assert json.loads((tmp_path / "out_rgb" / "meta" / "unidex.json").read_text())["faas_reference_frame"] == HEADSET_FRAME
+    meta = json.loads((tmp_path / "out_rgb" / "meta" / "unidex.json").read_text())
+    assert meta["faas_reference_frame"] == HEADSET_FRAME
 
 
 def test_plan_with_sequences_in_different_frames_names_each():
@@ -182,7 +183,7 @@ def test_point_cloud_shows_robot_not_human(tmp_path, installed, with_mask):
         kp = transform_points(invert_transform(f.T_world_camera), f.hand("right").keypoints[None])[0]
         bones = np.concatenate([kp[a] + (kp[b] - kp[a]) * np.linspace(0, 1, 8)[:, None] for a, b in BONES])
 
-        def near_human(X):
+        def near_human(X, bones=bones):
             return int((np.linalg.norm(X[:, None, :3] - bones[None], axis=-1).min(axis=1) < 0.014).sum())
 
         assert near_human(P[~robot]) == 0, f"frame {t}: human-hand points left in the cloud"

@@ -113,7 +113,8 @@ def test_kill_9_then_resume_equals_uninterrupted(tmp_path, installed, workers, i
     assert not ds.complete and 2 <= ds.num_episodes < 12  # (the 3rd journal line may precede its commit point)
     # leftovers of the step that was cut short are allowed (an orphan data file, a temp file, info.json
     # totals one commit behind the episodes table): --resume removes or rebuilds them
-    allowed = ("orphan data file", "orphan video file", "temp files left", "meta/unidex.json: the dataset is not finalized",
+    allowed = ("orphan data file", "orphan video file", "temp files left",
+               "meta/unidex.json: the dataset is not finalized",
                "info.total_episodes=", "info.total_frames=")
     assert [p for p in ds.validate() if not p.startswith(allowed)] == []
     for i in range(ds.num_episodes):

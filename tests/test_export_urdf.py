@@ -172,8 +172,10 @@ def test_cli_writes_the_file(run, tmp_path, example_spec):
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["--hand", "exampel", "--side", "right"], "Unknown hand 'exampel'. Registered hands: example (did you mean 'example'?)"),
-    (["--hand", "example", "--side", "right", "--source", "h2o"], "Unknown source 'h2o'. Registered sources: default, hot3d"),
+    (["--hand", "exampel", "--side", "right"],
+     "Unknown hand 'exampel'. Registered hands: example (did you mean 'example'?)"),
+    (["--hand", "example", "--side", "right", "--source", "h2o"],
+     "Unknown source 'h2o'. Registered sources: default, hot3d"),
     (["--hand", "example", "--side", "middle"], "Invalid value for '--side'"),
 ])
 def test_cli_errors_are_one_line(run, tmp_path, args, message):

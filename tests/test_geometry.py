@@ -1,4 +1,5 @@
-"""The rotation owners of unidex_core.geometry against scipy.spatial.transform.Rotation (an independent implementation)."""
+"""The rotation owners of unidex_core.geometry against scipy.spatial.transform.Rotation (an independent
+implementation)."""
 
 from __future__ import annotations
 

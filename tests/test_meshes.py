@@ -189,7 +189,8 @@ def test_primitives_and_mesh_files(tmp_path):
 ])
 def test_bad_geometry_names_the_file_and_link(tmp_path, geometry, message):
     urdf = tmp_path / "bad.urdf"
-    urdf.write_text(f'<robot name="h"><link name="palm"><visual><geometry>{geometry}</geometry></visual></link></robot>')
+    urdf.write_text(f'<robot name="h"><link name="palm"><visual><geometry>{geometry}</geometry></visual></link>'
+                    '</robot>')
     with pytest.raises(SpecError, match=message) as err:
         load_urdf_geometry(urdf)
     assert "bad.urdf" in str(err.value) and "link 'palm'" in str(err.value)

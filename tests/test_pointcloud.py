@@ -374,7 +374,8 @@ def test_scene_point_cloud_replaces_human_hand_by_robot_hand():
                                     return_count=True)  # no downsampling: every pixel's point
     assert not (np.abs(every[:real, 2] - 0.45) < 0.02).any()  # the human hand is gone
     robot_pts = (every[:real, 3:] == 0).all(1)
-    face = (0.55 * np.abs(pixel_rays()[..., 0]) <= 0.03) & (0.55 * pixel_rays()[..., 1] >= -0.05) & (pixel_rays()[..., 1] <= 0)
+    face = ((0.55 * np.abs(pixel_rays()[..., 0]) <= 0.03) & (0.55 * pixel_rays()[..., 1] >= -0.05)
+            & (pixel_rays()[..., 1] <= 0))
     assert abs(int(robot_pts.sum()) - int(face.sum())) <= 0.25 * face.sum()
     np.testing.assert_allclose(every[:real][robot_pts, 2], 0.55, atol=1e-4)  # the box's front face
     assert np.allclose(every[:real][~robot_pts, 3:], 180 / 255)

@@ -287,7 +287,8 @@ def test_importer_pi0_base_widths_and_errors(tiny_pair, tmp_path):
     assert kept == {f"{m}.{p}" for m in ("state_proj", "action_in_proj", "action_out_proj") for p in ("weight", "bias")}
     assert torch.equal(model.state_proj.weight, before)
     assert torch.equal(model.action_time_mlp_in.weight, state["model.action_time_mlp_in.weight"])
-    assert torch.equal(model.mot.action.norm.weight, state["model.paligemma_with_expert.gemma_expert.model.norm.weight"])
+    assert torch.equal(model.mot.action.norm.weight,
+                       state["model.paligemma_with_expert.gemma_expert.model.norm.weight"])
     # a wrong shape inside the network names the key; nothing is copied
     bad = dict(base)
     key = "paligemma_with_expert.gemma_expert.model.layers.1.mlp.up_proj.weight"

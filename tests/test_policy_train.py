@@ -320,7 +320,8 @@ def test_lerobot_train_and_lerobot_factory_load(ds2, tmp_path, use_reg):
     inner.load_state_dict({k[len("inner."):]: v for k, v in saved.items() if k.startswith("inner.")})
     inner.eval()
     o = prepare_observation(obs, inner.normalizer)
-    ref = absolute_chunk(inner.normalizer.unnormalize(inner.predict_chunk(o, generator=torch.Generator().manual_seed(7))),
+    predicted = inner.predict_chunk(o, generator=torch.Generator().manual_seed(7))
+    ref = absolute_chunk(inner.normalizer.unnormalize(predicted),
                          raw[STATE])
     torch.testing.assert_close(pred, ref, rtol=1e-5, atol=1e-6)
 

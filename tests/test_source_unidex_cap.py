@@ -88,7 +88,8 @@ def test_axis_conversions_of_the_app_recording(sessions):
     np.testing.assert_allclose(vpm.YUP2ZUP[:3, :3] @ [0, 0, -1], [0, 1, 0])
     # the head gets avp_stream's extra rotate_head: Rx(-90 deg) on the right
     H = vpm.avp_head_from_arkit(np.eye(4))
-    np.testing.assert_allclose(H[:3, :3], vpm.YUP2ZUP[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]]), atol=1e-12)
+    np.testing.assert_allclose(H[:3, :3], vpm.YUP2ZUP[:3, :3] @ np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]]),
+                               atol=1e-12)
     T = transform_from_xyz_rpy([0.1, 1.5, -0.3], [0.3, -0.2, 1.0])
     np.testing.assert_allclose(vpm.arkit_head_from_avp(vpm.avp_head_from_arkit(T)), T, atol=1e-12)
     np.testing.assert_allclose(vpm.arkit_from_avp(vpm.avp_from_arkit(T)), T, atol=1e-12)
@@ -188,8 +189,8 @@ def test_world_mount(tmp_path):
     for f in fr:
         np.testing.assert_allclose(f.T_world_camera, invert_transform(fx.T_RS_VP), atol=1e-12)
         kp = fx.keypoints("right", fx.rs_vp_sample[f.key])
-        np.testing.assert_allclose(transform_points(invert_transform(f.T_world_camera), f.hand("right").keypoints[None])[0],
-                                   transform_points(fx.T_RS_VP, kp[None])[0], atol=1e-9)
+        kp_camera = transform_points(invert_transform(f.T_world_camera), f.hand("right").keypoints[None])[0]
+        np.testing.assert_allclose(kp_camera, transform_points(fx.T_RS_VP, kp[None])[0], atol=1e-9)
 
 
 def test_synchronisation_drops_and_reports_skewed_frames(sessions, tmp_path):
@@ -206,7 +207,8 @@ def test_synchronisation_drops_and_reports_skewed_frames(sessions, tmp_path):
     assert list(UnidexCapReader().clips(shifted.root)) == []
     _, fr = frames_of(UnidexCapReader(clock_offset=0.5), shifted.root)
     assert [f.key for f in fr] == shifted.rs_stems
-    np.testing.assert_allclose(fr[2].hand("right").keypoints, shifted.keypoints("right", shifted.rs_vp_sample[fr[2].key]))
+    np.testing.assert_allclose(fr[2].hand("right").keypoints,
+                               shifted.keypoints("right", shifted.rs_vp_sample[fr[2].key]))
 
 
 def test_jsonl_system_time_is_used_with_unix_camera_stamps(tmp_path):
@@ -254,7 +256,8 @@ def test_robot_camera_viewpoint(sessions, tmp_path):
 
     pts = backproject(f.depth(), None, K, max_depth=None)[:, :3].astype(float)
     world = transform_points(f.T_world_camera, pts[None])[0]
-    src = transform_points(b.T_world_camera, backproject(b.depth(), None, b.K, max_depth=None)[None, :, :3].astype(float))[0]
+    cloud = backproject(b.depth(), None, b.K, max_depth=None)[None, :, :3].astype(float)
+    src = transform_points(b.T_world_camera, cloud)[0]
     from scipy.spatial import cKDTree
 
     dist, _ = cKDTree(src).query(world[::7])
@@ -275,7 +278,8 @@ def test_calibration_files(tmp_path, sessions):
     assert back == cal and np.allclose(back.matrix(), T)
     data = json.loads(p.read_text())
     assert data["format"] == "unidex-cap-calibration" and data["version"] == 1
-    for field, value, msg in (("format", "unidex-calibration", "field 'format'"), ("version", 9, "field 'version' is 9"),
+    for field, value, msg in (("format", "unidex-calibration", "field 'format'"),
+                              ("version", 9, "field 'version' is 9"),
                               ("T_RS_VP", (2 * np.eye(4)).tolist(), "T_RS_VP: must be a rigid transform"),
                               ("mount", "belt", "mount")):
         bad = dict(data, **{field: value})

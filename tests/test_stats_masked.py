@@ -106,7 +106,8 @@ def test_episode_rows_hold_present_only_stats_and_resume_gives_the_same_file(tmp
 
 def test_unmasked_features_keep_all_entries(tmp_path):
     st = write(tmp_path / "ds")[FAAS_MASK]
-    assert st["mean"][LJ] == pytest.approx(3 / 6) and st["min"][LJ] == 0.0 and st["max"][LJ] == 1.0  # float64, as lerobot 0.6
+    # float64, as lerobot 0.6
+    assert st["mean"][LJ] == pytest.approx(3 / 6) and st["min"][LJ] == 0.0 and st["max"][LJ] == 1.0
     assert st["mean"][NEVER] == 0.0 and st["std"][NEVER] == 0.0  # the mask itself is not masked
 
 

@@ -42,7 +42,8 @@ def _about_hand(fx, dxyz, drpy) -> np.ndarray:
 
 
 def _errors(T, truth) -> tuple[float, float]:
-    return float(np.linalg.norm(T[:3, 3] - truth[:3, 3]) * 1e3), float(np.degrees(rotation_angle(T[:3, :3], truth[:3, :3])))
+    return (float(np.linalg.norm(T[:3, 3] - truth[:3, 3]) * 1e3),
+            float(np.degrees(rotation_angle(T[:3, :3], truth[:3, :3]))))
 
 
 def test_auto_calibration_recovers_the_rig_transform(session, tmp_path):
@@ -78,8 +79,8 @@ def test_fit_survives_table_noise_and_flying_pixels_on_one_hand(tmp_path):
 
     fx = write_cap_session(tmp_path / "one", sides=("right",), frames=6, outlier_fraction=0.03, depth_noise_m=0.001,
                            seed=3)
-    init = save_cap_calibration(CapCalibration.from_matrix(_about_hand(fx, [-0.03, 0.02, 0.02], np.radians([-8, 6, 10]))),
-                                tmp_path / "init.json")
+    start = _about_hand(fx, [-0.03, 0.02, 0.02], np.radians([-8, 6, 10]))
+    init = save_cap_calibration(CapCalibration.from_matrix(start), tmp_path / "init.json")
     s = open_session(fx.root, init=str(init))
     s.auto()
     et, er = _errors(s.T, fx.T_RS_VP)
@@ -139,7 +140,8 @@ def test_convert_end_to_end_for_one_hand(unidex_registry, session, tmp_path):
     unidex_registry(unidex_sources.unidex_cap, HandManifest("unidex_hands.inspire:hand.toml", name="inspire"))
     out = tmp_path / "ds"
     r = CliRunner().invoke(cli, ["convert", "--source", "unidex-cap", "--hand", "inspire", "--input", str(session.root),
-                                 "--output", str(out), "--points", "1000", "--option", "speed=0.5", "--json", "--quiet"])
+                                 "--output", str(out), "--points", "1000", "--option", "speed=0.5", "--json",
+                                 "--quiet"])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.output)
     assert summary["episodes"] == 1 and summary["frames"] == 7
@@ -217,8 +219,8 @@ class _FakeRS:
                 stream = types.SimpleNamespace(as_video_stream_profile=lambda: types.SimpleNamespace(
                     get_intrinsics=lambda: intr))
                 playback = types.SimpleNamespace(set_real_time=lambda v: setattr(rs, "real_time", v))
-                dev = types.SimpleNamespace(first_depth_sensor=lambda: types.SimpleNamespace(get_depth_scale=lambda: 0.00025),
-                                            as_playback=lambda: playback)
+                sensor = types.SimpleNamespace(get_depth_scale=lambda: 0.00025)
+                dev = types.SimpleNamespace(first_depth_sensor=lambda: sensor, as_playback=lambda: playback)
                 return types.SimpleNamespace(get_device=lambda: dev, get_stream=lambda s: stream)
 
             def try_wait_for_frames(self, timeout_ms):

@@ -1,4 +1,5 @@
-"""Small crash-safe file helpers (temp name + fsync + os.replace), shared by the dataset writer, calibration files and npz outputs."""
+"""Small crash-safe file helpers (temp name + fsync + os.replace), shared by the dataset writer, calibration files
+and npz outputs."""
 
 from __future__ import annotations
 

@@ -19,7 +19,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from unidex_core.errors import SpecError
 from unidex_core.specs import Offset, format_validation_error
 
-__all__ = ["FORMAT", "VERSION", "Calibration", "load_calibration", "load_versioned_json", "save_calibration", "user_calibration_dir"]
+__all__ = ["FORMAT", "VERSION", "Calibration", "load_calibration", "load_versioned_json", "save_calibration",
+           "user_calibration_dir"]
 
 FORMAT = "unidex-calibration"
 VERSION = 2

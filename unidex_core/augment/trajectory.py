@@ -86,7 +86,8 @@ def shift_action(action: np.ndarray, mask: np.ndarray, s: np.ndarray, d_world: n
 
 
 def next_frame_actions(state: np.ndarray, mask: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
-    """``(T, 82)`` the actions of docs/dataset.md for ``state`` / ``mask`` ``(T, 82)``, ``T_world_camera`` ``(T, 4, 4)``."""
+    """``(T, 82)`` the actions of docs/dataset.md for ``state`` / ``mask`` ``(T, 82)``, ``T_world_camera``
+    ``(T, 4, 4)``."""
     from unidex_core.pipeline.episode import world_actions
 
     valid = {s: mask[:, faas.WRIST[s].start] for s in _sides_with(mask)}

@@ -9,8 +9,10 @@ from unidex_core.cli.helpers import emit_json
 
 
 @click.command("augment")
-@click.option("--dataset", required=True, type=click.Path(file_okay=False), help="Input UniDex dataset (with point clouds).")
-@click.option("--output", required=True, type=click.Path(file_okay=False), help="New dataset: the augmented episodes only.")
+@click.option("--dataset", required=True, type=click.Path(file_okay=False),
+              help="Input UniDex dataset (with point clouds).")
+@click.option("--output", required=True, type=click.Path(file_okay=False),
+              help="New dataset: the augmented episodes only.")
 @click.option("--translate", required=True, nargs=4, type=float, metavar="XMIN XMAX YMIN YMAX",
               help="Offset range in metres along the table's X axis (the camera x-axis projected onto the table) "
                    "and Y axis; one offset is drawn uniformly per copy.")

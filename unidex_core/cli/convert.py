@@ -50,7 +50,8 @@ def print_summary(s) -> None:
             click.echo(f"  {hand}: {h['episodes']} episode(s), {h['frames']} frames")
         else:
             click.echo(f"  {hand}: {h['episodes']} episode(s), {h['frames']} frames; fingertip residual mean "
-                       f"{h['residual_mm_mean']:.1f} mm, p95 {h['residual_mm_p95']:.1f} mm, max {h['residual_mm_max']:.1f} mm")
+                       f"{h['residual_mm_mean']:.1f} mm, p95 {h['residual_mm_p95']:.1f} mm, "
+                       f"max {h['residual_mm_max']:.1f} mm")
     for p in s.problems[:20]:
         click.echo(f"  problem: {p}")
 
@@ -63,12 +64,14 @@ def print_summary(s) -> None:
 @click.option("--output", required=True, type=click.Path(), help="Output LeRobot dataset folder.")
 @click.option("--calibration", "calibration_files", multiple=True, type=click.Path(dir_okay=False),
               help="Calibration file (unidex calibrate); repeatable, one per (hand, side).")
-@click.option("--points", type=click.IntRange(min=0), default=10000, show_default=True, help="Points per frame (0 = no point clouds).")
+@click.option("--points", type=click.IntRange(min=0), default=10000, show_default=True,
+              help="Points per frame (0 = no point clouds).")
 @click.option("--images/--no-images", default=False, show_default=True,
               help="Write the aligned egocentric colour frame as the video feature observation.images.<camera>.")
 @click.option("--image-size", type=click.IntRange(min=16), default=224, show_default=True,
               help="Side of the square image frames (centre crop, then resize).")
-@click.option("--raw-images", is_flag=True, help="With --images: also the source frame (observation.images.<camera>_raw).")
+@click.option("--raw-images", is_flag=True,
+              help="With --images: also the source frame (observation.images.<camera>_raw).")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes (with --executor ray: the CPUs of the local Ray it starts, if none is running).")
 @click.option("--executor", type=click.Choice(["local", "ray"]), default="local", show_default=True,

@@ -63,7 +63,8 @@ def demo(out_dir, source, hands, frames, points, two_hands, images, image_size, 
         source = "h2o" if "h2o" in offering else offering[0]
     spec = reg.sources.get(source)
     if not spec.synthetic:
-        raise InputError(f"source '{source}' offers no synthetic writer; sources that do: {', '.join(offering) or '(none)'}")
+        raise InputError(f"source '{source}' offers no synthetic writer; "
+                         f"sources that do: {', '.join(offering) or '(none)'}")
     out = Path(out_dir)
     marker = out / ".unidex-demo"
     if out.exists() and any(out.iterdir()) and not marker.exists():
@@ -72,7 +73,8 @@ def demo(out_dir, source, hands, frames, points, two_hands, images, image_size, 
         shutil.rmtree(out)
     out.mkdir(parents=True)
     marker.write_text("written by unidex demo\n")
-    click.echo(f"1/3 rendering a synthetic {frames}-frame RGB-D recording ({'both hands' if two_hands else 'right hand'}) "
+    click.echo(f"1/3 rendering a synthetic {frames}-frame RGB-D recording "
+               f"({'both hands' if two_hands else 'right hand'}) "
                f"in the {spec.display_name} layout -> {out / 'input'}")
     rec = make_recording(frames=frames, two_hands=two_hands)
     import_object(spec.synthetic, f"synthetic writer of source '{source}'")(rec, out / "input")

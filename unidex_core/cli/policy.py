@@ -27,7 +27,8 @@ from unidex_core.cli.helpers import emit_json, parse_options
 @click.option("--init-from", "init_from", default=None, type=click.Path(exists=True, file_okay=False),
               help="Start from this run's (or checkpoint's) weights: post-training a pre-trained policy.")
 @click.option("--recipe", default=None,
-              help="A named recipe of the policy (e.g. posttrain: the paper's post-training; list-policies shows them).")
+              help="A named recipe of the policy (e.g. posttrain: the paper's post-training; "
+                   "list-policies shows them).")
 @click.option("--lr", type=float, default=None, help="Override the learning rate.")
 @click.option("--save-every", default=100, show_default=True, type=click.IntRange(1), help="Checkpoint every K steps.")
 @click.option("--log-every", default=1, show_default=True, type=click.IntRange(1), help="Log every K steps.")
@@ -77,7 +78,8 @@ def eval_cmd(run, dataset, hand, batch_size, seed, max_windows, as_json) -> None
     if as_json:
         emit_json(res)
         return
-    click.echo(f"{res['policy']} on {res['dataset']} ({res['evaluated']}, {res['windows']} windows), hand {res['hand']}")
+    click.echo(f"{res['policy']} on {res['dataset']} ({res['evaluated']}, {res['windows']} windows), "
+               f"hand {res['hand']}")
     fe = res["fingertip_error_mm"]
     click.echo(f"  fingertip error: {fe:.2f} mm" if fe is not None else f"  fingertip error: n/a ({res.get('note')})")
     click.echo(f"  action MSE (normalised): {res['action_mse']:.4g}")

@@ -72,7 +72,9 @@ def _weight_options(f):
 @click.option("--source", default=None, help="Use this source's default dummy-base offset.")
 @click.option("--offset", nargs=6, type=float, default=None, metavar="X Y Z ROLL PITCH YAW",
               help="Dummy-base offset (m, rad), overrides --source.")
-@click.option("--calibrate", is_flag=True, help="Fit the offset on these frames first (MAP fit; --offset or the source default is the start and prior centre).")
+@click.option("--calibrate", is_flag=True,
+              help="Fit the offset on these frames first (MAP fit; --offset or the source default is the start and "
+                   "prior centre).")
 @_weight_options
 @click.option("--smoothing-s", "smoothing_s", type=float, default=None,
               help="Gaussian smoothing std in seconds (default 2/30; 0 = off).")
@@ -82,8 +84,8 @@ def _weight_options(f):
               help="Frame rate of the keypoints when the file has no 'timestamps' (default 30).")
 @click.option("--iters", type=int, default=None, help="Solver iterations per pass.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, smoothing_s, smoothing, fps, iters, as_json,
-                 **weights):
+def retarget_cmd(hand_name, side, keypoints, out, source, offset, calibrate, smoothing_s, smoothing, fps, iters,
+                 as_json, **weights):
     """Retarget human fingertips to a robot hand (batched IK, limits inside the solve, exact mimic)."""
     from unidex_core.registry import get_registry
     from unidex_core.retarget import RetargetConfig, SequenceRetargeter, calibrate_offset

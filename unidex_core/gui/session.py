@@ -52,7 +52,8 @@ class SessionFrames:
     fps: float | None = None  # the clip's frame rate (stored in the calibration file)
 
 
-def load_session_frames(reader, root, side: str, clip_id: str | None = None, frames: str | None = None) -> SessionFrames:
+def load_session_frames(reader, root, side: str, clip_id: str | None = None,
+                        frames: str | None = None) -> SessionFrames:
     """Pick a clip (``clip_id`` = ``"<sequence>/<clip>"`` or just ``<clip>``; default: the first with this hand)."""
     chosen = None
     ids = []

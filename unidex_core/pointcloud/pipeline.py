@@ -35,7 +35,8 @@ from unidex_core.pointcloud.render import concat_meshes, render_depth
 __all__ = ["scene_point_cloud", "robot_depth_image", "align_frame"]
 
 
-def robot_depth_image(robot_meshes: Sequence[tuple[np.ndarray, np.ndarray]], K, size: tuple[int, int]) -> np.ndarray | None:
+def robot_depth_image(robot_meshes: Sequence[tuple[np.ndarray, np.ndarray]], K,
+                      size: tuple[int, int]) -> np.ndarray | None:
     """Depth ``(H, W) float32`` (inf = empty) of all ``[(vertices_cam (V, 3), faces (F, 3)), ...]``, or ``None``."""
     meshes = [m for m in robot_meshes if len(m[1])]
     if not meshes:

@@ -25,8 +25,8 @@ import torch
 from unidex_core import faas
 from unidex_core.policy.chunks import chunk_in_current_camera, relative_chunk
 
-__all__ = ["ChunkSpec", "prepare_batch", "prepare_observation", "TorchNormalizer", "STATE", "ACTION", "MASK", "CAMERA", "POINTS",
-           "IMAGES", "CHUNK_CAMERA"]
+__all__ = ["ChunkSpec", "prepare_batch", "prepare_observation", "TorchNormalizer", "STATE", "ACTION", "MASK", "CAMERA",
+           "POINTS", "IMAGES", "CHUNK_CAMERA"]
 
 STATE, ACTION, MASK = "observation.state", "action", "observation.faas_mask"
 CAMERA, POINTS = "observation.T_world_camera", "observation.pointcloud"

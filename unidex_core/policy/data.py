@@ -72,7 +72,8 @@ class DatasetView:
         self.fps = float(self.ds.fps)
         self.has_points = POINTS in self.ds.features
         self.tasks = self.ds.tasks
-        cols: dict[str, list[np.ndarray]] = {k: [] for k in (*_SMALL, "episode_index", "index", "task_index", "timestamp")}
+        cols: dict[str, list[np.ndarray]] = {
+            k: [] for k in (*_SMALL, "episode_index", "index", "task_index", "timestamp")}
         self._files: dict[int, tuple[Path, np.ndarray, np.ndarray]] = {}
         for e in range(self.ds.num_episodes):
             ep = self.ds.episode(e, columns=[*_SMALL, "index", "task_index", "timestamp"])

@@ -64,7 +64,8 @@ def _episode_hands(view, registered) -> list[str]:
         if hand is None:
             key = {i: k for k, i in view.ds.keys.items()}.get(e)
             raise InputError(f"{view.root}: cannot tell the hand of episode {e} (key {key!r}, dataset hands "
-                             f"{(view.ds.unidex or {}).get('hands') or []}, robot_type {view.ds.info.get('robot_type')!r})")
+                             f"{(view.ds.unidex or {}).get('hands') or []}, "
+                             f"robot_type {view.ds.info.get('robot_type')!r})")
         out.append(hand)
     return out
 

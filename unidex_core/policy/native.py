@@ -1,4 +1,5 @@
-"""The hand's own low-dimensional action vector <-> the normalised FAAS vector (SPEC §9: DP and DP3 output native joints).
+"""The hand's own low-dimensional action vector <-> the normalised FAAS vector (SPEC §9: DP and DP3 output native
+joints).
 
 One owner for every policy that models a hand's native action space (``unidex_policies.dp``, ``unidex_policies.dp3``).
 
@@ -40,7 +41,8 @@ __all__ = ["NativeLayout", "native_layout", "free_joints", "hand_from_metadata",
 
 @dataclass(frozen=True)
 class NativeLayout:
-    """``native[i] = enc_a[i] * faas_n[src[i]] + enc_b[i]``; ``faas_n[dst[m]] = dec_c[m] * native[dec_src[m]] + dec_d[m]``."""
+    """``native[i] = enc_a[i] * faas_n[src[i]] + enc_b[i]``;
+    ``faas_n[dst[m]] = dec_c[m] * native[dec_src[m]] + dec_d[m]``."""
 
     hand: str
     sides: tuple[str, ...]
@@ -254,7 +256,8 @@ if importlib.util.find_spec("torch") is not None:
 
     def model_targets(batch: dict[str, Any], native: NativeActions | None
                       ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """``(B, H, D)`` target chunk and its ``(B, H, D)`` bool loss mask (``None``: unmasked) in the modelled space."""
+        """``(B, H, D)`` target chunk and its ``(B, H, D)`` bool loss mask (``None``: unmasked) in the modelled
+        space."""
         actions, mask = batch["actions"], batch.get("action_mask")
         if native is not None:
             actions = native.to_native(actions)

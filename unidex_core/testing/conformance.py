@@ -345,7 +345,8 @@ def check_policy(spec: PolicySpec, build_presets: tuple[str, ...] = ("tiny",), b
         model = family.build(cfg, make_normalizer())
         n = sum(p.numel() for p in model.parameters())
         if n != preset.parameters:
-            problems.append(f"preset '{name}': the built model has {n:,} parameters, the spec says {preset.parameters:,}")
+            problems.append(f"preset '{name}': the built model has {n:,} parameters, "
+                            f"the spec says {preset.parameters:,}")
         h = int(cfg.chunk_size)
         batch = _policy_batch(hand, batch_size, h, points)
         loss = model.loss(batch, generator=torch.Generator().manual_seed(1))
@@ -357,7 +358,8 @@ def check_policy(spec: PolicySpec, build_presets: tuple[str, ...] = ("tiny",), b
         with torch.no_grad():
             out = model.predict_chunk(batch, generator=torch.Generator().manual_seed(2))
         if tuple(out.shape) != (batch_size, h, faas.DIM) or not torch.isfinite(out).all():
-            problems.append(f"preset '{name}': predict_chunk gave {tuple(out.shape)} (expected {(batch_size, h, faas.DIM)})")
+            problems.append(f"preset '{name}': predict_chunk gave {tuple(out.shape)} "
+                            f"(expected {(batch_size, h, faas.DIM)})")
         results[name] = n
     if problems:
         raise AssertionError(f"policy '{spec.name}' does not conform:\n  " + "\n  ".join(problems))

@@ -112,7 +112,8 @@ class DPConfig(NativeActionConfig):
     beta_start: float = 1e-4
     beta_end: float = 0.02
     prediction_type: str = FROM_PRESET
-    """``epsilon`` (the paper's DP and LeRobot's default) or ``sample`` (``tiny``: learns within a few hundred steps)."""
+    """``epsilon`` (the paper's DP and LeRobot's default) or ``sample`` (``tiny``: learns within a few hundred
+    steps)."""
     clip_sample: bool = True
     clip_sample_range: float = 1.0
 

@@ -100,8 +100,10 @@ class DP3Config(NativeActionConfig):
 
     def checks(self) -> list[tuple[bool, str]]:
         return [*super().checks(),
-            (self.pc_sampling in ("fps", "random", "none"), f"pc_sampling '{self.pc_sampling}' is not one of: fps, random, none"),
-            (self.prediction_type in ("sample", "epsilon"), f"prediction_type '{self.prediction_type}' is not one of: sample, epsilon"),
+            (self.pc_sampling in ("fps", "random", "none"),
+             f"pc_sampling '{self.pc_sampling}' is not one of: fps, random, none"),
+            (self.prediction_type in ("sample", "epsilon"),
+             f"prediction_type '{self.prediction_type}' is not one of: sample, epsilon"),
             (self.n_obs_steps == 1, "n_obs_steps must be 1: the framework's batch holds the current frame only "
                                     "(docs/policies.md, DP3)"),
             (self.chunk_size % (2 ** (len(self.down_dims) - 1)) == 0,
@@ -109,7 +111,8 @@ class DP3Config(NativeActionConfig):
              f"{len(self.down_dims) - 1} times)"),
             (all(d % self.n_groups == 0 for d in self.down_dims), f"down_dims {self.down_dims} must be multiples of "
                                                                    f"n_groups {self.n_groups}"),
-            (1 <= self.num_inference_steps <= self.num_train_timesteps, "need 1 <= num_inference_steps <= num_train_timesteps"),
+            (1 <= self.num_inference_steps <= self.num_train_timesteps,
+             "need 1 <= num_inference_steps <= num_train_timesteps"),
         ]
 
 

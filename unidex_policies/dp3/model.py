@@ -58,7 +58,8 @@ def downsample_points(points: torch.Tensor, k: int, how: str, generator: torch.G
 
 
 class PointEncoder(nn.Module):
-    """``(B, N, C)`` points -> ``(B, out_dim)``: per-point ``Linear -> LayerNorm -> ReLU`` layers, max-pool, projection."""
+    """``(B, N, C)`` points -> ``(B, out_dim)``: per-point ``Linear -> LayerNorm -> ReLU`` layers, max-pool,
+    projection."""
 
     def __init__(self, in_dim: int, widths: tuple[int, ...], out_dim: int, final_norm: bool = True):
         super().__init__()

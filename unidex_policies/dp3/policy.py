@@ -4,8 +4,8 @@
 normalised relative FAAS chunk, its mask, the point clouds). With ``action_space="native"`` it converts the chunk
 and the state to the dataset hand's own vector (:mod:`unidex_core.policy.native`), trains and samples there, and
 converts the sample back to FAAS in :meth:`DP3Policy.predict_chunk`, so ``unidex eval`` and the deployment API treat
-it like any other policy. Slots outside the modelled sides (and unused slots) are filled with "hold": the relative identity
-wrist and the current joint values.
+it like any other policy. Slots outside the modelled sides (and unused slots) are filled with "hold": the relative
+identity wrist and the current joint values.
 """
 
 from __future__ import annotations

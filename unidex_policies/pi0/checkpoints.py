@@ -58,7 +58,8 @@ _RENAMES: tuple[tuple[str, str], ...] = (
 )
 UNUSED: dict[str, str] = {
     _VLM_LM_HEAD: "vlm lm_head: tied to the token embedding (a repeat of it); pi0 generates no text",
-    "paligemma.language_model.lm_head.": "vlm lm_head: tied to the token embedding (a repeat of it); pi0 generates no text",
+    "paligemma.language_model.lm_head.":
+        "vlm lm_head: tied to the token embedding (a repeat of it); pi0 generates no text",
     "paligemma.model.language_model.norm.": "vlm final norm: pi0 reads only the action expert's outputs",
     "paligemma.language_model.model.norm.": "vlm final norm: pi0 reads only the action expert's outputs",
     "gemma_expert.lm_head.": "action expert lm_head: never used (the expert produces no tokens)",

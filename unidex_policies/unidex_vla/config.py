@@ -56,7 +56,8 @@ RECIPES: dict[str, dict[str, Any]] = {
 }
 
 _PAPER: dict[str, Any] = dict(
-    pc_variant="l", pc_groups=512, pc_group_size=64, pc_encoder_dim=512, pc_patch_widths=(128, 256, 512), **PC_VARIANTS["l"],
+    pc_variant="l", pc_groups=512, pc_group_size=64, pc_encoder_dim=512, pc_patch_widths=(128, 256, 512),
+    **PC_VARIANTS["l"],
     vlm_width=2048, vlm_mlp=16384, vocab_size=257216, image_token_id=257152, n_layers=18, n_heads=8,
     n_kv_heads=1, head_dim=256, expert_width=1024, expert_mlp=4096, max_text_tokens=28,
     recipe="pretrain",
@@ -65,14 +66,16 @@ _PAPER: dict[str, Any] = dict(
 PRESETS: dict[str, dict[str, Any]] = {
     # tests and the CPU; no external file (the tokenizer ships in the package)
     "tiny": dict(
-        pc_variant="custom", pc_groups=32, pc_group_size=16, pc_encoder_dim=64, pc_patch_widths=(32, 64, 128), pc_width=64, pc_depth=2,
+        pc_variant="custom", pc_groups=32, pc_group_size=16, pc_encoder_dim=64, pc_patch_widths=(32, 64, 128),
+        pc_width=64, pc_depth=2,
         pc_heads=2, pc_mlp_ratio=2.0, pc_swiglu=True, pc_scale_mlp=True, pc_qkv_fused=False,
         vlm_width=64, vlm_mlp=128, vocab_size=1025, image_token_id=1024, n_layers=2, n_heads=2, n_kv_heads=1,
         head_dim=32, expert_width=64, expert_mlp=128, max_text_tokens=24, recipe="short",
     ),
     # tens of millions of parameters, file-free
     "small": dict(
-        pc_variant="ti", pc_groups=128, pc_group_size=32, pc_encoder_dim=256, pc_patch_widths=(128, 256, 512), **PC_VARIANTS["ti"],
+        pc_variant="ti", pc_groups=128, pc_group_size=32, pc_encoder_dim=256, pc_patch_widths=(128, 256, 512),
+        **PC_VARIANTS["ti"],
         vlm_width=384, vlm_mlp=1536, vocab_size=1025, image_token_id=1024, n_layers=6, n_heads=4, n_kv_heads=1,
         head_dim=64, expert_width=256, expert_mlp=1024, max_text_tokens=24, recipe="short",
     ),
@@ -109,7 +112,8 @@ class UniDexVLAConfig(RecipeConfig):
     pc_swiglu: bool = FROM_PRESET
     pc_scale_mlp: bool = FROM_PRESET
     pc_qkv_fused: bool = FROM_PRESET
-    """One fused ``attn.qkv`` projection (timm's ti/s/g) or separate q/k/v projections (b/l): the checkpoint key layout."""
+    """One fused ``attn.qkv`` projection (timm's ti/s/g) or separate q/k/v projections (b/l): the checkpoint key
+    layout."""
     pc_use_rgb: bool = True
     pc_drop_last_group: bool = False
     """Reproduce the official encoder's accidental drop of the last group token (official: True)."""

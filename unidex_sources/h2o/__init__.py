@@ -20,7 +20,8 @@ SPEC = SourceSpec(
     homepage="https://taeinkwon.com/projects/h2o/",
     license="research only (registration at h2odataset.ethz.ch)",
     reader="unidex_sources.h2o.reader:H2OReader",
-    # the official crop box (x [-1.0, 0.6], y [-0.3, 0.5], z [-1.0, 0.3] in the OpenGL camera frame), in the OpenCV camera frame
+    # the official crop box (x [-1.0, 0.6], y [-0.3, 0.5], z [-1.0, 0.3] in the OpenGL camera frame), in the OpenCV
+    # camera frame
     crop_box=((-1.0, -0.5, -0.3), (0.6, 0.3, 1.0)),
     synthetic="unidex_sources.h2o.synthetic:write_synthetic",
 )

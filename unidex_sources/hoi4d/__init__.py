@@ -20,7 +20,8 @@ SPEC = SourceSpec(
     homepage="https://hoi4d.github.io",
     license="research use (see the HOI4D site); MANO: MPI MANO licence",
     reader="unidex_sources.hoi4d.reader:Hoi4dReader",
-    # the official crop box (x [-0.4, 0.4], y [-0.3, 0.2], z [-1.2, -0.4] in the OpenGL camera frame), in the OpenCV camera frame
+    # the official crop box (x [-0.4, 0.4], y [-0.3, 0.2], z [-1.2, -0.4] in the OpenGL camera frame), in the OpenCV
+    # camera frame
     crop_box=((-0.4, -0.2, 0.4), (0.4, 0.3, 1.2)),
 )
 

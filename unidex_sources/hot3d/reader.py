@@ -255,7 +255,8 @@ class Hot3DReader(BaseSourceReader):
         except (KeyError, TypeError, ValueError) as err:
             raise InputError(f"needs wrist_xform.t_xyz, wrist_xform.q_wxyz and joint_angles ({err!r})") from None
         if t.shape != (3,) or q.shape != (4,) or np.linalg.norm(q) < 1e-9:
-            raise InputError(f"wrist_xform needs 3 translations and a non-zero wxyz quaternion, got {t.shape}/{q.shape}")
+            raise InputError(f"wrist_xform needs 3 translations and a non-zero wxyz quaternion, "
+                             f"got {t.shape}/{q.shape}")
         if angles.shape != (umetrack.NUM_JOINTS,):
             raise InputError(f"joint_angles has {angles.size} values, expected {umetrack.NUM_JOINTS}")
         if not (np.isfinite(t).all() and np.isfinite(q).all() and np.isfinite(angles).all()):

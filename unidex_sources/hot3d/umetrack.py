@@ -147,7 +147,8 @@ def load_profile(path: str | Path) -> UmeTrackProfile:
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"{p}: hand profile is missing (needed to turn UmeTrack joint angles into keypoints)") from None
+        raise InputError(f"{p}: hand profile is missing (needed to turn UmeTrack joint angles into "
+                         "keypoints)") from None
     except (OSError, ValueError) as err:
         raise InputError(f"{p}: not a readable JSON hand profile ({err})") from err
     return profile_from_dict(data, str(p))

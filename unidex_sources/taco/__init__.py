@@ -21,7 +21,8 @@ SPEC = SourceSpec(
     homepage="https://taco2024.github.io",
     license="CC-BY-4.0 (dataset); MANO: MPI MANO licence",
     reader="unidex_sources.taco.reader:TacoReader",
-    # the official crop box (x [-0.4, 0.3], y [-0.3, 0.4], z [-0.9, -0.45] in the OpenGL camera frame), in the OpenCV camera frame
+    # the official crop box (x [-0.4, 0.3], y [-0.3, 0.4], z [-0.9, -0.45] in the OpenGL camera frame), in the OpenCV
+    # camera frame
     crop_box=((-0.4, -0.4, 0.45), (0.3, 0.3, 0.9)),
 )
 

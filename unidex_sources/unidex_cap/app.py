@@ -34,8 +34,8 @@ class RigCalibrationApp(PoseSliderApp):
         title = (f"### UniDex-Cap rig calibration\nsession `{session.seq.id}` ({session.seq.path.name}), mount "
                  f"**{session.mount}**, {len(session.indices)} frames. Move the skeleton onto the hand's points "
                  "(T_RS_VP: Vision Pro frame in the RealSense frame), or press Auto.")
-        super().__init__(title, axes, [float(v) for v in p], len(session.indices), host=host, port=port, folder="T_RS_VP",
-                         auto_label="Auto fit (robust ICP)")
+        super().__init__(title, axes, [float(v) for v in p], len(session.indices), host=host, port=port,
+                         folder="T_RS_VP", auto_label="Auto fit (robust ICP)")
         self.server.scene.set_up_direction("-y")
         self.redraw()
 

@@ -281,7 +281,8 @@ def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.00
     clouds = [np.asarray(c, dtype=np.float64)[:, :3] for c in clouds]
     skeletons = [np.asarray(s, dtype=np.float64) for s in skeletons]
     if len(clouds) != len(skeletons) or not clouds:
-        raise InputError(f"fit_rig_transform needs as many clouds as skeletons (got {len(clouds)} and {len(skeletons)})")
+        raise InputError(f"fit_rig_transform needs as many clouds as skeletons "
+                         f"(got {len(clouds)} and {len(skeletons)})")
     if depths is not None and len(depths) != len(clouds):
         raise InputError(f"fit_rig_transform: {len(depths)} depth images for {len(clouds)} clouds")
     models = [capsules(s) for s in skeletons]

@@ -236,7 +236,8 @@ class UnidexCapReader(BaseSourceReader):
         fps_out = self.fps if self.fps is not None else fps_src * self.speed
         step = self.speed / fps_out  # capture seconds per output frame
         if step < 0.999 / fps_src:
-            raise InputError(f"speed {self.speed:g} with fps {fps_out:g} needs a capture frame every {step * 1e3:.1f} ms "
+            raise InputError(f"speed {self.speed:g} with fps {fps_out:g} needs a capture frame every "
+                             f"{step * 1e3:.1f} ms "
                              f"but the RealSense gives one every {1e3 / fps_src:.1f} ms (frames would repeat); "
                              f"use fps <= {fps_src * self.speed:g}")
         if abs(step * fps_src - 1.0) < 1e-3 or len(t) < 2:
@@ -362,7 +363,8 @@ class UnidexCapReader(BaseSourceReader):
             hands[side] = HandObs(kp, T_world_hand, True)
         cpath, dpath = s.rs.color.get(stem), s.rs.depth.get(stem)
         rgb: Callable[[], np.ndarray] | None = partial(_read_rgb, cpath) if cpath is not None else None
-        depth: Callable[[], np.ndarray] | None = partial(_read_depth, dpath, s.rs.depth_scale, s.rs.image_size) if dpath is not None else None
+        depth: Callable[[], np.ndarray] | None = (partial(_read_depth, dpath, s.rs.depth_scale, s.rs.image_size)
+                                                  if dpath is not None else None)
         if self.robot_camera is not None and depth is not None:
             warp = _Warp(rgb, depth, s.rs.K, invert_transform(self.robot_camera.T_RS_camera), K, size)
             rgb, depth = (warp.rgb if rgb is not None else None), warp.depth

@@ -83,7 +83,8 @@ def read_intrinsics(path: Path) -> tuple[np.ndarray, tuple[int, int], float, lis
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError(f"{path} is missing (the colour stream's intrinsics: width, height, fx, fy, ppx, ppy)") from None
+        raise InputError(f"{path} is missing (the colour stream's intrinsics: width, height, fx, fy, ppx, "
+                         "ppy)") from None
     except (OSError, ValueError) as err:
         raise InputError(f"{path}: not readable JSON ({err})") from None
     if not isinstance(data, dict):
@@ -100,7 +101,8 @@ def read_intrinsics(path: Path) -> tuple[np.ndarray, tuple[int, int], float, lis
         raise InputError(f"{path}: width/height/fx/fy/ppx/ppy must be numbers ({err})") from None
     scale = data.get("depth_scale", intr.get("depth_scale"))
     if scale is None:
-        problems.append(("warning", f"{path.name}: no 'depth_scale'; assuming the L515's {L515_DEPTH_SCALE} m per unit"))
+        problems.append(("warning",
+                         f"{path.name}: no 'depth_scale'; assuming the L515's {L515_DEPTH_SCALE} m per unit"))
         scale = L515_DEPTH_SCALE
     scale = float(scale)
     if not 1e-6 <= scale <= 0.01:
@@ -172,9 +174,11 @@ def load_saved_frames(session: str | Path) -> RealSenseFrames:
     only_c = sorted(set(color) - set(depth))
     only_d = sorted(set(depth) - set(color))
     if color and only_c:
-        problems.append(("warning", f"{len(only_c)} frame(s) have colour but no depth (e.g. {only_c[0]}): no depth there"))
+        problems.append(("warning",
+                         f"{len(only_c)} frame(s) have colour but no depth (e.g. {only_c[0]}): no depth there"))
     if depth and only_d:
-        problems.append(("warning", f"{len(only_d)} frame(s) have depth but no colour (e.g. {only_d[0]}): no colour there"))
+        problems.append(("warning",
+                         f"{len(only_d)} frame(s) have depth but no colour (e.g. {only_d[0]}): no colour there"))
     times, tprob = _read_timestamps(root / "timestamps.csv", stems_all)
     problems += tprob
     untimed = [s for s in stems_all if s not in times]

@@ -225,7 +225,8 @@ def write_cap_session(root: str | Path, vp_format: str = "pickle", frames: int =
             head[j] = look_at([0.03 * np.sin(a), -0.3, 0.6 + 0.01 * a], table) @ transform_from_xyz_rpy(
                 [0, 0, 0], [-np.pi / 2, 0, 0])  # a head pose the world mount does not use
         for side in sides:
-            if side == "left" and missing_left_at is not None and missing_left_at * per_rs <= j < (missing_left_at + 1) * per_rs:
+            if (side == "left" and missing_left_at is not None
+                    and missing_left_at * per_rs <= j < (missing_left_at + 1) * per_rs):
                 continue
             T_world_hand = _hand_pose(side, a, table)
             kp = human_hand_keypoints(T_world_hand, 0.2 + 0.6 * a, side)
