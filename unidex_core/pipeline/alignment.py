@@ -8,14 +8,17 @@ segmenter can be passed as ``segmenter``.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from dataclasses import is_dataclass, replace
 
 import numpy as np
 
 from unidex_core.geometry import invert_transform, transform_points
 from unidex_core.specs import HandSpec, Side
 
-__all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera", "pose_robot_batch"]
+__all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera", "pose_robot_batch",
+           "FrameInputs", "FPS_MODES"]
 
 
 def image_keys(options) -> tuple[str | None, str | None]:
@@ -70,44 +73,120 @@ def pose_robot_batch(spec: HandSpec, robot: list[dict]) -> list[dict]:
     return out
 
 
+class FrameInputs:
+    """One source frame's hand-independent inputs, computed once and shared by every hand converted from it.
+
+    ``depth`` / ``rgb`` are decoded, the human-hand ``mask`` built and the scene sampled
+    (:func:`unidex_core.pointcloud.shared.sample_scene`) on first use; :func:`make_frame_fn`'s functions
+    take one as ``inputs`` (``convert`` makes one per frame for all its hands).
+    """
+
+    def __init__(self, frame, segmenter: Callable | None = None):
+        self.frame = frame
+        self.segmenter = segmenter
+        self._cache: dict = {}
+
+    def _get(self, key, make):
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    @property
+    def depth(self) -> np.ndarray | None:
+        """``(H, W) float32`` metres, or ``None`` for a frame without depth."""
+        f = self.frame
+        return self._get("depth", lambda: f.depth() if f.depth is not None else None)
+
+    @property
+    def rgb(self) -> np.ndarray:
+        """``(H, W, 3) uint8`` (mid grey for a frame without colour)."""
+        def make():
+            f = self.frame
+            c = f.rgb() if f.rgb is not None else None
+            if c is None:
+                w, h = f.image_size
+                c = np.full((h, w, 3), 128, np.uint8)
+            return c
+        return self._get("rgb", make)
+
+    @property
+    def has_rgb(self) -> bool:
+        return self.frame.rgb is not None
+
+    @property
+    def mask(self) -> np.ndarray:
+        """``(H, W) bool`` the human hand (see :func:`_human_mask`)."""
+        return self._get("mask", lambda: _human_mask(self.frame, self.depth, self.rgb, self.segmenter))
+
+    def scene(self, box, n_points: int, max_depth):
+        """The frame's :class:`~unidex_core.pointcloud.shared.SceneSample` (for ``box``, ``n_points``,
+        ``max_depth``)."""
+        from unidex_core.pointcloud.shared import sample_scene
+
+        key = ("scene", json.dumps(box, default=float), int(n_points), max_depth)
+        return self._get(key, lambda: sample_scene(self.depth, self.rgb, self.frame.K, human_mask=self.mask, box=box,
+                                                   n_points=n_points, max_depth=max_depth))
+
+
+FPS_MODES = ("shared", "exact")
+"""How ``convert`` samples the clouds (``EpisodeOptions.fps``): ``shared``, the scene sampled once per frame for
+every hand (:mod:`unidex_core.pointcloud.shared`; needs the compiled kernels, else exact), or ``exact``, exact FPS
+of each hand's merged cloud."""
+
+
 def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None, box=None,
                   stride: int = 1, pointcloud: bool = True) -> Callable:
-    """``(frame, robot) -> {feature: array}``: the point cloud (``options.points > 0`` and
-    ``pointcloud``) and the images (``options.image_size > 0``) of one frame, from one z-buffer merge.
+    """``(frame, robot, inputs=None) -> {feature: array}``: the point cloud (``options.points > 0`` and
+    ``pointcloud``) and the images (``options.image_size > 0``) of one frame, from one robot render.
 
     - ``observation.pointcloud`` ``(N, 6) float32`` (zeros for a frame without depth);
     - ``observation.images.<camera>`` ``(S, S, 3) uint8``: :func:`unidex_core.pointcloud.image.aligned_image`
       (a frame without depth: the robot is drawn over the whole scene, no z-test);
     - ``observation.images.<camera>_raw``: the source frame, cropped and resized the same way.
+
+    ``inputs``: the frame's :class:`FrameInputs`, shared with the other hands of the frame (made here when
+    omitted). The cloud follows ``options.fps`` (:data:`FPS_MODES`); ``stride`` > 1 takes the exact path.
     """
+    from unidex_core.errors import UnknownNameError
     from unidex_core.pointcloud import align_frame, aligned_image, points_from_aligned, to_square
+    from unidex_core.pointcloud.fps import numba_available
+    from unidex_core.pointcloud.pipeline import robot_depth_image
 
     box = _crop_box(box, options, source)
     with_pc = pointcloud and options.points > 0
     img_key, raw_key = image_keys(options)
     size = int(getattr(options, "image_size", 0) or 0)
+    mode = getattr(options, "fps", "shared")
+    if mode not in FPS_MODES:
+        raise UnknownNameError("point-cloud sampling (--fps)", mode, FPS_MODES)
+    shared = mode == "shared" and stride == 1 and numba_available()
 
-    def fn(frame, robot: dict) -> dict:
+    def fn(frame, robot: dict, inputs: FrameInputs | None = None) -> dict:
+        inp = inputs if inputs is not None else FrameInputs(frame, segmenter)
         out: dict = {}
-        depth = frame.depth() if frame.depth is not None else None
+        depth = inp.depth
         w, h = frame.image_size
         if with_pc and depth is None:
             out["observation.pointcloud"] = np.zeros((options.points, 6), np.float32)
         if img_key is None and (not with_pc or depth is None):
             return out
-        rgb_src = frame.rgb() if frame.rgb is not None else None
-        rgb = rgb_src if rgb_src is not None else np.full((h, w, 3), 128, np.uint8)
-        mask = _human_mask(frame, depth, rgb, segmenter)
-        scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
-        aligned = align_frame(scene_depth, rgb, frame.K, human_mask=mask,
-                              robot_meshes=robot_meshes_in_camera(spec, robot))
-        if with_pc and depth is not None:
+        meshes = robot_meshes_in_camera(spec, robot)
+        rd = robot_depth_image(meshes, frame.K, (w, h)) if meshes else None
+        if with_pc and depth is not None and shared:
+            from unidex_core.pointcloud.shared import hand_cloud
+
+            out["observation.pointcloud"] = hand_cloud(inp.scene(box, options.points, options.max_depth), rd)
+        aligned = None
+        if (with_pc and depth is not None and not shared) or img_key is not None:
+            scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
+            aligned = align_frame(scene_depth, inp.rgb, frame.K, human_mask=inp.mask, robot_depth=rd)
+        if with_pc and depth is not None and not shared:
             out["observation.pointcloud"] = points_from_aligned(aligned, frame.K, box=box, n_points=options.points,
                                                                 max_depth=options.max_depth, stride=stride, start=0)
         if img_key is not None:
             out[img_key] = aligned_image(aligned, frame.K, size)
             if raw_key is not None:
-                out[raw_key] = to_square(rgb, size)
+                out[raw_key] = to_square(inp.rgb, size)
         return out
 
     return fn
@@ -128,24 +207,13 @@ def _human_mask(frame, depth, rgb, segmenter) -> np.ndarray:
 
 def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None,
                        box=None, stride: int = 1) -> Callable:
-    """``(frame, robot) -> (N, 6) float32`` (xyz camera metres + rgb in [0, 1]) for conversion."""
-    from unidex_core.pointcloud import scene_point_cloud
+    """``(frame, robot, inputs=None) -> (N, 6) float32`` (xyz camera metres + rgb in [0, 1]): the cloud of
+    :func:`make_frame_fn`."""
+    frame_fn = make_frame_fn(spec, source, replace(options, image_size=0, raw_images=False) if is_dataclass(options)
+                             else options, segmenter, box, stride, pointcloud=True)
 
-    box = _crop_box(box, options, source)
-
-    def fn(frame, robot: dict) -> np.ndarray:
-        depth = frame.depth() if frame.depth is not None else None
-        w, h = frame.image_size
-        if depth is None:
-            return np.zeros((options.points, 6), np.float32)
-        rgb = frame.rgb() if frame.rgb is not None else None
-        if rgb is None:
-            rgb = np.full((h, w, 3), 128, np.uint8)
-        mask = _human_mask(frame, depth, rgb, segmenter)
-        return scene_point_cloud(depth, rgb, frame.K, human_mask=mask,
-                                 robot_meshes=robot_meshes_in_camera(spec, robot), box=box,
-                                 n_points=options.points, max_depth=options.max_depth, stride=stride,
-                                 start=0)
+    def fn(frame, robot: dict, inputs: FrameInputs | None = None) -> np.ndarray:
+        return frame_fn(frame, robot, inputs)["observation.pointcloud"]
 
     return fn
 

@@ -1,19 +1,22 @@
 """``unidex convert``: plan per-(clip, hand) tasks, run them on an executor, commit episodes atomically.
 
-A task (:class:`Task`) names one clip of one sequence and one hand. :func:`run_task` is the whole
-per-task job and runs wherever the executor puts it: it re-opens the source reader (cached per
-process, one sequence's clips at a time), retargets the clip (:func:`~.episode.retarget_clip`) and
-streams its frames, point clouds computed batch by batch, into an
-:class:`~unidex_core.exchange.EpisodeSpool` file under the dataset's spool folder. It returns a small
-picklable :class:`TaskResult` (the :class:`~unidex_core.exchange.SpooledEpisode`, drop counts,
-residuals); the driving process alone owns the :class:`~unidex_core.exchange.DatasetWriter` and
-commits each spooled episode with ``commit_spooled``.
+A task (:class:`Task`) names one clip of one sequence and one hand; the tasks of one clip (its
+hands) form a job (:func:`plan_jobs`). :func:`run_job` is the whole job and runs wherever the
+executor puts it: it re-opens the source reader (cached per process, one sequence's clips at a
+time), retargets the clip for each hand (:func:`~.episode.retarget_clip`) and streams its frames
+once for all of them (:func:`~.episode.stream_episodes`: images decoded, the human hand masked and
+the scene sampled once per frame), point clouds computed batch by batch, into one
+:class:`~unidex_core.exchange.EpisodeSpool` file per hand under the dataset's spool folder. It
+returns small picklable :class:`TaskResult` objects (the
+:class:`~unidex_core.exchange.SpooledEpisode`, drop counts, residuals); the driving process alone
+owns the :class:`~unidex_core.exchange.DatasetWriter` and commits each spooled episode with
+``commit_spooled``.
 
 Executors: ``"local"`` (in-process), ``"processes"`` (``workers > 1``: a spawn
 ``ProcessPoolExecutor``) and ``"ray"`` (the same function as a Ray remote task; optional extra
 ``ray``; the spool folder must be visible to every Ray node, i.e. the output on a shared file
 system for a multi-node cluster). Results are committed in plan order with at most
-``2 * workers`` tasks in flight, so memory stays bounded and the dataset (episode order, indices,
+``2 * workers`` jobs in flight, so memory stays bounded and the dataset (episode order, indices,
 arrays) is the same whatever the executor. Re-running with ``resume=True`` skips the episodes the
 dataset's journal says are committed; a killed run leaves only complete episodes behind.
 """
@@ -32,11 +35,11 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
-from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip, stream_episode
+from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip, stream_episodes
 from unidex_core.specs import Offset
 
 __all__ = ["ConvertConfig", "ConvertSummary", "Task", "TaskResult", "ResidualStats", "convert", "plan_tasks",
-           "run_task", "spacing_warning", "EXECUTORS"]
+           "run_task", "run_job", "plan_jobs", "spacing_warning", "EXECUTORS"]
 
 
 @dataclass(frozen=True)
@@ -248,45 +251,81 @@ def _clip_for(cfg: ConvertConfig, task: Task):
 
 
 def run_task(cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
-    """Build one episode into a spool file (``EpisodeSpool(**spool_args, key=task.key)``).
+    """Build one episode into a spool file (``EpisodeSpool(**spool_args, key=task.key)``): :func:`run_job` of one
+    task."""
+    return run_job(cfg, [task], spool_args)[0]
 
-    Data errors (:class:`~unidex_core.errors.UnidexError`, ``OSError``) are returned in
-    ``TaskResult.error``, so one broken clip does not stop the conversion; anything else raises.
+
+def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[TaskResult]:
+    """Build the episodes of several hands of ONE clip, each into its spool file, reading the clip once.
+
+    Every hand is retargeted, then the clip's frames are streamed once for all of them
+    (:func:`~.episode.stream_episodes`): decoding, the human-hand mask and the scene's point sample are
+    shared, each hand adds its own robot (:mod:`unidex_core.pointcloud.shared`). Data errors
+    (:class:`~unidex_core.errors.UnidexError`, ``OSError``) are returned in ``TaskResult.error`` (per
+    hand for the retargeting; for every hand of the job when reading a frame fails), so one broken
+    clip does not stop the conversion; anything else raises, leaving no spool file behind.
     """
     from unidex_core.exchange import POINTCLOUD, EpisodeSpool
     from unidex_core.registry import get_registry
 
+    if len({(t.sequence, t.clip_id) for t in tasks}) > 1:
+        raise ValueError("run_job: the tasks of a job must share one clip")
     try:
-        clip, frames = _clip_for(cfg, task)
-        spec = get_registry().hands.get(task.hand)
-        rc = retarget_clip(clip, spec, offsets=cfg.calibrations.get(task.hand), source=cfg.source,
-                           options=cfg.episode, key=task.key, frames=frames,
-                           retarget_overrides=cfg.calibration_ik.get(task.hand))
-        result = TaskResult(task.key, task.hand, frames=rc.num_frames, dropped=dict(rc.dropped),
-                            masked=dict(rc.masked), residual_mm=rc.frames["retarget.residual_mm"],
-                            spacing=spacing_warning(rc.stats["source_timestamps"], round(clip.fps) or 1))
-        if rc.num_frames == 0:
-            return result
-        pc_fn = frame_fn = None
-        with_video = any(f.get("dtype") == "video" for f in spool_args["features"].values())
-        if with_video:  # point cloud and images from one z-buffer merge per frame
-            from unidex_core.pipeline.alignment import make_frame_fn
-
-            frame_fn = make_frame_fn(spec, cfg.source, cfg.episode, pointcloud=POINTCLOUD in spool_args["features"])
-        elif POINTCLOUD in spool_args["features"]:
-            from unidex_core.pipeline.alignment import make_pointcloud_fn
-
-            pc_fn = make_pointcloud_fn(spec, cfg.source, cfg.episode)
-        spool = EpisodeSpool(**spool_args, key=task.key)
-        try:
-            stream_episode(rc, frames, spool, pc_fn, cfg.episode, frame_fn=frame_fn)
-            result.spooled = spool.finish(rc.task)
-        except BaseException:
-            spool.abort()
-            raise
-        return result
+        clip, frames = _clip_for(cfg, tasks[0])
     except (UnidexError, OSError) as err:
-        return TaskResult(task.key, task.hand, error=f"{type(err).__name__}: {err}")
+        return [TaskResult(t.key, t.hand, error=f"{type(err).__name__}: {err}") for t in tasks]
+    with_video = any(f.get("dtype") == "video" for f in spool_args["features"].values())
+    with_pc = POINTCLOUD in spool_args["features"]
+    results: list[TaskResult] = []
+    live: list[tuple[int, Any, Any]] = []  # (result index, retargeted clip, frame function)
+    for task in tasks:
+        try:
+            spec = get_registry().hands.get(task.hand)
+            rc = retarget_clip(clip, spec, offsets=cfg.calibrations.get(task.hand), source=cfg.source,
+                               options=cfg.episode, key=task.key, frames=frames,
+                               retarget_overrides=cfg.calibration_ik.get(task.hand))
+            results.append(TaskResult(task.key, task.hand, frames=rc.num_frames, dropped=dict(rc.dropped),
+                                      masked=dict(rc.masked), residual_mm=rc.frames["retarget.residual_mm"],
+                                      spacing=spacing_warning(rc.stats["source_timestamps"], round(clip.fps) or 1)))
+            if rc.num_frames == 0:
+                continue
+            fn = None
+            if with_video or with_pc:  # point cloud and images from one robot render per frame
+                from unidex_core.pipeline.alignment import make_frame_fn
+
+                fn = make_frame_fn(spec, cfg.source, cfg.episode, pointcloud=with_pc)
+            live.append((len(results) - 1, rc, fn))
+        except (UnidexError, OSError) as err:
+            results.append(TaskResult(task.key, task.hand, error=f"{type(err).__name__}: {err}"))
+    if not live:
+        return results
+    spools = [EpisodeSpool(**spool_args, key=results[i].key) for i, _, _ in live]
+    try:
+        stream_episodes([rc for _, rc, _ in live], frames, spools, [fn for _, _, fn in live], cfg.episode)
+        for (i, rc, _), spool in zip(live, spools):
+            results[i].spooled = spool.finish(rc.task)
+    except (UnidexError, OSError) as err:
+        for spool in spools:
+            spool.abort()
+        for i, _, _ in live:
+            results[i] = TaskResult(results[i].key, results[i].hand, error=f"{type(err).__name__}: {err}")
+    except BaseException:
+        for spool in spools:
+            spool.abort()
+        raise
+    return results
+
+
+def plan_jobs(tasks: list[Task]) -> list[list[Task]]:
+    """Consecutive tasks of one clip (its hands, in plan order) as one job: the clip is read once for them."""
+    jobs: list[list[Task]] = []
+    for t in tasks:
+        if jobs and (jobs[-1][0].sequence, jobs[-1][0].clip_id) == (t.sequence, t.clip_id):
+            jobs[-1].append(t)
+        else:
+            jobs.append([t])
+    return jobs
 
 
 def _image_plan(reader, root: str, cfg: ConvertConfig, fps: int) -> tuple[list, dict | None, ConvertConfig]:
@@ -347,37 +386,37 @@ def _worker_init() -> None:
         pass
 
 
-# -- executors: (cfg, tasks, window, spool_args) -> iterator of (task, result) in task order -----------
-def _run_local(cfg, tasks, window, spool_args) -> Iterator[tuple[Task, TaskResult]]:
-    for t in tasks:
-        yield t, run_task(cfg, t, spool_args)
+# -- executors: (cfg, jobs, window, spool_args) -> iterator of (task, result) in task order -----------
+def _run_local(cfg, jobs, window, spool_args) -> Iterator[tuple[Task, TaskResult]]:
+    for job in jobs:
+        yield from zip(job, run_job(cfg, job, spool_args))
 
 
-def _run_processes(cfg, tasks, window, spool_args):
+def _run_processes(cfg, jobs, window, spool_args):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
     try:
         pending: deque = deque()
-        it = iter(tasks)
-        for t in it:
-            pending.append((t, pool.submit(run_task, cfg, t, spool_args)))
+        it = iter(jobs)
+        for j in it:
+            pending.append((j, pool.submit(run_job, cfg, j, spool_args)))
             if len(pending) >= window:
                 break
         while pending:
-            t, fut = pending.popleft()
+            j, fut = pending.popleft()
             res = fut.result()
             nxt = next(it, None)
             if nxt is not None:
-                pending.append((nxt, pool.submit(run_task, cfg, nxt, spool_args)))
-            yield t, res
+                pending.append((nxt, pool.submit(run_job, cfg, nxt, spool_args)))
+            yield from zip(j, res)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _ray_task(cwd: str, cfg: ConvertConfig, task: Task, spool_args: dict) -> TaskResult:
-    """:func:`run_task` in the driver's working directory ``cwd`` where the node has it.
+def _ray_task(cwd: str, cfg: ConvertConfig, job: list[Task], spool_args: dict) -> list[TaskResult]:
+    """:func:`run_job` in the driver's working directory ``cwd`` where the node has it.
 
     A Ray worker starts in its raylet's folder, not the driver's, so a relative path left in the
     config (a reader option such as ``mano_dir``) would name another file there.
@@ -386,10 +425,10 @@ def _ray_task(cwd: str, cfg: ConvertConfig, task: Task, spool_args: dict) -> Tas
 
     with contextlib.suppress(OSError):
         os.chdir(cwd)
-    return run_task(cfg, task, spool_args)
+    return run_job(cfg, job, spool_args)
 
 
-def _run_ray(cfg, tasks, window, spool_args):
+def _run_ray(cfg, jobs, window, spool_args):
     import os
     import sys
 
@@ -416,18 +455,18 @@ def _run_ray(cfg, tasks, window, spool_args):
         cwd = os.getcwd()
         cfg_ref = ray.put(cfg)
         pending: deque = deque()
-        it = iter(tasks)
-        for t in it:
-            pending.append((t, remote.remote(cwd, cfg_ref, t, spool_args)))
+        it = iter(jobs)
+        for j in it:
+            pending.append((j, remote.remote(cwd, cfg_ref, j, spool_args)))
             if len(pending) >= window:
                 break
         while pending:
-            t, ref = pending.popleft()
+            j, ref = pending.popleft()
             res = ray.get(ref)
             nxt = next(it, None)
             if nxt is not None:
                 pending.append((nxt, remote.remote(cwd, cfg_ref, nxt, spool_args)))
-            yield t, res
+            yield from zip(j, res)
 
 
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}
@@ -491,7 +530,8 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
     tasks = plan.tasks
     if not tasks:
         raise InputError(f"--input {cfg.input}: the {cfg.source} reader found no clips"
-                         + (f" ({len(summary.problems)} problem(s): {summary.problems[0]})" if summary.problems else ""))
+                         + (f" ({len(summary.problems)} problem(s): {summary.problems[0]})"
+                            if summary.problems else ""))
     assert plan.fps is not None  # set with the first clip, and there are clips
     source_fps = float(cfg.fps or plan.fps)
     fps = max(1, int(round(source_fps)))
@@ -550,7 +590,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         window = max(1, 2 * max(1, cfg.workers))
         residuals = {h: ResidualStats() for h in cfg.hands}
         n_done = frames_seen = 0
-        stream = EXECUTORS[executor](task_cfg, todo, window, writer.spool_args())
+        stream = EXECUTORS[executor](task_cfg, plan_jobs(todo), window, writer.spool_args())
         with contextlib.closing(stream):  # closing it stops the workers before the writer lets go of the folder
             for task, res in stream:
                 n_done += 1

@@ -45,7 +45,8 @@ from unidex_core.kinematics.numpy_fk import link_poses_numpy
 from unidex_core.specs import HandSpec, Offset
 
 __all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episode",
-           "episode_task", "wrist_link_in_base", "world_actions", "DROP_EDGES", "DROP_CLIP", "MASKED_NO_HAND"]
+           "episode_task", "wrist_link_in_base", "world_actions", "stream_episodes", "DROP_EDGES", "DROP_CLIP",
+           "MASKED_NO_HAND"]
 
 SIDES = faas.SIDE_ORDER  # ("right", "left"), the FAAS order
 DROP_EDGES = "no valid hand (clip start/end)"
@@ -71,6 +72,9 @@ class EpisodeOptions:
     """Also write the source frame as ``observation.images.<camera>_raw`` (needs ``image_size``)."""
     camera: str = "ego"
     """The camera name in the image feature keys (the reader's ``camera_name``, default ``ego``)."""
+    fps: str = "shared"
+    """Point-cloud sampling: ``shared`` (the scene sampled once per frame for every hand, near-exact FPS) or
+    ``exact`` (exact FPS of each hand's merged cloud); :data:`~.alignment.FPS_MODES`."""
 
 
 @dataclass
@@ -282,7 +286,7 @@ def world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str
 def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, hi: int, points: int) -> np.ndarray:
     if hi <= lo:
         return np.zeros((0, points, 6), np.float32)
-    return np.stack([np.asarray(pointcloud_fn(frames[int(rc.kept[t])], robot), dtype=np.float32)
+    return np.stack([np.asarray(_call(pointcloud_fn, frames[int(rc.kept[t])], robot, None), dtype=np.float32)
                      for t, robot in zip(range(lo, hi), rc.robots(lo, hi))])
 
 
@@ -293,21 +297,77 @@ def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callab
     ``frames`` is the clip's frame list (lazy images: each batch loads only its own depth/RGB).
     ``frame_fn(frame, robot) -> {feature: array}`` adds per-frame features (point cloud, images:
     :func:`~unidex_core.pipeline.alignment.make_frame_fn`), in place of ``pointcloud_fn``.
-    Returns the number of frames written. The caller finishes/commits the sink.
+    Returns the number of frames written. The caller finishes/commits the sink. One hand of
+    :func:`stream_episodes`.
     """
-    with_pc = pointcloud_fn is not None and options.points > 0
+    if frame_fn is None and pointcloud_fn is not None and options.points > 0:
+        pc = pointcloud_fn
+
+        def frame_fn(frame, robot, inputs=None):
+            return {"observation.pointcloud": np.asarray(_call(pc, frame, robot, inputs), dtype=np.float32)}
+
+    return stream_episodes([rc], frames, [sink], [frame_fn], options)[0]
+
+
+def _call(fn: Callable, frame, robot, inputs):
+    """``fn(frame, robot, inputs)`` when ``fn`` takes the shared frame inputs, else ``fn(frame, robot)``."""
+    takes = getattr(fn, "_takes_inputs", None)
+    if takes is None:
+        import inspect
+
+        try:
+            takes = "inputs" in inspect.signature(fn).parameters
+        except (TypeError, ValueError):
+            takes = False
+        try:
+            fn._takes_inputs = takes  # type: ignore[attr-defined]
+        except AttributeError:
+            pass
+    return fn(frame, robot, inputs) if takes else fn(frame, robot)
+
+
+def stream_episodes(rcs: list[RetargetedClip], frames: list, sinks: list, frame_fns: list[Callable | None],
+                    options: EpisodeOptions = EpisodeOptions(), segmenter: Callable | None = None) -> list[int]:
+    """Write several hands' episodes of one clip, each source frame read once for all of them.
+
+    ``rcs[i]`` (one hand's :class:`RetargetedClip`) goes into ``sinks[i]`` with the features of
+    ``frame_fns[i](frame, robot, inputs)`` (or none); ``inputs`` is the frame's
+    :class:`~unidex_core.pipeline.alignment.FrameInputs`, made once per source frame and shared by
+    the hands (decoded images, the human-hand mask, the sampled scene). Frames go out in batches
+    of ``options.batch_frames`` per hand, the robot posed per batch, so memory holds one source
+    frame and one batch per hand. Returns the frames written per hand.
+    """
+    from unidex_core.pipeline.alignment import FrameInputs
+
     b = max(1, int(options.batch_frames))
-    for lo in range(0, rc.num_frames, b):
-        hi = min(rc.num_frames, lo + b)
-        batch = {k: v[lo:hi] for k, v in rc.frames.items()}
-        if with_pc and pointcloud_fn is not None:
-            batch["observation.pointcloud"] = _clouds(rc, frames, pointcloud_fn, lo, hi, options.points)
-        if frame_fn is not None:
-            per = [frame_fn(frames[int(rc.kept[t])], robot) for t, robot in zip(range(lo, hi), rc.robots(lo, hi))]
-            for k in per[0] if per else ():
-                batch[k] = np.stack([p[k] for p in per])
-        sink.add_frames(batch)
-    return rc.num_frames
+    n = [rc.num_frames for rc in rcs]
+    cursor = [0] * len(rcs)
+    posed: list[list] = [[] for _ in rcs]
+    pending: list[list] = [[] for _ in rcs]
+    positions = sorted({int(p) for rc in rcs for p in rc.kept})
+    for pos in positions:
+        inputs = None
+        for i, rc in enumerate(rcs):
+            t = cursor[i]
+            if t >= n[i] or int(rc.kept[t]) != pos:
+                continue
+            if t % b == 0:  # a new batch: pose its robots in one go
+                posed[i] = rc.robots(t, min(t + b, n[i])) if frame_fns[i] is not None else []
+            feats: dict = {}
+            if frame_fns[i] is not None:
+                if inputs is None:
+                    inputs = FrameInputs(frames[pos], segmenter)
+                feats = _call(frame_fns[i], frames[pos], posed[i][t % b], inputs)
+            pending[i].append(feats)
+            cursor[i] = t + 1
+            if len(pending[i]) == b or cursor[i] == n[i]:
+                lo, hi = cursor[i] - len(pending[i]), cursor[i]
+                batch = {k: v[lo:hi] for k, v in rc.frames.items()}
+                for k in pending[i][0]:
+                    batch[k] = np.stack([f[k] for f in pending[i]])
+                sinks[i].add_frames(batch)
+                pending[i] = []
+    return n
 
 
 def build_episode(

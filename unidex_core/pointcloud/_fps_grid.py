@@ -5,8 +5,8 @@ order, ties to the lowest index), in a fraction of its time and of fpsample's: t
 counting-sorted into cubic cells; a pick only visits the cells within the current largest distance
 of the new sample, and skips a cell whose box is farther from the sample than the largest distance
 held in the cell (no point there can get nearer). The largest distance of every cell is kept
-with its point, and the cells are grouped in blocks of :data:`BLOCK` with the block's largest, so
-finding the next pick scans blocks, then one block's cells.
+with its point in a tournament tree over the cells, so the next pick is the tree's root and a
+changed cell costs ``log2`` of the cells.
 
 Cost: building is linear in the points; a pick costs the points within the current covering
 radius of the sample, so the whole run is about ``P log n`` distance updates instead of the
@@ -21,18 +21,22 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["grid_fps", "BLOCK"]
-
-BLOCK = 32
-"""Cells per block of the two-level search for the farthest point."""
+__all__ = ["grid_fps", "nearest_distance2"]
 
 
 @numba.njit(cache=True, nogil=True)
-def _better(d1, i1, d2, i2):
-    return d1 > d2 or (d1 == d2 and i1 < i2)
+def _pick(a, b, cmax, cbest):
+    """The better of cells ``a`` and ``b`` (-1 = none): larger distance, then lower point index."""
+    if b < 0:
+        return a
+    if a < 0:
+        return b
+    if cmax[a] > cmax[b] or (cmax[a] == cmax[b] and cbest[a] < cbest[b]):
+        return a
+    return b
 
 @numba.njit(cache=True, nogil=True)
-def _grid_fps(xyz, n, starts, cell):
+def _grid_fps(xyz, n, starts, cell, stop2, d0):
     p = xyz.shape[0]
     x = np.ascontiguousarray(xyz[:, 0])
     y = np.ascontiguousarray(xyz[:, 1])
@@ -89,46 +93,65 @@ def _grid_fps(xyz, n, starts, cell):
         a, b = first[cc], first[cc + 1]
         blo[cc, 0], blo[cc, 1], blo[cc, 2] = px[a:b].min(), py[a:b].min(), pz[a:b].min()
         bhi[cc, 0], bhi[cc, 1], bhi[cc, 2] = px[a:b].max(), py[a:b].max(), pz[a:b].max()
-    d = np.full(p, np.inf, np.float32)
-    cmax = np.full(nz, np.inf, np.float32)
+    d = np.empty(p, np.float32)  # squared distance to the picks (the given start distances d0 at first)
+    for j in range(p):
+        d[j] = d0[order[j]]
+    own = np.full(p, -1, np.int64)  # the pick that is nearest to each point (sorted positions)
+    cmax = np.empty(nz, np.float32)
     carg = np.empty(nz, np.int64)  # the sorted position of the cell's farthest point
+    cbest = np.empty(nz, np.int64)  # and its original index (ties between cells)
     for cc in range(nz):
-        carg[cc] = first[cc]
-    nblock = (nz + 31) // 32
-    bmax = np.full(nblock, np.inf, np.float32)
-    barg = np.empty(nblock, np.int64)  # the block's best cell
-    for bb in range(nblock):
-        barg[bb] = bb * 32
+        mx = d[first[cc]]
+        marg = first[cc]
+        for j in range(first[cc] + 1, first[cc + 1]):
+            if d[j] > mx:
+                mx = d[j]
+                marg = j
+        cmax[cc] = mx
+        carg[cc] = marg
+        cbest[cc] = order[marg]
+    # a tournament tree over the cells: tree[i] is the best cell of its subtree (leaves at m + cell)
+    m = 1
+    while m < nz:
+        m *= 2
+    tree = np.empty(2 * m, np.int64)
+    for i in range(m):
+        tree[m + i] = i if i < nz else -1
+    for i in range(m - 1, 0, -1):
+        tree[i] = _pick(tree[2 * i], tree[2 * i + 1], cmax, cbest)
     out = np.empty(n, np.int64)
+    dist = np.empty(n, np.float32)
     inv = np.empty(p, np.int64)  # original index -> sorted position
     for j in range(p):
         inv[order[j]] = j
     big = np.float32(np.inf)
+    g0 = np.empty(3, np.int64)
+    g1 = np.empty(3, np.int64)
     for k in range(n):
-        # the farthest point: best block, then its best cell; its distance bounds every point's
-        bb_best = 0
-        for bb in range(1, nblock):
-            cb, cbest = barg[bb], barg[bb_best]
-            if _better(bmax[bb], order[carg[cb]], bmax[bb_best], order[carg[cbest]]):
-                bb_best = bb
-        far = carg[barg[bb_best]]
+        # the farthest point is the best cell's; its distance bounds every point's
+        far = carg[tree[1]]
         radius2 = d[far]
-        s = inv[starts[k]] if k < starts.shape[0] else far
+        if k < starts.shape[0]:
+            s = inv[starts[k]]
+            dist[k] = d[s]
+        else:
+            if radius2 < stop2:  # every point is nearer than the stop distance
+                return out[:k], dist[:k], _unsort(own, order)
+            s = far
+            dist[k] = radius2
         out[k] = order[s]
         sx, sy, sz = px[s], py[s], pz[s]
         # cells that can change: within sqrt(radius2) of the sample (all of them when it is inf)
         if radius2 == big:
-            g0 = np.zeros(3, np.int64)
-            g1 = dims - 1
+            for a in range(3):
+                g0[a] = 0
+                g1[a] = dims[a] - 1
         else:
             r = np.sqrt(radius2)
-            g0 = np.empty(3, np.int64)
-            g1 = np.empty(3, np.int64)
             sv = (sx, sy, sz)
             for a in range(3):
                 g0[a] = max(int((sv[a] - r - lo[a]) / cell), 0)
                 g1[a] = min(int((sv[a] + r - lo[a]) / cell), dims[a] - 1)
-        touched_blocks = np.zeros(nblock, np.bool_)
         for gx in range(g0[0], g1[0] + 1):
             for gy in range(g0[1], g1[1] + 1):
                 base = (gx * dims[1] + gy) * dims[2]
@@ -147,7 +170,7 @@ def _grid_fps(xyz, n, starts, cell):
                             lb += t * t
                     if lb >= cmax[cc]:
                         continue
-                    m = np.float32(-1)
+                    mx = np.float32(-1)
                     marg = first[cc]
                     for j in range(first[cc], first[cc + 1]):
                         dx = px[j] - sx
@@ -158,40 +181,111 @@ def _grid_fps(xyz, n, starts, cell):
                         acc += dz * dz
                         if acc < d[j]:
                             d[j] = acc
-                        if d[j] > m:  # strict: the lowest index among equal distances (index order)
-                            m = d[j]
+                            own[j] = k
+                        if d[j] > mx:  # strict: the lowest index among equal distances (index order)
+                            mx = d[j]
                             marg = j
-                    cmax[cc] = m
+                    cmax[cc] = mx
                     carg[cc] = marg
-                    touched_blocks[cc // 32] = True
-        for bb in range(nblock):
-            if touched_blocks[bb]:
-                best = bb * 32
-                for cc in range(bb * 32 + 1, min(nz, bb * 32 + 32)):
-                    if _better(cmax[cc], order[carg[cc]], cmax[best], order[carg[best]]):
-                        best = cc
-                bmax[bb] = cmax[best]
-                barg[bb] = best
+                    cbest[cc] = order[marg]
+                    i = (m + cc) // 2
+                    while i >= 1:
+                        tree[i] = _pick(tree[2 * i], tree[2 * i + 1], cmax, cbest)
+                        i //= 2
+    return out, dist, _unsort(own, order)
+
+
+@numba.njit(cache=True, nogil=True)
+def _nn_clamped(q, ref, radius):
+    """Squared distance from each ``q`` point to its nearest ``ref`` point, or ``radius ** 2`` when farther."""
+    r2 = np.float32(radius) * np.float32(radius)
+    out = np.full(q.shape[0], r2, np.float32)
+    if ref.shape[0] == 0:
+        return out
+    lo = np.empty(3, np.float64)
+    dims = np.empty(3, np.int64)
+    for a in range(3):
+        lo[a] = min(ref[:, a].min(), q[:, a].min())
+        dims[a] = int((max(ref[:, a].max(), q[:, a].max()) - lo[a]) / radius) + 1
+    ncell = dims[0] * dims[1] * dims[2]
+    key = np.empty(ref.shape[0], np.int64)
+    count = np.zeros(ncell + 1, np.int64)
+    for i in range(ref.shape[0]):
+        c0 = int((ref[i, 0] - lo[0]) / radius)
+        c1 = int((ref[i, 1] - lo[1]) / radius)
+        c2 = int((ref[i, 2] - lo[2]) / radius)
+        key[i] = (c0 * dims[1] + c1) * dims[2] + c2
+        count[key[i] + 1] += 1
+    for g in range(ncell):
+        count[g + 1] += count[g]
+    fill = count[:-1].copy()
+    order = np.empty(ref.shape[0], np.int64)
+    for i in range(ref.shape[0]):
+        order[fill[key[i]]] = i
+        fill[key[i]] += 1
+    for j in range(q.shape[0]):
+        c0 = int((q[j, 0] - lo[0]) / radius)
+        c1 = int((q[j, 1] - lo[1]) / radius)
+        c2 = int((q[j, 2] - lo[2]) / radius)
+        best = r2
+        for g0 in range(max(c0 - 1, 0), min(c0 + 2, dims[0])):
+            for g1 in range(max(c1 - 1, 0), min(c1 + 2, dims[1])):
+                base = (g0 * dims[1] + g1) * dims[2]
+                for g2 in range(max(c2 - 1, 0), min(c2 + 2, dims[2])):
+                    g = base + g2
+                    for t in range(count[g], count[g + 1]):
+                        i = order[t]
+                        dx = q[j, 0] - ref[i, 0]
+                        acc = dx * dx
+                        dy = q[j, 1] - ref[i, 1]
+                        acc += dy * dy
+                        dz = q[j, 2] - ref[i, 2]
+                        acc += dz * dz
+                        if acc < best:
+                            best = acc
+        out[j] = best
     return out
 
 
-def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None) -> np.ndarray:
+@numba.njit(cache=True, nogil=True)
+def _unsort(a, order):
+    out = np.empty_like(a)
+    for j in range(len(a)):
+        out[order[j]] = a[j]
+    return out
+
+
+def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop_below: float = 0.0,
+             return_distances: bool = False, return_owner: bool = False, initial=None):
     """Indices of ``n`` exact farthest-point samples of ``xyz (P, 3)``, in pick order.
 
     Args:
         xyz: ``(P, 3)`` finite coordinates (cast to float32, as the numpy loop does).
-        n: picks, ``len(starts) <= n <= P``.
+        n: picks, ``1 <= len(starts) <= n <= P``.
         starts: ``(S,)`` the first picks, in order (one start index for plain FPS; a start set when
-            continuing from samples already taken).
+            continuing from samples already taken); may be empty when ``initial`` is given.
+        initial: ``(P,)`` squared distances of the points to samples taken before (default ``inf``):
+            FPS continues from them (the farthest point first).
         cell: grid cell (metres); default ``2 (volume of the box / P) ** (1/3)``, at least 1 mm; grown
             until the grid has at most about ``2 P`` cells.
+        stop_below: stop early (fewer than ``n`` picks) once the farthest point is nearer than this
+            (metres) to the picks.
+        return_distances: also return each pick's squared distance to the picks before it
+            (``(n,) float32``; for a start, to the starts before it; ``inf`` for the first).
+        return_owner: also return, for every point, which pick (position in the returned indices)
+            is nearest to it (``(P,) int64``; the first of equally near picks).
 
     Returns:
         ``(n,) int64`` indices into ``xyz``: ``starts`` first, then each time the point farthest from
-        all picked (float32 squared distances, ties to the lowest index).
+        all picked (float32 squared distances, ties to the lowest index); then the distances and the
+        owners when asked for, in that order.
     """
     pts = np.ascontiguousarray(xyz, dtype=np.float32)
     st = np.asarray(starts, dtype=np.int64).reshape(-1)
+    if not (1 if initial is None else 0) <= len(st) <= n <= len(pts):
+        raise ValueError(f"grid_fps: need 1 <= starts ({len(st)}) <= n ({n}) <= points ({len(pts)})")
+    d0 = (np.full(len(pts), np.inf, np.float32) if initial is None
+          else np.ascontiguousarray(initial, dtype=np.float32).reshape(len(pts)))
     if cell is None:
         ext = np.maximum(pts.max(0) - pts.min(0), 1e-3).astype(np.float64)
         cell = max(2.0 * float(np.prod(ext) / len(pts)) ** (1 / 3), 1e-3)  # 2x: measured fastest (1x-4x)
@@ -199,4 +293,16 @@ def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None) -> np.n
     ext = np.maximum(pts.max(0) - pts.min(0), 1e-3).astype(np.float64)
     while np.prod(np.floor(ext / cell) + 1) > 2 * len(pts) + 4096:  # a grid of about P cells at most
         cell *= 1.25
-    return _grid_fps(pts, int(n), st, float(cell))
+    idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(stop_below) ** 2, d0)
+    extra = ((dist,) if return_distances else ()) + ((own,) if return_owner else ())
+    return (idx, *extra) if extra else idx
+
+
+def nearest_distance2(query: np.ndarray, ref: np.ndarray, radius: float) -> np.ndarray:
+    """``(Q,) float32`` squared distance from each ``query (Q, 3)`` point to the nearest ``ref (R, 3)`` point,
+    clamped to ``radius ** 2`` (exact below ``radius``: a grid of ``radius`` cells, the 27 around each query)."""
+    q = np.ascontiguousarray(query, dtype=np.float32).reshape(-1, 3)
+    r = np.ascontiguousarray(ref, dtype=np.float32).reshape(-1, 3)
+    if len(q) == 0:
+        return np.zeros(0, np.float32)
+    return _nn_clamped(q, r, float(radius))

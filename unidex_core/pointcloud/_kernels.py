@@ -22,7 +22,7 @@ import numpy as np
 __all__ = ["backproject_crop", "raster_spans"]
 
 @numba.njit(cache=True, nogil=True)
-def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out):
+def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out, pix):
     h, w = depth.shape
     n = 0
     inv255 = np.float32(255)
@@ -46,6 +46,7 @@ def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use
             out[n, 3] = np.float32(rgb[v, u, 0]) / inv255
             out[n, 4] = np.float32(rgb[v, u, 1]) / inv255
             out[n, 5] = np.float32(rgb[v, u, 2]) / inv255
+            pix[n] = v * w + u
             n += 1
     return n
 
@@ -87,10 +88,11 @@ def _spans(izbuf, w, x0, y0, bw, bh, a, b, c, plane):
 
 
 def backproject_crop(depth: np.ndarray, rgb: np.ndarray | None, K: np.ndarray, max_depth: float | None,
-                     stride: int, box) -> np.ndarray:
+                     stride: int, box, *, return_pixels: bool = False):
     """``(P, 6) float32`` points of the valid pixels inside ``box`` (``(lo, hi)`` camera frame, or ``None``).
 
-    Same result as ``crop_box(backproject(depth, rgb, K, max_depth, stride=stride), *box)``.
+    Same result as ``crop_box(backproject(depth, rgb, K, max_depth, stride=stride), *box)``; with
+    ``return_pixels``, also each point's flat pixel index ``v * W + u`` (``(P,) int64``).
     """
     d = np.ascontiguousarray(depth, dtype=np.float32)
     h, w = d.shape
@@ -100,10 +102,13 @@ def backproject_crop(depth: np.ndarray, rgb: np.ndarray | None, K: np.ndarray, m
     lo = np.zeros(3, np.float32) if box is None else np.asarray(box[0], dtype=np.float64).astype(np.float32)
     hi = np.zeros(3, np.float32) if box is None else np.asarray(box[1], dtype=np.float64).astype(np.float32)
     s = int(stride)
-    out = np.empty((((h + s - 1) // s) * ((w + s - 1) // s), 6), np.float32)
+    size = ((h + s - 1) // s) * ((w + s - 1) // s)
+    out = np.empty((size, 6), np.float32)
+    pix = np.empty(size, np.int64)
     n = _bp_crop(d, col, f32(K[0, 0]), f32(K[1, 1]), f32(K[0, 2]), f32(K[1, 2]),
-                f32(0 if max_depth is None else max_depth), max_depth is not None, s, lo, hi, box is not None, out)
-    return out[:n]
+                 f32(0 if max_depth is None else max_depth), max_depth is not None, s, lo, hi, box is not None, out,
+                 pix)
+    return (out[:n], pix[:n]) if return_pixels else out[:n]
 
 
 def raster_spans(izbuf: np.ndarray, w: int, x0, y0, bw, bh, a, b, c, plane) -> None:

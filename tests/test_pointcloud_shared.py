@@ -1,0 +1,98 @@
+"""The shared-scene point clouds (one scene sample per frame, each hand adding its own) against exact FPS.
+
+References: exact FPS of each hand's merged cloud (the numpy loop's picks, through the grid kernel)
+and scipy's KD-tree for the coverage (largest distance from any point of the merged cloud to the
+sample); a conversion of one hand alone against the same hand converted beside others.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba", reason="the shared sampling needs the compiled kernels (extra 'pointcloud')")
+pytest.importorskip("pyarrow")
+pytest.importorskip("torch")
+
+from scipy.spatial import cKDTree  # noqa: E402
+
+from unidex_core.pointcloud import _kernels, align_frame, points_from_aligned  # noqa: E402
+from unidex_core.pointcloud.render import render_depth  # noqa: E402
+from unidex_core.pointcloud.shared import hand_cloud, sample_scene  # noqa: E402
+
+
+def _frame(seed=0, w=320, h=240):
+    """A table plane, a box and a 'human hand' blob to remove; a robot box elsewhere in front of the table."""
+    rng = np.random.default_rng(seed)
+    K = np.array([[280.0, 0, (w - 1) / 2], [0, 280.0, (h - 1) / 2], [0, 0, 1]])
+    v, u = np.mgrid[0:h, 0:w]
+    ray_y = (v - K[1, 2]) / K[1, 1]
+    depth = np.where(ray_y > -0.2, 0.9 / np.maximum(ray_y + 0.8, 0.3), 1.4).astype(np.float32)  # slanted table
+    box = (abs(u - 200) < 30) & (abs(v - 150) < 25)
+    depth[box] = 0.55 + 0.0005 * (u[box] - 200)
+    depth += rng.normal(0, 0.001, depth.shape).astype(np.float32)
+    human = ((u - 110) ** 2 / 900 + (v - 140) ** 2 / 500) < 1
+    depth[human] = 0.45
+    rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    # the robot: a small closed box (12 triangles) where the human hand was, a bit larger than it
+    c = np.array([(110 - K[0, 2]) / K[0, 0] * 0.47, (140 - K[1, 2]) / K[1, 1] * 0.47, 0.47])
+    s = np.array([0.07, 0.045, 0.03])
+    corners = c + s * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / 2
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    rd = render_depth(corners, faces, K, (w, h))
+    return depth, rgb, K, human, rd
+
+
+def _coverage(sample, cloud):
+    d, _ = cKDTree(sample[:, :3]).query(cloud[:, :3])
+    return float(d.max())
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_shared_cloud_covers_like_exact_fps(seed):
+    depth, rgb, K, human, rd = _frame(seed)
+    n, box = 2000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    aligned = align_frame(depth, rgb, K, human_mask=human, robot_depth=rd)
+    exact = points_from_aligned(aligned, K, box=box, n_points=n)
+    merged = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, 1.15, 1, box)
+    got = hand_cloud(sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n), rd)
+    assert got.shape == (n, 6) and got.dtype == np.float32
+    assert len(np.unique(got, axis=0)) == n  # N distinct points of the merged cloud
+    assert (cKDTree(merged[:, :3]).query(got[:, :3])[0] < 1e-6).all()
+    robot = (got[:, 3:] == 0).all(1)
+    assert robot.sum() > 20 and (aligned["robot_mask"].sum() > 0)
+    # the criterion of benchmarks/convert.py: coverage within 5 % of exact FPS
+    assert _coverage(got, merged) <= 1.05 * _coverage(exact, merged)
+    # no human pixel survives: every point lies on the merged (human-free) cloud, checked above; and the
+    # robot's share matches exact FPS's within a few points per hundred
+    assert abs(robot.sum() - (exact[:, 3:] == 0).all(1).sum()) <= 0.05 * n
+
+
+def test_without_a_robot_the_shared_cloud_is_exact_fps():
+    depth, rgb, K, human, _ = _frame(2)
+    n, box = 1500, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    exact = points_from_aligned(align_frame(depth, rgb, K, human_mask=human), K, box=box, n_points=n)
+    got = hand_cloud(sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n), None)
+    np.testing.assert_array_equal(got, exact)
+
+
+def test_a_hand_converted_beside_others_equals_it_converted_alone(tmp_path, installed):
+    """One pass for several hands shares the scene sample; each hand's episode is what it would be alone."""
+    from convert_support import write_synthetic_h2o
+
+    from unidex_core.exchange import LocalDataset
+    from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
+
+    src = write_synthetic_h2o(tmp_path / "in", sequences=1, frames=6, size=(128, 96), two_hands=True)
+    opts = EpisodeOptions(points=512)
+    convert(ConvertConfig(source="h2o", hands=("inspire", "shadow"), input=str(src), output=str(tmp_path / "both"),
+                          episode=opts))
+    convert(ConvertConfig(source="h2o", hands=("shadow",), input=str(src), output=str(tmp_path / "one"),
+                          episode=opts))
+    both, one = LocalDataset(tmp_path / "both"), LocalDataset(tmp_path / "one")
+    assert both.num_episodes == 2 and one.num_episodes == 1
+    key = next(k for k in both.keys if k.endswith("/shadow"))
+    a, b = both.episode_by_key(key), one.episode_by_key(key)
+    for k in ("observation.pointcloud", "observation.state", "action"):
+        np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]), err_msg=k)

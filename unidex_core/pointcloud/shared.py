@@ -1,0 +1,189 @@
+"""Point clouds of one frame for several robot hands, the scene sampled once (the default of ``convert``).
+
+Exact FPS (:func:`.pipeline.scene_point_cloud`) samples each hand's merged cloud from scratch, so
+eight hands cost eight samplings of the whole scene. Here the hand-independent part is done once
+per frame and each hand only changes what it touches:
+
+1. :func:`sample_scene` (once): the human hand removed, the scene back-projected and cropped, and
+   exact FPS of ``(1 + extra) N`` scene points, with each pick's distance to the picks before it
+   (non-increasing; the covering radius of every prefix) and its pixel.
+2. :func:`hand_cloud` (per hand): the robot depth decides, pixel by pixel with the z-merge rule of
+   :func:`.merge.merge_depth`, which scene samples the robot hides (dropped) and which robot pixels
+   are seen (back-projected in ``ROBOT_COLOR``, depth cut and crop as the scene). The open points are
+   the robot's and the scene points still seen that the chosen scene picks no longer cover. FPS
+   continues over them from the scene picks (start distances from a grid nearest-neighbour search,
+   exact up to 4 covering radii): a first pass counts the picks they need to reach the covering
+   radius of the scene's first N kept picks, a second keeps that many fewer scene picks (a prefix of
+   the FPS sequence, which covers its other points) and takes exactly the rest from the open
+   points. The cloud is both, ordered by pick distance (FPS-like order).
+
+Compared with exact FPS of each hand's merged cloud, the result covers the cloud as well within
+the criterion of ``benchmarks/convert.py`` (coverage, the largest distance from any point of the
+merged cloud to the sample, within 5 % of exact FPS; measured in docs/conversion.md). It is not the
+same set of points; ``convert --fps exact`` keeps the per-hand exact sampling. Needs the compiled
+kernels (numba); without them ``convert`` uses the exact path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from unidex_core.errors import InputError
+from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, crop_box, merge_depth
+
+__all__ = ["SceneSample", "sample_scene", "hand_cloud", "SCENE_EXTRA"]
+
+SCENE_EXTRA = 0.25
+"""Scene picks beyond N (a fraction of N), so a hand that hides scene samples still leaves N to choose from."""
+
+
+@dataclass(frozen=True)
+class SceneSample:
+    """The hand-independent part of one frame's clouds (camera frame, metres)."""
+
+    points: np.ndarray
+    """``(M, 6) float32`` scene FPS picks in pick order (xyz + rgb in [0, 1]), human hand removed, cropped."""
+    pixels: np.ndarray
+    """``(M,) int64`` flat pixel index ``v * W + u`` of each pick."""
+    d2: np.ndarray
+    """``(M,) float32`` squared distance of each pick to the picks before it (``inf`` for the first)."""
+    depth: np.ndarray
+    """``(H, W) float32`` the scene depth with the human hand removed (0 = empty)."""
+    cloud: np.ndarray
+    """``(P, 6) float32`` every scene point (back-projected, cropped), of which ``points`` are the picks."""
+    cloud_pixels: np.ndarray
+    """``(P,) int64`` their pixels."""
+    owner: np.ndarray
+    """``(P,) int64`` the pick nearest to each scene point (index into ``points``)."""
+    K: np.ndarray
+    box: tuple | None
+    max_depth: float | None
+    n_points: int
+
+
+def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10_000,
+                 max_depth: float | None = MAX_DEPTH_M, extra: float = SCENE_EXTRA) -> SceneSample:
+    """Step 1 of the module: the scene of one RGB-D frame, FPS-sampled once for every hand.
+
+    Args: as :func:`.pipeline.scene_point_cloud` (``box`` in the camera frame); ``extra``: picks beyond
+    ``n_points``, as a fraction of it.
+    """
+    from unidex_core.pointcloud import _kernels
+    from unidex_core.pointcloud._fps_grid import grid_fps
+
+    d = np.asarray(depth)
+    if d.ndim != 2:
+        raise InputError(f"sample_scene: depth must be (H, W), got {d.shape}")
+    if box is not None:
+        crop_box(np.zeros((0, 3), np.float32), *box)  # the box's own checks and error
+    if n_points < 1:
+        raise InputError(f"sample_scene: n_points must be >= 1, got {n_points}")
+    scene_d, scene_rgb = merge_depth(d, rgb, human_mask, None)
+    pts, pix = _kernels.backproject_crop(scene_d, scene_rgb, K, max_depth, 1, box, return_pixels=True)
+    m = min(len(pts), int(np.ceil(n_points * (1 + extra))))
+    if m == 0:
+        idx, d2, own = np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.int64)
+    else:
+        idx, d2, own = grid_fps(pts[:, :3], m, [0], return_distances=True, return_owner=True)
+    return SceneSample(pts[idx], pix[idx], d2, scene_d, pts, pix, own, np.asarray(K, dtype=np.float64), box,
+                       max_depth, int(n_points))
+
+
+def _continue(cand: np.ndarray, picks: np.ndarray, n: int, stop: float, radius: float):
+    """FPS over ``cand (C, 6)`` continued from ``picks (K, 6)``: ``(indices into cand, squared pick distances)``.
+
+    The start distances are exact below ``4 radius`` (``radius``: the covering radius of ``picks``) and clamped
+    there (at 2 radius, ties among the clamped points made the continuation pick in raster order and cover
+    up to 8 % worse; at 4, within 1 % of exact FPS on the test frames).
+    """
+    from unidex_core.pointcloud._fps_grid import grid_fps, nearest_distance2
+
+    lim = 4.0 * radius if np.isfinite(radius) and radius > 0 else None
+    if lim is None or len(picks) == 0:
+        d0 = np.full(len(cand), np.inf, np.float32)
+    else:
+        d0 = nearest_distance2(cand[:, :3], picks[:, :3], lim)
+    n = min(n, len(cand))
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.float32)
+    return grid_fps(cand[:, :3], n, np.zeros(0, np.int64), stop_below=stop, return_distances=True, initial=d0)
+
+
+def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=ROBOT_COLOR, *,
+               return_count: bool = False):
+    """Step 2 of the module: the ``(N, 6) float32`` cloud of one hand (``robot_depth`` ``(H, W)``, inf = none).
+
+    Returns the cloud, with ``return_count`` also how many of the N points are real (fewer real
+    points are padded by cyclic repetition, as :func:`.fps.farthest_point_sample` does).
+    """
+    from unidex_core.pointcloud import _kernels
+
+    n = scene.n_points
+    h, w = scene.depth.shape
+    kept = np.ones(len(scene.points), dtype=bool)
+    robot_pts = np.zeros((0, 6), np.float32)
+    if robot_depth is not None:
+        rd = np.asarray(robot_depth, dtype=np.float32)
+        if rd.shape != (h, w):
+            raise InputError(f"hand_cloud: robot_depth has shape {rd.shape}, expected {(h, w)}")
+        sd = scene.depth
+        wins = np.isfinite(rd) & (rd > 0) & ((sd == 0) | (rd < sd))  # the robot takes the pixel (merge_depth)
+        kept = ~wins.ravel()[scene.pixels]
+        if wins.any():
+            col = np.empty((h, w, 3), np.uint8)
+            col[:] = np.asarray(robot_color, dtype=np.uint8)
+            robot_pts = _kernels.backproject_crop(np.where(wins, rd, np.float32(0)), col, scene.K, scene.max_depth,
+                                                  1, scene.box)
+    ks, kd = scene.points[kept], scene.d2[kept]
+    seen = ~wins.ravel()[scene.cloud_pixels] if robot_depth is not None else np.ones(len(scene.cloud), bool)
+    if len(robot_pts) == 0 and kept.all():
+        out = ks[:n]  # nothing changed: the scene's picks are in FPS order already
+    else:
+        # Open points: the robot's, and the scene points still seen that the chosen scene picks no longer
+        # cover (their nearest pick is hidden, or dropped near the robot; a prefix of an FPS sequence
+        # covers all its other points within its last pick distance). FPS continues over them.
+        def open_points(n_chosen: int) -> np.ndarray:
+            chosen = np.zeros(len(scene.points), bool)
+            chosen[np.flatnonzero(kept)[:n_chosen]] = True
+            lost = seen & ~chosen[scene.owner]
+            hidden_owner = seen & ~kept[scene.owner]
+            tail = lost & ~hidden_owner
+            if tail.any():
+                ref = np.concatenate([scene.cloud[hidden_owner][:, :3], robot_pts[:, :3]])
+                if len(ref) and n_chosen:
+                    margin = 3.0 * float(np.sqrt(kd[n_chosen - 1]))
+                    lo, hi = ref.min(0) - margin, ref.max(0) + margin
+                    c = scene.cloud
+                    for a in range(3):
+                        tail &= (c[:, a] >= lo[a]) & (c[:, a] <= hi[a])
+                else:
+                    tail[:] = False
+            return np.concatenate([scene.cloud[hidden_owner | tail], robot_pts])
+
+        # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
+        # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
+        n_scene = int(kept[:n].sum())
+        cand = open_points(n_scene)
+        if len(cand) and n_scene:
+            r_s = float(np.sqrt(kd[n_scene - 1]))
+            idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
+            n_scene = max(0, min(n_scene, n - len(idx)))
+        cand2 = open_points(n_scene)
+        m = n - n_scene
+        prefix, pd = ks[:n_scene], kd[:n_scene]
+        if m > 0 and len(cand2):
+            r_c = float(np.sqrt(pd[-1])) if n_scene else np.inf
+            idx, d2 = _continue(cand2, prefix, min(m, len(cand2)), 0.0, r_c)
+            allp, alld = np.concatenate([prefix, cand2[idx]]), np.concatenate([pd, d2])
+            out = allp[np.argsort(-alld, kind="stable")]  # FPS-like order: by pick distance
+        else:
+            out = prefix
+    real = len(out)
+    if real == 0:
+        out = np.zeros((n, 6), np.float32)
+    elif real < n:
+        out = out[np.resize(np.arange(real), n)]
+    out = np.ascontiguousarray(out, dtype=np.float32)
+    return (out, real) if return_count else out
