@@ -66,6 +66,9 @@ def print_summary(s) -> None:
               help="Calibration file (unidex calibrate); repeatable, one per (hand, side).")
 @click.option("--points", type=click.IntRange(min=0), default=10000, show_default=True,
               help="Points per frame (0 = no point clouds).")
+@click.option("--fps", "fps_mode", type=click.Choice(["shared", "exact"]), default="shared", show_default=True,
+              help="Point-cloud sampling: shared = the scene FPS-sampled once per frame for every hand, each adding "
+                   "its own (coverage within 5% of exact); exact = exact FPS of each hand's merged cloud.")
 @click.option("--images/--no-images", default=False, show_default=True,
               help="Write the aligned egocentric colour frame as the video feature observation.images.<camera>.")
 @click.option("--image-size", type=click.IntRange(min=16), default=224, show_default=True,
@@ -85,7 +88,8 @@ def print_summary(s) -> None:
 @click.option("--report", type=click.Path(dir_okay=False), default=None, help="Write an HTML report here.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def convert_cmd(source, hands, input_dir, output, calibration_files, points, images, image_size, raw_images, workers,
+def convert_cmd(source, hands, input_dir, output, calibration_files, points, fps_mode, images, image_size, raw_images,
+                workers,
                 executor, resume, overwrite, mano_dir, options, report, as_json, quiet):
     """Convert a human source into a LeRobot dataset for one or more hands."""
     from unidex_core.calibration import default_calibration_path, find_user_calibrations, load_calibration
@@ -133,7 +137,8 @@ def convert_cmd(source, hands, input_dir, output, calibration_files, points, ima
         source=source, hands=tuple(names), input=input_dir, output=output,
         reader_options={**parse_options(options), **({"mano_dir": mano_dir} if mano_dir else {})},
         calibrations=calibs, calibration_ik={h: d for h, d in ik.items() if d}, calibration_files=files,
-        episode=EpisodeOptions(points=points, image_size=image_size if images else 0, raw_images=images and raw_images),
+        episode=EpisodeOptions(points=points, image_size=image_size if images else 0, raw_images=images and raw_images,
+                               fps=fps_mode),
         workers=workers, executor=executor, resume=resume, overwrite=overwrite,
     )
     summary = convert(cfg, progress=_progress_printer(not quiet and not as_json and sys.stderr.isatty() or False))

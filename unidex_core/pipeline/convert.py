@@ -472,6 +472,15 @@ def _run_ray(cfg, jobs, window, spool_args):
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}
 
 
+def _sampling(options: EpisodeOptions) -> str:
+    """How the clouds are sampled, as ``meta/unidex.json`` records it (``pointcloud.sampling``)."""
+    from unidex_core.pointcloud.fps import numba_available
+
+    if options.fps == "shared" and numba_available():
+        return "shared: the scene FPS-sampled once per frame, each hand continuing FPS over what it changes"
+    return "exact: exact FPS of each hand's merged cloud"
+
+
 def _fold(summary: ConvertSummary, residuals: ResidualStats, writer, task: Task, res: TaskResult) -> None:
     """Commit one task's episode (if any) and add its counts to the summary."""
     hs = summary.per_hand.setdefault(task.hand, {"episodes": 0, "frames": 0})
@@ -564,7 +573,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "default_offsets": {sp.name: {s: sp.resolve_offset(s, cfg.source).as_vector() for s in sp.sides}
                             for sp in specs},
         "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth,
-                       "frame": plan.reference_frame},
+                       "frame": plan.reference_frame, "sampling": _sampling(cfg.episode)},
         # what observation.T_world_camera places: the source camera, or what the reader says it is
         "faas_reference_frame": plan.reference_frame,
         # observation.state wrists: T_camera_wrist; action wrists: T_world_wrist (next frame); camera: T_world_camera
