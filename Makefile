@@ -1,7 +1,8 @@
 # UniDex: the two commands of the README, and their set-up.
 #
 #   make demo   set up .venv (first run only) and run the demo
-#   make test   set up .venv (first run only) and run the whole test suite
+#   make test   set up .venv (first run only), run `make lint`, then the whole test suite
+#   make lint   ruff check . and mypy (configured in pyproject.toml), from the repository root
 #
 # The set-up creates .venv with Python 3.12 (lerobot 0.6.x needs it; see FIND_PYTHON below), installs
 # the `lerobot` extra of pyproject.toml FIRST (lerobot 0.6.1 and its torch: a CUDA build from PyPI that
@@ -26,15 +27,20 @@ TEMPLATE := plugins/unidex-hands-example
 PLUGINS := $(filter-out $(TEMPLATE),$(patsubst %/pyproject.toml,%,$(wildcard plugins/unidex-*/pyproject.toml)))
 MANIFESTS := pyproject.toml $(foreach p,$(PLUGINS),$(p)/pyproject.toml)
 
-.PHONY: demo test install browser docs docs-check clean-venv
+.PHONY: demo test lint install browser docs docs-check clean-venv
 
 demo: $(STAMP)
 	$(VENV)/bin/unidex demo
 
-test: $(STAMP) browser
+test: $(STAMP) browser lint
 	@$(PY) -m pytest -q $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5); that is a failure" >&2; fi; \
 	exit $$rc
+
+# the lint and type checks `make test` runs first (a failure stops it before pytest)
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 
 install: $(STAMP)
 
