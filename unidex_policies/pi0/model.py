@@ -72,8 +72,7 @@ def build_vision_tower(cfg) -> nn.Module:
     """transformers' ``SiglipVisionModel`` with the config's sizes and no pooling head (PaliGemma's tower)."""
     from transformers import SiglipVisionConfig, SiglipVisionModel
 
-    # transformers 5 makes its configs dataclasses at run time (@strict): mypy sees no keyword parameters
-    vc = SiglipVisionConfig(  # type: ignore[call-arg]
+    vc = SiglipVisionConfig(
         hidden_size=cfg.vision_width, intermediate_size=cfg.vision_mlp, num_hidden_layers=cfg.vision_layers,
         num_attention_heads=cfg.vision_heads, num_channels=3, image_size=cfg.image_size, patch_size=cfg.patch_size,
         hidden_act="gelu_pytorch_tanh", layer_norm_eps=cfg.vision_layer_norm_eps, attention_dropout=0.0,
