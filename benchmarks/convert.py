@@ -17,6 +17,7 @@ number of clips and for 5x and 10x longer clips, with the ratios.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -29,15 +30,15 @@ from pathlib import Path
 
 
 def make_input(root: Path, clips: int, frames: int, size: tuple[int, int], cache: dict) -> Path:
-    """``clips`` copies of one synthetic sequence (``frames`` frames) under ``root`` in the H2O layout."""
+    """``clips`` copies of one synthetic two-hand sequence (``frames`` frames) under ``root`` in the H2O layout."""
     from unidex_core.synthetic import make_recording
     from unidex_sources.h2o.synthetic import write_h2o_recording
 
     key = (frames, size)
     if key not in cache:
-        src = root.parent / f"_seq_{frames}_{size[0]}x{size[1]}"
+        src = root.parent / f"_seq2_{frames}_{size[0]}x{size[1]}"
         if not src.exists():
-            rec = make_recording(frames=frames, size=size)
+            rec = make_recording(frames=frames, size=size, two_hands=True)
             import numpy as np
 
             write_h2o_recording(src, rec.rgb, rec.depth, rec.K, rec.T_world_camera, rec.keypoints,
@@ -93,6 +94,94 @@ class _ChildWatcher:
         return self.peak
 
 
+def _warm_kernels() -> None:
+    """Load (or compile, the first time) the numba kernels before the clock, as a long conversion amortises it."""
+    import numpy as np
+    import scipy.stats  # noqa: F401  (the retargeter's multi-start seeds import it on first use: 3.4 s, once a process)
+
+    from unidex_core.pointcloud.fps import numba_available
+
+    if not numba_available():
+        return
+    from unidex_core.pointcloud import _kernels
+    from unidex_core.pointcloud._fps_grid import grid_fps, nearest_distance2
+    from unidex_core.pointcloud.render import render_depth
+
+    rng = np.random.default_rng(0)
+    x = rng.random((200, 3)).astype(np.float32)
+    grid_fps(x, 20, [0])
+    grid_fps(x, 20, np.zeros(0, np.int64), initial=np.ones(200, np.float32), return_distances=True)
+    nearest_distance2(x, x[:10], 0.1)
+    _kernels.backproject_crop(np.ones((4, 4), np.float32), np.zeros((4, 4, 3), np.uint8), np.eye(3), 1.0, 1, None,
+                              return_pixels=True)
+    render_depth(np.array([[0, 0, 1.0], [0.1, 0, 1], [0, 0.1, 1]]), np.array([[0, 1, 2]]), np.eye(3) * 10, (8, 8))
+
+
+def steps_child(args) -> None:
+    """Per-step CPU time of one hand's clouds (the in-process chain of ``convert``), as JSON."""
+    import torch
+
+    from unidex_core.pipeline.alignment import FrameInputs, _crop_box, robot_meshes_in_camera
+    from unidex_core.pipeline.convert import _open_reader
+    from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip
+    from unidex_core.pointcloud import align_frame
+    from unidex_core.pointcloud.fps import farthest_point_sample, numba_available
+    from unidex_core.pointcloud.merge import backproject, crop_box
+    from unidex_core.pointcloud.pipeline import robot_depth_image
+    from unidex_core.registry import get_registry
+
+    torch.set_num_threads(1)
+    _warm_kernels()
+    reader = _open_reader("h2o", {})
+    seq = next(iter(reader.sequences(args.input)))
+    clip = next(iter(reader.clips(seq)))
+    frames = list(clip.frames())
+    spec = get_registry().hands.get(args.hand[0])
+    opts = EpisodeOptions(points=args.points, fps=args.fps)
+    box = _crop_box(None, opts, "h2o")
+    t: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def clock(name):
+        c = time.process_time()
+        yield
+        t[name] = t.get(name, 0.0) + time.process_time() - c
+
+    with clock("retarget (both sides)"):
+        rc = retarget_clip(clip, spec, source="h2o", options=opts, frames=frames)
+    with clock("pose robot meshes"):
+        robots = rc.robots(0, rc.num_frames)
+    shared = args.fps == "shared" and numba_available()
+    K, size = frames[0].K, frames[0].image_size
+    for i in range(rc.num_frames):
+        inp = FrameInputs(frames[int(rc.kept[i])])
+        with clock("decode depth"):
+            depth = inp.depth
+        with clock("decode rgb"):
+            rgb = inp.rgb
+        with clock("human-hand mask"):
+            mask = inp.mask
+        with clock("render robot depth"):
+            rd = robot_depth_image(robot_meshes_in_camera(spec, robots[i]), K, size)
+        if shared:
+            from unidex_core.pointcloud.shared import hand_cloud
+
+            with clock("scene: merge, back-project, crop, FPS (shared)"):
+                sc = inp.scene(box, args.points, opts.max_depth)
+            with clock("hand: hide, add robot, FPS continuation"):
+                hand_cloud(sc, rd)
+        else:
+            with clock("merge (z-buffer)"):
+                al = align_frame(depth, rgb, K, human_mask=mask, robot_depth=rd)
+            with clock("back-project"):
+                pts = backproject(al["depth"], al["rgb"], K, opts.max_depth)
+            with clock("crop"):
+                pts = crop_box(pts, *box) if box is not None else pts
+            with clock("FPS (exact)"):
+                farthest_point_sample(pts, args.points)
+    print(json.dumps({"frames": rc.num_frames, "steps_s": t}))
+
+
 def child(args) -> None:
     """One conversion in this process; prints a JSON line of its measurements."""
     import torch  # noqa: F401  (imported before the clock starts, as the workers do in their initializer)
@@ -112,8 +201,9 @@ def child(args) -> None:
         spec = get_registry().hands.get(h)
         for side in spec.sides:
             hand_geometry(spec, side)
+    _warm_kernels()
     cfg = ConvertConfig(source="h2o", hands=tuple(args.hand), input=args.input, output=args.output,
-                        episode=EpisodeOptions(points=args.points), workers=args.workers)
+                        episode=EpisodeOptions(points=args.points, fps=args.fps), workers=args.workers)
     c0 = time.process_time()
     ch0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     watcher = _ChildWatcher() if args.workers > 1 else None
@@ -127,11 +217,15 @@ def child(args) -> None:
                       "rss_mb": _vm_hwm_mb(), "worker_rss_mb": worker_peak}))
 
 
-def run_child(inp: Path, out: Path, hands, points: int, workers: int) -> dict:
+def run_child(inp: Path, out: Path, hands, points: int, workers: int, fps: str = "shared", baseline: bool = False,
+              mode: str = "--child") -> dict:
+    """One measurement in a fresh process; ``baseline``: today's path (numpy kernels, fpsample, ``--fps exact``)."""
     shutil.rmtree(out, ignore_errors=True)
-    cmd = [sys.executable, __file__, "--child", "--input", str(inp), "--output", str(out), "--points", str(points),
-           "--workers", str(workers)] + [a for h in hands for a in ("--hand", h)]
+    cmd = [sys.executable, __file__, mode, "--input", str(inp), "--output", str(out), "--points", str(points),
+           "--workers", str(workers), "--fps", "exact" if baseline else fps] + [a for h in hands for a in ("--hand", h)]
     env = {**os.environ, "OMP_NUM_THREADS": "1" if workers > 1 else os.environ.get("OMP_NUM_THREADS", "1")}
+    if baseline:
+        env["UNIDEX_NUMBA"] = "0"
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         raise SystemExit(f"child failed ({' '.join(cmd)}):\n{proc.stderr[-3000:]}")
@@ -140,67 +234,146 @@ def run_child(inp: Path, out: Path, hands, points: int, workers: int) -> dict:
     return res
 
 
+ALL_HANDS = ("ability", "allegro", "inspire", "leap", "oymotion", "shadow", "wuji", "xhand")
+TARGETS = {"clouds": 20.0, "no_clouds": 1000.0, "eight_hands": 3.0}
+"""The targets of issue #16 on this benchmark: frames per CPU-second with 10k-point clouds and without clouds
+(one hand, two-hand 640x480 recordings), and the CPU of eight hands in one run over one hand."""
+
+
+def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple[str, float, float]]:
+    """Per hand, the worst ratio over ``frames`` frames of the shared cloud's coverage (largest distance from
+    any point of the hand's merged cloud to the sample, scipy's KD-tree) to exact FPS's coverage."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    from unidex_core.pipeline.alignment import FrameInputs, _crop_box, robot_meshes_in_camera
+    from unidex_core.pipeline.convert import _open_reader
+    from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip
+    from unidex_core.pointcloud import _kernels, align_frame, points_from_aligned
+    from unidex_core.pointcloud.pipeline import robot_depth_image
+    from unidex_core.pointcloud.shared import hand_cloud
+    from unidex_core.registry import get_registry
+
+    reader = _open_reader("h2o", {})
+    clip = next(iter(reader.clips(next(iter(reader.sequences(str(inp)))))))
+    fr = list(clip.frames())
+    opts = EpisodeOptions(points=points)
+    box = _crop_box(None, opts, "h2o")
+    out = []
+    for hand in hands:
+        spec = get_registry().hands.get(hand)
+        rc = retarget_clip(clip, spec, source="h2o", options=opts, frames=fr)
+        picks = np.linspace(0, rc.num_frames - 1, min(frames, rc.num_frames)).round().astype(int)
+        robots = rc.robots(0, rc.num_frames)
+        worst, cov_exact = 0.0, 0.0
+        for t in picks:
+            f = fr[int(rc.kept[t])]
+            inp_f = FrameInputs(f)
+            rd = robot_depth_image(robot_meshes_in_camera(spec, robots[t]), f.K, f.image_size)
+            al = align_frame(inp_f.depth, inp_f.rgb, f.K, human_mask=inp_f.mask, robot_depth=rd)
+            merged = _kernels.backproject_crop(al["depth"], al["rgb"], f.K, opts.max_depth, 1, box)
+            exact = points_from_aligned(al, f.K, box=box, n_points=points)
+            shared = hand_cloud(inp_f.scene(box, points, opts.max_depth), rd)
+            ce = cKDTree(exact[:, :3]).query(merged[:, :3])[0].max()
+            cs = cKDTree(shared[:, :3]).query(merged[:, :3])[0].max()
+            if cs / ce > worst:
+                worst, cov_exact = cs / ce, ce
+        out.append((hand, worst, cov_exact))
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--steps-child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--input")
     ap.add_argument("--output")
-    ap.add_argument("--hand", action="append", default=None, help="hand(s) (default: shadow)")
+    ap.add_argument("--hand", action="append", default=None, help="hand(s) of the one-hand runs (default: shadow)")
     ap.add_argument("--points", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--frames", type=int, default=20, help="frames per clip")
+    ap.add_argument("--fps", default="shared", choices=["shared", "exact"], help=argparse.SUPPRESS)
+    ap.add_argument("--frames", type=int, default=30, help="frames per clip (two-hand recordings)")
     ap.add_argument("--clips", type=int, default=2, help="clips of the 1x memory run (10x runs 10 times as many)")
     ap.add_argument("--size", default="640x480")
-    ap.add_argument("--quick", action="store_true", help="8-frame clips, 1 clip in the 1x run")
+    ap.add_argument("--quick", action="store_true", help="8-frame clips, 1 clip in the 1x run, no memory section")
+    ap.add_argument("--no-memory", action="store_true", help="skip the peak-RSS section")
     ap.add_argument("--keep", help="work folder to keep (default: a temporary one)")
     args = ap.parse_args(argv)
     args.hand = args.hand or ["shadow"]
     if args.child:
         child(args)
         return
+    if args.steps_child:
+        steps_child(args)
+        return
     if args.quick:
-        args.frames, args.clips = 8, 1
+        args.frames, args.clips, args.no_memory = 8, 1, True
     width, height = (int(v) for v in args.size.split("x"))
     size = (width, height)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="unidex-bench-convert-"))
     work.mkdir(parents=True, exist_ok=True)
     cache: dict = {}
     cores = os.cpu_count() or 1
-    print(f"unidex convert benchmark: synthetic H2O recording {size[0]}x{size[1]}, {args.frames} frames/clip, "
+    print(f"unidex convert benchmark: synthetic two-hand H2O recording {size[0]}x{size[1]}, {args.frames} frames/clip, "
           f"hand {','.join(args.hand)}, {args.points} points; {cores} CPU core(s) (python {sys.version.split()[0]})")
+    print("baseline = the exact-FPS, hand-by-hand path of before (UNIDEX_NUMBA=0: numpy kernels and fpsample; "
+          "--fps exact; one run per hand)")
     t = time.perf_counter()
-    n_through = 2 * max(2, args.clips)
+    n_through = 2
     through = make_input(work / "through", n_through, args.frames, size, cache)
     print(f"input rendered and written in {time.perf_counter() - t:.1f} s\n")
 
-    print("throughput")
-    print(f"  {'run':<34} {'frames':>6} {'wall s':>7} {'frames/s':>9} {'frames/s/core':>14} {'ms/frame/core':>14}")
-    rows = [("no point clouds, 1 process", 0, 1), (f"{args.points} points, 1 process", args.points, 1)]
-    if cores >= 2:
-        rows.append((f"{args.points} points, --workers 2", args.points, 2))
-    tput = {}
-    for name, pts, workers in rows:
-        r = run_child(through, work / "out", args.hand, pts, workers)
-        fps_core = r["frames"] / r["cpu_s"]
-        tput[name] = r
-        print(f"  {name:<34} {r['frames']:>6} {r['wall_s']:>7.2f} {r['frames'] / r['wall_s']:>9.1f} "
-              f"{fps_core:>14.1f} {1000 / fps_core:>14.1f}")
+    def per_core(r):
+        return r["frames"] / r["cpu_s"]
 
-    print(f"  ({n_through} clips; --workers 2 includes the workers' start-up: spawn, imports, mesh loading)")
-    print("\npeak RSS (driving process; with point clouds, 1 process)")
-    mem = []
-    for name, clips, frames in (("1x clips", args.clips, args.frames), ("10x clips", 10 * args.clips, args.frames),
-                                ("1 clip, 5x longer", 1, 5 * args.frames), ("1 clip, 10x longer", 1, 10 * args.frames)):
-        inp = make_input(work / f"mem_{clips}_{frames}", clips, frames, size, cache)
-        r = run_child(inp, work / "out", args.hand, args.points, 1)
-        mem.append((name, clips, frames, r))
-        print(f"  {name:<20} {clips:>3} clip(s) x {frames:>3} frames: {r['rss_mb']:7.0f} MB")
-    base = mem[0][3]["rss_mb"]
-    print(f"  ratio 10x clips / 1x: {mem[1][3]['rss_mb'] / base:.2f}; 5x longer clip / 1x: "
-          f"{mem[2][3]['rss_mb'] / base:.2f}; 10x longer / 5x longer: {mem[3][3]['rss_mb'] / mem[2][3]['rss_mb']:.2f}")
-    if cores >= 2:
-        r = run_child(work / f"mem_{10 * args.clips}_{args.frames}", work / "out", args.hand, args.points, 2)
-        print(f"  10x clips, --workers 2: driver {r['rss_mb']:.0f} MB, largest worker {r['worker_rss_mb']:.0f} MB")
+    print("per-step CPU, ms per frame (one hand, one clip)")
+    st_new = run_child(through / "subject1" / "h1" / "0", work / "out", args.hand, args.points, 1, mode="--steps-child")
+    st_old = run_child(through / "subject1" / "h1" / "0", work / "out", args.hand, args.points, 1, baseline=True,
+                       mode="--steps-child")
+    for label, st in (("baseline", st_old), ("new", st_new)):
+        print(f"  {label}:")
+        for k, v in st["steps_s"].items():
+            print(f"    {k:<48} {1e3 * v / st['frames']:8.2f}")
+        print(f"    {'sum':<48} {1e3 * sum(st['steps_s'].values()) / st['frames']:8.2f}")
+
+    print("\nthroughput (frames per CPU-second: user + system time of the process and its workers)")
+    print(f"  {'run':<46} {'frames':>6} {'CPU s':>7} {'baseline':>9} {'new':>9} {'ratio':>6} {'target':>7}")
+    res = {}
+    for name, pts, key in (("no point clouds, 1 hand", 0, "no_clouds"), (f"{args.points} points, 1 hand", args.points,
+                                                                         "clouds")):
+        old = run_child(through, work / "out", args.hand, pts, 1, baseline=True)
+        new = run_child(through, work / "out", args.hand, pts, 1)
+        res[key] = (old, new)
+        print(f"  {name:<46} {new['frames']:>6} {new['cpu_s']:>7.2f} {per_core(old):>9.1f} {per_core(new):>9.1f} "
+              f"{per_core(new) / per_core(old):>6.2f} {TARGETS[key]:>7.0f}  "
+              f"{'met' if per_core(new) >= TARGETS[key] else 'NOT met'}")
+    one = res["clouds"]
+    old8 = sum(run_child(through, work / "out", [h], args.points, 1, baseline=True)["cpu_s"] for h in ALL_HANDS)
+    new8 = run_child(through, work / "out", list(ALL_HANDS), args.points, 1)
+    r_old, r_new = old8 / one[0]["cpu_s"], new8["cpu_s"] / one[1]["cpu_s"]
+    print(f"  eight hands with clouds, CPU over one hand's: baseline {r_old:.2f}x, new {r_new:.2f}x "
+          f"(target <= {TARGETS['eight_hands']:.0f}x: {'met' if r_new <= TARGETS['eight_hands'] else 'NOT met'}); "
+          f"new eight-hand run {new8['frames'] / new8['cpu_s']:.1f} frames/CPU-s over all hands")
+
+    print("\ncoverage of the shared sampling (largest distance from any merged-cloud point to the sample), worst "
+          "of 3 frames, over exact FPS (target <= 1.05):")
+    for hand, ratio, ce in coverage_check(through, ALL_HANDS, args.points):
+        print(f"  {hand:<9} {ratio:6.3f}  (exact {1e3 * ce:.2f} mm)")
+
+    if not args.no_memory:
+        print("\npeak RSS (driving process; with point clouds, 1 process)")
+        mem = []
+        for name, clips, frames in (("1x clips", args.clips, args.frames), ("10x clips", 10 * args.clips, args.frames),
+                                    ("1 clip, 5x longer", 1, 5 * args.frames),
+                                    ("1 clip, 10x longer", 1, 10 * args.frames)):
+            inp = make_input(work / f"mem_{clips}_{frames}", clips, frames, size, cache)
+            r = run_child(inp, work / "out", args.hand, args.points, 1)
+            mem.append((name, clips, frames, r))
+            print(f"  {name:<20} {clips:>3} clip(s) x {frames:>3} frames: {r['rss_mb']:7.0f} MB")
+        base = mem[0][3]["rss_mb"]
+        print(f"  ratio 10x clips / 1x: {mem[1][3]['rss_mb'] / base:.2f}; 5x longer clip / 1x: "
+              f"{mem[2][3]['rss_mb'] / base:.2f}; 10x longer / 5x longer: "
+              f"{mem[3][3]['rss_mb'] / mem[2][3]['rss_mb']:.2f}")
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
 

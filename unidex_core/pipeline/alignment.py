@@ -180,10 +180,10 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
         if (with_pc and depth is not None and not shared) or img_key is not None:
             scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
             aligned = align_frame(scene_depth, inp.rgb, frame.K, human_mask=inp.mask, robot_depth=rd)
-        if with_pc and depth is not None and not shared:
+        if with_pc and depth is not None and not shared and aligned is not None:
             out["observation.pointcloud"] = points_from_aligned(aligned, frame.K, box=box, n_points=options.points,
                                                                 max_depth=options.max_depth, stride=stride, start=0)
-        if img_key is not None:
+        if img_key is not None and aligned is not None:
             out[img_key] = aligned_image(aligned, frame.K, size)
             if raw_key is not None:
                 out[raw_key] = to_square(inp.rgb, size)
@@ -209,8 +209,9 @@ def make_pointcloud_fn(spec: HandSpec, source: str, options, segmenter: Callable
                        box=None, stride: int = 1) -> Callable:
     """``(frame, robot, inputs=None) -> (N, 6) float32`` (xyz camera metres + rgb in [0, 1]): the cloud of
     :func:`make_frame_fn`."""
-    frame_fn = make_frame_fn(spec, source, replace(options, image_size=0, raw_images=False) if is_dataclass(options)
-                             else options, segmenter, box, stride, pointcloud=True)
+    no_images = replace(options, image_size=0, raw_images=False) if is_dataclass(options) and not isinstance(
+        options, type) else options
+    frame_fn = make_frame_fn(spec, source, no_images, segmenter, box, stride, pointcloud=True)
 
     def fn(frame, robot: dict, inputs: FrameInputs | None = None) -> np.ndarray:
         return frame_fn(frame, robot, inputs)["observation.pointcloud"]

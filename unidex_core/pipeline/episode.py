@@ -354,10 +354,11 @@ def stream_episodes(rcs: list[RetargetedClip], frames: list, sinks: list, frame_
             if t % b == 0:  # a new batch: pose its robots in one go
                 posed[i] = rc.robots(t, min(t + b, n[i])) if frame_fns[i] is not None else []
             feats: dict = {}
-            if frame_fns[i] is not None:
+            fn = frame_fns[i]
+            if fn is not None:
                 if inputs is None:
                     inputs = FrameInputs(frames[pos], segmenter)
-                feats = _call(frame_fns[i], frames[pos], posed[i][t % b], inputs)
+                feats = _call(fn, frames[pos], posed[i][t % b], inputs)
             pending[i].append(feats)
             cursor[i] = t + 1
             if len(pending[i]) == b or cursor[i] == n[i]:
