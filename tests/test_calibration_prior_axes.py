@@ -1,7 +1,7 @@
 """A prior sigma per tangent axis in ``calibrate_offset``: a tiny sigma holds that axis at the start even where the
-fingertips pull it away (how tools/hot3d_offsets.py keeps the axes the HOT3D sample does not determine), the other
-axes still fit. Fingertips from Inspire's own forward kinematics at a known offset (Inspire's one- and two-joint
-fingers determine every axis), 2 mm noise."""
+fingertips pull it away (how the hold-all and hold-one rules of tools/hot3d_offsets.py keep axes the HOT3D sample
+does not determine), the other axes still fit. Fingertips from Inspire's own forward kinematics at a known offset
+(Inspire's one- and two-joint fingers determine every axis), 2 mm noise."""
 
 from __future__ import annotations
 

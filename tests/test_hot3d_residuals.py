@@ -4,9 +4,9 @@ shipped ``hot3d`` offsets, through convert's own path (:func:`unidex_core.pipeli
 The bound of issue 14: a mean fingertip residual of at most 10 mm per hand and side. Nine sides miss it with the
 official UniDex offsets (11-32 mm) and Shadow left sits at 9.98 mm; their shipped offsets are refit with the
 project's calibration on the first half of the frames only (``tools/hot3d_offsets.py``, which owns the split and
-the procedure; axes the half does not determine are held at the official value), so the second half is held out:
-the bound is checked there too, and the refit is checked to be what that procedure gives (so the held-out frames
-really were not in the fit).
+the procedure: its ``map`` rule, the calibration's MAP estimate with the default prior centred on the official
+offset, no axis held), so the second half is held out: the bound is checked there too, and the refit is checked to
+be what that procedure gives (so the held-out frames really were not in the fit).
 Skipped without ``../shared/reference`` (the sample and the official URDFs).
 """
 
@@ -35,6 +35,15 @@ OFFICIAL_MM = {
     ("oymotion", "left"): 32.5, ("oymotion", "right"): 30.9,
     ("shadow", "left"): 10.0, ("shadow", "right"): 28.5,
     ("xhand", "left"): 16.9, ("xhand", "right"): 13.0,
+}
+# the axes each refit leaves undetermined one by one (1-sigma over half the prior's; docs/retargeting.md, "refit
+# undetermined"): the prior, not the data, keeps them near the official value
+REFIT_UNDETERMINED = {
+    ("ability", "left"): ["z"], ("ability", "right"): [],
+    ("inspire", "left"): ["z"], ("inspire", "right"): [],
+    ("oymotion", "left"): [], ("oymotion", "right"): [],
+    ("shadow", "left"): ["x", "y", "z", "yaw"], ("shadow", "right"): ["x", "y", "z", "yaw"],
+    ("xhand", "left"): ["x", "y", "z", "roll", "pitch", "yaw"], ("xhand", "right"): ["x", "y", "z", "roll", "yaw"],
 }
 
 
@@ -101,26 +110,18 @@ def test_the_refit_sides_are_those_the_official_offsets_miss(tool, sample):
 
 @pytest.mark.parametrize("hand,side", sorted(HOT3D_REFIT), ids=[f"{h}-{s}" for h, s in sorted(HOT3D_REFIT)])
 def test_refit_is_the_first_half_calibration(tool, sample, hand, side):
-    """The shipped offset is the calibration on the first half of the frames (from the official offset, the axes
-    it leaves undetermined held), to the 0.1 mm / 1e-5 rad hand.toml keeps: the held-out half was not fitted."""
+    """The shipped offset is the calibration on the first half of the frames (from the official offset, its prior
+    centred there, no axis held: the tool's ``map`` rule), to the 0.1 mm / 1e-5 rad hand.toml keeps: the held-out
+    half was not fitted. The axes it leaves undetermined are those docs/retargeting.md lists."""
     reg, _, frames = sample
     spec = reg.hands.get(hand)
     fit_idx, _ = tool.split(len(frames))
     fit, hold = tool.refit(spec, side, frames, fit_idx, tool.official_offset(hand, side))
+    assert hold == []
     A, B = fit.offset.matrix(), spec.resolve_offset(side, "hot3d").matrix()
     again = ("the calibration on frames 0-16 no longer gives the shipped offset (a change of calibrate_offset?): "
-             "rerun tools/hot3d_offsets.py --markdown, update the hot3d entries in hand.toml, HOT3D_REFIT and the "
-             f"table in docs/retargeting.md; now {fit.offset}, held {hold}")
+             "rerun tools/hot3d_offsets.py --markdown (and --compare-rules), update the hot3d entries in hand.toml, "
+             f"HOT3D_REFIT and the tables in docs/retargeting.md; now {fit.offset}")
     assert np.linalg.norm(A[:3, 3] - B[:3, 3]) < 0.5e-3, again
     assert np.allclose(A[:3, :3], B[:3, :3], atol=2e-3), again
-    # the held axes stay at the official value (translation in the wrist frame, rotation about the official axes)
-    from unidex_core.retarget.calibrate import so3_log
-
-    T0 = tool.official_offset(hand, side).matrix()
-    d = np.concatenate([A[:3, 3] - T0[:3, 3], so3_log(T0[:3, :3].T @ A[:3, :3])])
-    assert np.abs(d[[tool.AXES.index(a) for a in hold]]).max(initial=0.0) < 1e-5, (hold, d)
-    # what it determines, it determines to a few mm / degrees (posterior 1-sigma, 3 mm fingertip noise)
-    u = fit.uncertainty
-    free = [i for i, a in enumerate(tool.AXES) if a not in hold]
-    assert free, hold
-    assert all(u[i] < (5e-3 if i < 3 else np.deg2rad(2.5)) for i in free), (hold, u)
+    assert fit.summary()["undetermined"] == REFIT_UNDETERMINED[hand, side], again

@@ -5,7 +5,9 @@ For every hand and side (the HOT3D sample: Aria P0003, the reader's default RGB 
 1. the official UniDex offset (the ``base_joint`` origin of ``urdf/hot3d/<Hand>/<side>/main.urdf`` in the
    reference release, i.e. what the hands shipped before the refit) and the shipped one (``hand.toml``);
 2. a fit with the project's calibration (:func:`unidex_core.retarget.calibrate_offset`, what
-   ``unidex retarget --calibrate`` runs; start and prior centre the official offset) on the FIT frames only;
+   ``unidex retarget --calibrate`` runs; start and prior centre the official offset) on the FIT frames only,
+   under the refit rule (:data:`RULES`; ``map``, no axis held, is what the hands ship; ``--compare-rules``
+   compares the rules on the held-out frames);
 3. the mean fingertip residual through convert's path (:func:`unidex_core.pipeline.episode.retarget_clip`, the
    whole clip retargeted, the residual averaged over the HELD-OUT frames and over all frames) with the official,
    the refit and the shipped offsets;
@@ -18,7 +20,7 @@ the second half holds out later poses of the motion.
 Usage::
 
     .venv/bin/python tools/hot3d_offsets.py [--root ../shared/reference/hot3d-sample] [--hands ability,...]
-        [--json out.json] [--markdown]
+        [--json out.json] [--markdown] [--rule map|hold-all|hold-one] [--compare-rules]
 
 Prints one row per hand and side (and the Markdown table of docs/retargeting.md with ``--markdown``).
 """
@@ -126,15 +128,35 @@ def undetermined(c, hold=()) -> list[str]:
     return [a for a, d in zip(AXES, c.determined, strict=True) if not d and a not in hold]
 
 
-def refit(spec, side: str, frames, fit_idx, initial):
-    """The fit on ``fit_idx``: with the default prior, then again with every axis it leaves undetermined held at
-    the prior's centre (until none is left). Returns ``(fit, held axes)``."""
+RULES = ("map", "hold-all", "hold-one")
+"""How a refit treats the axes the fit frames leave undetermined (posterior 1-sigma above half the prior's):
+
+* ``map`` (the rule the shipped offsets follow): none is held. The fit is the calibration's MAP estimate with its
+  default prior centred on the official offset, exactly ``unidex retarget --calibrate --offset <official>`` on the
+  fit frames: the prior, not a hold, keeps what the data leave free near the official value, and the undetermined
+  axes are reported (``fit.summary()["undetermined"]``).
+* ``hold-all`` (the rule before): every undetermined axis held at the official value, refit, until none is left.
+* ``hold-one``: the least determined axis (largest 1-sigma / prior 1-sigma) held, refit, until none is left.
+
+Why ``map``: docs/retargeting.md ("The refit rule")."""
+
+
+def refit(spec, side: str, frames, fit_idx, initial, rule: str = "map"):
+    """The fit on ``fit_idx`` from ``initial`` (start and prior centre) under ``rule`` (:data:`RULES`).
+    Returns ``(fit, held axes)``; the held axes are empty under ``map``."""
+    from unidex_core.retarget.calibrate import prior_vector
+
+    if rule not in RULES:
+        raise ValueError(f"unknown refit rule {rule!r}; choose one of {', '.join(RULES)}")
     hold: list[str] = []
     while True:
         fit = calibrate(spec, side, frames, fit_idx, initial, hold)
         more = undetermined(fit, hold)
-        if not more:
+        if rule == "map" or not more:
             return fit, hold
+        if rule == "hold-one":
+            ratio = fit.uncertainty / prior_vector(fit.prior_sigma)
+            more = [max(more, key=lambda a: ratio[AXES.index(a)])]
         hold += more
 
 
@@ -157,9 +179,10 @@ def sigma_str(c, hold=()) -> str:
     return " ".join(val[a] for a in AXES[:3]) + " / " + " ".join(val[a] for a in AXES[3:])
 
 
-def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
-    """One row per hand and side (see the module docstring). A side is refit where the official offset's residual
-    on the whole sample exceeds :data:`REFIT_ABOVE_MM` (every side with ``refit_all``)."""
+def run(hands, root: Path = SAMPLE, refit_all: bool = False, rule: str = "map") -> list[dict]:
+    """One row per hand and side (see the module docstring). A side is refit (under ``rule``, :data:`RULES`) where
+    the official offset's residual on the whole sample exceeds :data:`REFIT_ABOVE_MM` (every side with
+    ``refit_all``)."""
     from unidex_core import registry as reg_mod
 
     reg = hand_registry(hands)
@@ -180,11 +203,12 @@ def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
                      "frames": {"fit": [int(fit_idx[0]), int(fit_idx[-1])],
                                 "held_out": [int(held[0]), int(held[-1])]}}
                 if refit_all or r["old_all_mm"] > REFIT_ABOVE_MM:
-                    fit, hold = refit(spec, side, frames, fit_idx, off_old)
+                    fit, hold = refit(spec, side, frames, fit_idx, off_old, rule)
                     other = calibrate(spec, side, frames, held, off_old, hold)  # the other half, same held axes
                     r_fit = residuals(clip, frames, spec, side, fit.offset)
                     r.update({
                         "fit": fit.summary(), "fit_offset": list(fit.offset.as_vector()), "fit_hold": hold,
+                        "fit_undetermined": undetermined(fit, hold),
                         "fit_sigma": sigma_str(fit, hold), "fit_toml": fmt_offset(fit.offset),
                         "fit_heldout_mm": float(np.nanmean(r_fit[held])), "fit_all_mm": float(np.nanmean(r_fit)),
                         "halves_apart": offset_distance(fit.offset, other.offset),
@@ -203,17 +227,23 @@ def run(hands, root: Path = SAMPLE, refit_all: bool = False) -> list[dict]:
                     f = r["fit"]
                     line += (f" | refit on {r['frames']['fit']}: held-out {r['fit_heldout_mm']:5.1f} all "
                              f"{r['fit_all_mm']:5.1f} moved {f['moved_mm']:.0f} mm/{f['moved_deg']:.0f} deg sigma "
-                             f"{r['fit_sigma']} held {','.join(hold) or '-'}; halves apart "
+                             f"{r['fit_sigma']} held {','.join(hold) or '-'} undet "
+                             f"{','.join(r['fit_undetermined']) or '-'}; halves apart "
                              f"{r['halves_apart'][0]:.1f} mm/{r['halves_apart'][1]:.1f} deg")
                 line += (f" | shipped {r['shipped_all_mm']:5.1f} (held-out {r['shipped_heldout_mm']:5.1f}) | auto "
                          f"{auto.residual_after_mm:4.1f} moved {auto.moved[0]:.0f} mm/{auto.moved[1]:.0f} deg "
                          f"sigma {r['auto_sigma']} undet {','.join(r['auto']['undetermined']) or '-'}")
                 print(line, flush=True)
                 if "fit" in r:
-                    print(f"    refit: {r['fit_toml']}", flush=True)
+                    print("    " + toml_entry(r).replace("\n", "\n    "), flush=True)
         return rows
     finally:
         reg_mod.set_registry(prev)
+
+
+def rotation_determined(r) -> bool:
+    """A refit row whose rotation the fit frames determine (no rotation axis held or undetermined)."""
+    return "fit" in r and not set(r["fit_hold"] + r["fit_undetermined"]) & {"roll", "pitch", "yaw"}
 
 
 def wrist_corrections(rows) -> dict:
@@ -230,7 +260,7 @@ def wrist_corrections(rows) -> dict:
     for side in SIDES:
         C, c = {}, {}
         for r in rows:
-            if r["side"] != side or "fit" not in r or set(r["fit_hold"]) & {"roll", "pitch", "yaw"}:
+            if r["side"] != side or not rotation_determined(r):
                 continue
             T0 = Offset.from_vector(r["official"]).matrix()
             T1 = Offset.from_vector(r["fit_offset"]).matrix()
@@ -265,7 +295,7 @@ def common_correction_residuals(rows, root: Path = SAMPLE) -> dict:
         for side in SIDES:
             Cs = []
             for r in rows:
-                if r["side"] == side and "fit" in r and not set(r["fit_hold"]) & {"roll", "pitch", "yaw"}:
+                if r["side"] == side and rotation_determined(r):
                     R0 = Offset.from_vector(r["official"]).matrix()[:3, :3]
                     Cs.append(Offset.from_vector(r["fit_offset"]).matrix()[:3, :3] @ R0.T)
             if not Cs:
@@ -282,18 +312,20 @@ def common_correction_residuals(rows, root: Path = SAMPLE) -> dict:
 
 def markdown(rows) -> str:
     out = ["| hand side | official offset: all / held-out (mm) | refit on frames 0-16: all / held-out (mm) | "
-           "refit moved | refit 1-sigma x y z (mm) / r p y (deg) | halves apart | shipped: all / held-out (mm) | "
-           "auto-calibration from shipped: after (mm), moved, 1-sigma | auto undetermined |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "refit moved | refit 1-sigma x y z (mm) / r p y (deg) | refit undetermined | halves apart | "
+           "shipped: all / held-out (mm) | auto-calibration from shipped: after (mm), moved, 1-sigma | "
+           "auto undetermined |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         a = r["auto"]
         if "fit" in r:
             f = r["fit"]
             fit = (f"{r['fit_all_mm']:.1f} / {r['fit_heldout_mm']:.1f} | {f['moved_mm']:.0f} mm / "
-                   f"{f['moved_deg']:.0f}° | {r['fit_sigma']} | {r['halves_apart'][0]:.0f} mm / "
+                   f"{f['moved_deg']:.0f}° | {r['fit_sigma']} | {', '.join(r['fit_undetermined']) or '-'} | "
+                   f"{r['halves_apart'][0]:.0f} mm / "
                    f"{r['halves_apart'][1]:.0f}°")
         else:
-            fit = "not refit (official <= 9 mm) | - | - | -"
+            fit = "not refit (official <= 9 mm) | - | - | - | -"
         out.append(
             f"| {r['hand']} {r['side']} | {r['old_all_mm']:.1f} / {r['old_heldout_mm']:.1f} | {fit} | "
             f"{r['shipped_all_mm']:.1f} / {r['shipped_heldout_mm']:.1f} | {a['after_mm']:.1f}, "
@@ -307,13 +339,80 @@ def offsets_markdown(rows) -> str:
     def vec(v):
         return "[" + ", ".join(f"{x:.4f}" for x in v[:3]) + "] / [" + ", ".join(f"{x:.5f}" for x in v[3:]) + "]"
 
-    out = ["| hand side | official xyz (m) / rpy (rad) | shipped (refit) xyz / rpy | axes held at the official value "
-           "(x y z in the wrist frame; roll pitch yaw about the official offset's own axes, not its Euler angles) |",
+    out = ["| hand side | official xyz (m) / rpy (rad) | shipped (refit) xyz / rpy | axes frames 0-16 leave "
+           "undetermined one by one, kept near the official value by the prior (x y z in the wrist frame; roll pitch "
+           "yaw about the offset's own axes, not its Euler angles) |",
            "|---|---|---|---|"]
     for r in rows:
         if "fit" in r:
             out.append(f"| {r['hand']} {r['side']} | {vec(r['official'])} | {vec(r['shipped'])} | "
-                       f"{', '.join(r['fit_hold']) or '-'} |")
+                       f"{', '.join(r['fit_hold'] + r['fit_undetermined']) or '-'} |")
+    return "\n".join(out)
+
+
+def toml_entry(r) -> str:
+    """The ``hot3d`` line of a refit row for ``hand.toml``, with its provenance comment."""
+    def num(v, d):
+        text = [f"{round(x, d) + 0.0:g}" for x in v]  # + 0.0: no -0
+        return ", ".join(t if "." in t else t + ".0" for t in text)
+
+    u = r["fit_undetermined"]
+    old = f"{r['old_all_mm']:.1f}"
+    old = f"{r['old_all_mm']:.2f}" if old == "10.0" else old  # Shadow left, 9.98: under the bound, not at it
+    lines = [f"# hot3d refit (official [{num(r['official'][:3], 4)}] / [{num(r['official'][3:], 5)}]: "
+             f"{old} mm on the HOT3D sample):",
+             "# calibrate_offset (as `unidex retarget --calibrate`, tools/hot3d_offsets.py, rule map) on frames 0-16 "
+             "of the",
+             f"# sample (Aria P0003, RGB stream); held-out frames 17-33: {r['fit_heldout_mm']:.1f} mm; 1-sigma "
+             f"{r['fit_sigma']} mm/deg" + (";" if u else "")]
+    if u:
+        lines += [f"# {', '.join(u)} undetermined one by one (1-sigma over half the prior's); the prior keeps",
+                  "# what those frames leave free near the official value"]
+    v = r["fit_offset"]
+    lines.append(f"hot3d = {{ xyz = [{num(v[:3], 4)}], rpy = [{num(v[3:], 5)}] }}")
+    return "\n".join(lines)
+
+
+def compare_rules(hands, root: Path = SAMPLE) -> list[dict]:
+    """Each refit side (official over :data:`REFIT_ABOVE_MM`) fitted on the first half under every rule of
+    :data:`RULES`: residual on all frames and on the held-out half, the move, the held axes, the LM iterations."""
+    from unidex_core import registry as reg_mod
+
+    reg = hand_registry(hands)
+    prev = reg_mod.set_registry(reg)
+    try:
+        clip, frames = load_sample(root)
+        fit_idx, held = split(len(frames))
+        out = []
+        for h in hands:
+            spec = reg.hands.get(h)
+            for side in SIDES:
+                off = official_offset(h, side)
+                r_old = residuals(clip, frames, spec, side, off)
+                if np.nanmean(r_old) <= REFIT_ABOVE_MM:
+                    continue
+                row = {"hand": h, "side": side, "official_all_mm": float(np.nanmean(r_old))}
+                for rule in RULES:
+                    fit, hold = refit(spec, side, frames, fit_idx, off, rule)
+                    res = residuals(clip, frames, spec, side, fit.offset)
+                    row[rule] = {"all_mm": float(np.nanmean(res)), "heldout_mm": float(np.nanmean(res[held])),
+                                 "moved": list(fit.moved), "held": hold, "iterations": fit.iterations}
+                print(f"{h:9s} {side:5s} " + " | ".join(
+                    f"{k} {row[k]['all_mm']:5.1f} / {row[k]['heldout_mm']:5.1f} held {','.join(row[k]['held']) or '-'}"
+                    f" it {row[k]['iterations']}" for k in RULES), flush=True)
+                out.append(row)
+        return out
+    finally:
+        reg_mod.set_registry(prev)
+
+
+def rules_markdown(rows) -> str:
+    out = ["| hand side | official: all | " + " | ".join(f"{k}: all / held-out (mm), held" for k in RULES) + " |",
+           "|---|---|" + "---|" * len(RULES)]
+    for r in rows:
+        out.append(f"| {r['hand']} {r['side']} | {r['official_all_mm']:.1f} | " + " | ".join(
+            f"{r[k]['all_mm']:.1f} / {r[k]['heldout_mm']:.1f}, {', '.join(r[k]['held']) or '-'}" for k in RULES)
+            + " |")
     return "\n".join(out)
 
 
@@ -323,12 +422,19 @@ def main(argv=None) -> int:
     p.add_argument("--hands", default=",".join(HANDS))
     p.add_argument("--json", type=Path)
     p.add_argument("--markdown", action="store_true")
-    p.add_argument("--refit-all", action="store_true", help="refit every side, not only those over 10 mm")
+    p.add_argument("--refit-all", action="store_true", help="refit every side, not only those over 9 mm")
+    p.add_argument("--rule", choices=RULES, default="map", help="how the refit treats undetermined axes (RULES)")
+    p.add_argument("--compare-rules", action="store_true",
+                   help="only fit every refit side under every rule and print the residuals (Markdown)")
     a = p.parse_args(argv)
     if not a.root.is_dir():
         print(f"the HOT3D sample is not at {a.root}", file=sys.stderr)
         return 2
-    rows = run([h.strip() for h in a.hands.split(",") if h.strip()], a.root, a.refit_all)
+    hands = [h.strip() for h in a.hands.split(",") if h.strip()]
+    if a.compare_rules:
+        print(rules_markdown(compare_rules(hands, a.root)))
+        return 0
+    rows = run(hands, a.root, a.refit_all, a.rule)
     wc = wrist_corrections(rows)
     for side, w in wc.items():
         print(f"wrist-frame correction R_refit R_official^T, {side}: "
