@@ -114,14 +114,15 @@ def robot_mesh(wrist):
         ring = np.stack([np.outer(np.sin(th), np.cos(ph)), np.outer(np.sin(th), np.sin(ph)),
                          np.repeat(np.cos(th)[:, None], 64, 1)], -1).reshape(-1, 3)
         verts = np.concatenate([[[0, 0, 1]], ring, [[0, 0, -1]]]) * 0.06 + wrist
-        faces, last, n = [], len(verts) - 1, 64
+        tris: list[list[int]] = []
+        last, n = len(verts) - 1, 64
         for j in range(n):
             k = (j + 1) % n
-            faces += [[0, 1 + j, 1 + k], [last, 1 + 39 * n + k, 1 + 39 * n + j]]
+            tris += [[0, 1 + j, 1 + k], [last, 1 + 39 * n + k, 1 + 39 * n + j]]
             for i in range(39):
                 a, b = 1 + i * n, 1 + (i + 1) * n
-                faces += [[a + j, b + j, b + k], [a + j, b + k, a + k]]
-        return "sphere", verts, np.array(faces)
+                tris += [[a + j, b + j, b + k], [a + j, b + k, a + k]]
+        return "sphere", verts, np.array(tris)
 
 
 def main(argv=None) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -75,7 +76,7 @@ def calibrations_list(as_json):
     """List the calibrations in the user's folder."""
     from unidex_core.calibration import load_calibration, user_calibration_dir
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     d = user_calibration_dir()
     for p in sorted(d.glob("*.json")) if d.exists() else []:
         try:

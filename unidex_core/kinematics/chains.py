@@ -13,6 +13,8 @@ Shapes: ``m`` fingers, ``B`` frames, ``D`` chain depth, ``S`` independent joints
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from unidex_core._optional import require
@@ -63,8 +65,8 @@ class FingerChains:
         g0 = np.zeros((m, D))
         A_pad = np.concatenate([A, np.zeros((n, 1))], axis=1)
         for i, ch in enumerate(chains):
-            ch = [None] * (D - len(ch)) + ch
-            for d, j in enumerate(ch):
+            padded: list[int | None] = [None] * (D - len(ch)) + list(ch)
+            for d, j in enumerate(padded):
                 if j is None:
                     CR, Cp, K, a = np.eye(3), np.zeros(3), np.zeros((3, 3)), np.zeros(3)
                 else:
@@ -102,7 +104,8 @@ class FingerChains:
         m, B, S = z_f.shape
         qc = torch.bmm(c["G"], z_f.transpose(1, 2)) + c["g0"]  # (m, D, B)
         s, cc = torch.sin(qc), 1 - torch.cos(qc)
-        R = p = None
+        R: Any = None  # torch.Tensor once the first joint is placed
+        p: Any = None
         ps, axs = [], []
         for d in range(self.D):
             if R is None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, cast
 
@@ -90,6 +91,9 @@ class UniDexLeRobotMixin:
     inner: Any
     chunk: ChunkSpec
     config: Any  # the LeRobot config (PreTrainedPolicy's)
+
+    if TYPE_CHECKING:  # from torch.nn.Module, through PreTrainedPolicy
+        def parameters(self, recurse: bool = True) -> Iterator[torch.nn.Parameter]: ...
 
     def init_unidex(self, config, family, dataset_meta=None) -> None:
         """Build the UniDex policy of a LeRobot config (call after ``PreTrainedPolicy.__init__``).

@@ -257,10 +257,10 @@ def calibrate_offset(
         # prior on the offset (tangent residuals) and the palm term: small dense blocks
         phi = so3_log(R0.T @ R)
         rp = np.concatenate([(t - t0), phi]) * inv_sig
-        Jp = np.zeros((6, 6))
+        Jp: np.ndarray = np.zeros((6, 6))
         Jp[:3, :3] = np.eye(3) * inv_sig[:3, None]
         Jp[3:, 3:] = so3_jr_inv(phi) * inv_sig[3:, None]
-        if palm_A is not None:
+        if palm_A is not None and palm_B is not None:  # set together
             M = palm_A @ R @ palm_B  # (F, 3, 3)
             ph = so3_log(M)
             d = (so3_jr_inv(ph) @ palm_B.T).mean(0)  # d mean(phi) / d delta

@@ -159,7 +159,7 @@ def read_lerobot_robot(path: str | Path, spec, side: str, rmap: RobotMap | None 
                                task=robot_task(spec, task) if task else ds.episode_task(e),
                                q=cols.to_urdf(v, spec, side),
                                T_base_wrist=pose_matrices(p[:, pos_idx], p[:, rot_idx], kind), cloud=cloud,
-                               images=imgs)
+                               images={**imgs})
 
     return RobotRecording(format="lerobot", input=where, fps=int(ds.fps), episodes=episodes,
                           num_episodes=ds.num_episodes, cloud_points=cloud_points,

@@ -228,10 +228,15 @@ def read_official_zarr(path: str | Path, spec, side: str, variant: str | None = 
                 if off.shape[1:] != (4, 4):
                     raise InputError(f"{where}: data/right_joint_poses has frames of shape {off.shape[1:]}, not (4, 4)")
             T_base_wrist = CV_TO_CAM @ off
+
+            def cloud_frames(lo: int, hi: int, a: int = a) -> np.ndarray:
+                return _cloud(a + lo, a + hi)
+
+            def rgb_frames(lo: int, hi: int, a: int = a) -> np.ndarray:
+                return root["data/camera0_rgb"][a + lo:a + hi]
+
             yield RobotEpisode(key=f"{Path(where).name}/ep{e:04d}", task=prompt, q=q, T_base_wrist=T_base_wrist,
-                               cloud=lambda lo, hi, a=a: _cloud(a + lo, a + hi),
-                               images={"camera0": lambda lo, hi, a=a: root["data/camera0_rgb"][a + lo:a + hi]}
-                               if found == "teleop" else {})
+                               cloud=cloud_frames, images={"camera0": rgb_frames} if found == "teleop" else {})
 
     def _cloud(lo: int, hi: int) -> np.ndarray:
         """Frames lo:hi of the stored cloud in the base frame: xyz flipped back, colours RGB in [0, 1]."""
