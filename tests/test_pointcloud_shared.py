@@ -80,12 +80,11 @@ def test_without_a_robot_the_shared_cloud_is_exact_fps():
 def test_a_hand_converted_beside_others_equals_it_converted_alone(tmp_path, installed):
     """One pass for several hands shares the scene sample; each hand's episode is what it would be alone."""
     from convert_support import write_synthetic_h2o
-
     from unidex_core.exchange import LocalDataset
     from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
 
     src = write_synthetic_h2o(tmp_path / "in", sequences=1, frames=6, size=(128, 96), two_hands=True)
-    opts = EpisodeOptions(points=512)
+    opts = EpisodeOptions(points=512, fps="shared")  # alone, "auto" would take exact FPS
     convert(ConvertConfig(source="h2o", hands=("inspire", "shadow"), input=str(src), output=str(tmp_path / "both"),
                           episode=opts))
     convert(ConvertConfig(source="h2o", hands=("shadow",), input=str(src), output=str(tmp_path / "one"),
@@ -96,3 +95,13 @@ def test_a_hand_converted_beside_others_equals_it_converted_alone(tmp_path, inst
     a, b = both.episode_by_key(key), one.episode_by_key(key)
     for k in ("observation.pointcloud", "observation.state", "action"):
         np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]), err_msg=k)
+
+
+def test_auto_sampling_is_shared_for_several_hands_only():
+    from unidex_core.pipeline.convert import _job_sampling
+    from unidex_core.pipeline.episode import EpisodeOptions
+
+    assert _job_sampling(EpisodeOptions(), 1) == "exact"
+    assert _job_sampling(EpisodeOptions(), 8) == "shared"
+    assert _job_sampling(EpisodeOptions(fps="shared"), 1) == "shared"
+    assert _job_sampling(EpisodeOptions(fps="exact"), 8) == "exact"

@@ -128,10 +128,11 @@ class FrameInputs:
                                                    n_points=n_points, max_depth=max_depth))
 
 
-FPS_MODES = ("shared", "exact")
+FPS_MODES = ("auto", "shared", "exact")
 """How ``convert`` samples the clouds (``EpisodeOptions.fps``): ``shared``, the scene sampled once per frame for
-every hand (:mod:`unidex_core.pointcloud.shared`; needs the compiled kernels, else exact), or ``exact``, exact FPS
-of each hand's merged cloud."""
+every hand (:mod:`unidex_core.pointcloud.shared`; needs the compiled kernels, else exact); ``exact``, exact FPS
+of each hand's merged cloud; ``auto`` (the default), shared when a job converts a clip for several hands, else
+exact (:func:`unidex_core.pipeline.convert.run_job` decides; a lone :func:`make_frame_fn` takes exact)."""
 
 
 def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None, box=None,
@@ -156,7 +157,7 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     with_pc = pointcloud and options.points > 0
     img_key, raw_key = image_keys(options)
     size = int(getattr(options, "image_size", 0) or 0)
-    mode = getattr(options, "fps", "shared")
+    mode = getattr(options, "fps", "auto")
     if mode not in FPS_MODES:
         raise UnknownNameError("point-cloud sampling (--fps)", mode, FPS_MODES)
     shared = mode == "shared" and stride == 1 and numba_available()

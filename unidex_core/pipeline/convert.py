@@ -277,6 +277,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
         return [TaskResult(t.key, t.hand, error=f"{type(err).__name__}: {err}") for t in tasks]
     with_video = any(f.get("dtype") == "video" for f in spool_args["features"].values())
     with_pc = POINTCLOUD in spool_args["features"]
+    options = replace(cfg.episode, fps=_job_sampling(cfg.episode, len(tasks)))
     results: list[TaskResult] = []
     live: list[tuple[int, Any, Any]] = []  # (result index, retargeted clip, frame function)
     for task in tasks:
@@ -294,7 +295,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
             if with_video or with_pc:  # point cloud and images from one robot render per frame
                 from unidex_core.pipeline.alignment import make_frame_fn
 
-                fn = make_frame_fn(spec, cfg.source, cfg.episode, pointcloud=with_pc)
+                fn = make_frame_fn(spec, cfg.source, options, pointcloud=with_pc)
             live.append((len(results) - 1, rc, fn))
         except (UnidexError, OSError) as err:
             results.append(TaskResult(task.key, task.hand, error=f"{type(err).__name__}: {err}"))
@@ -302,7 +303,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
         return results
     spools = [EpisodeSpool(**spool_args, key=results[i].key) for i, _, _ in live]
     try:
-        stream_episodes([rc for _, rc, _ in live], frames, spools, [fn for _, _, fn in live], cfg.episode)
+        stream_episodes([rc for _, rc, _ in live], frames, spools, [fn for _, _, fn in live], options)
         for (i, rc, _), spool in zip(live, spools):
             results[i].spooled = spool.finish(rc.task)
     except (UnidexError, OSError) as err:
@@ -472,11 +473,18 @@ def _run_ray(cfg, jobs, window, spool_args):
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}
 
 
-def _sampling(options: EpisodeOptions) -> str:
-    """How the clouds are sampled, as ``meta/unidex.json`` records it (``pointcloud.sampling``)."""
+def _job_sampling(options: EpisodeOptions, hands: int) -> str:
+    """``shared`` or ``exact`` for a job of ``hands`` hands (``auto``: shared for several hands, and only with the
+    compiled kernels)."""
     from unidex_core.pointcloud.fps import numba_available
 
-    if options.fps == "shared" and numba_available():
+    mode = options.fps if options.fps != "auto" else ("shared" if hands > 1 else "exact")
+    return "shared" if mode == "shared" and numba_available() else "exact"
+
+
+def _sampling(options: EpisodeOptions, hands: int) -> str:
+    """How the clouds are sampled, as ``meta/unidex.json`` records it (``pointcloud.sampling``)."""
+    if _job_sampling(options, hands) == "shared":
         return "shared: the scene FPS-sampled once per frame, each hand continuing FPS over what it changes"
     return "exact: exact FPS of each hand's merged cloud"
 
@@ -573,7 +581,7 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         "default_offsets": {sp.name: {s: sp.resolve_offset(s, cfg.source).as_vector() for s in sp.sides}
                             for sp in specs},
         "pointcloud": {"points": cfg.episode.points if with_pc else 0, "max_depth": cfg.episode.max_depth,
-                       "frame": plan.reference_frame, "sampling": _sampling(cfg.episode)},
+                       "frame": plan.reference_frame, "sampling": _sampling(cfg.episode, len(cfg.hands))},
         # what observation.T_world_camera places: the source camera, or what the reader says it is
         "faas_reference_frame": plan.reference_frame,
         # observation.state wrists: T_camera_wrist; action wrists: T_world_wrist (next frame); camera: T_world_camera

@@ -72,9 +72,10 @@ class EpisodeOptions:
     """Also write the source frame as ``observation.images.<camera>_raw`` (needs ``image_size``)."""
     camera: str = "ego"
     """The camera name in the image feature keys (the reader's ``camera_name``, default ``ego``)."""
-    fps: str = "shared"
-    """Point-cloud sampling: ``shared`` (the scene sampled once per frame for every hand, near-exact FPS) or
-    ``exact`` (exact FPS of each hand's merged cloud); :data:`~.alignment.FPS_MODES`."""
+    fps: str = "auto"
+    """Point-cloud sampling: ``shared`` (the scene sampled once per frame for every hand, near-exact FPS),
+    ``exact`` (exact FPS of each hand's merged cloud) or ``auto`` (shared when a clip is converted for
+    several hands at once, else exact: one hand gains nothing from sharing); :data:`~.alignment.FPS_MODES`."""
 
 
 @dataclass
