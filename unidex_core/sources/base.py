@@ -37,7 +37,7 @@ This module holds the reader protocol; the rest of the source kit lives beside i
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
@@ -175,6 +175,14 @@ class BaseSourceReader:
             return list(self.check_sequence(seq))
         except (UnidexError, OSError, ValueError, KeyError, IndexError) as err:
             return [Problem(seq.id, "error", f"{type(err).__name__}: {err}")]
+
+    def sequence_meta(self, seq: Sequence, keys: Iterable[str]) -> Mapping[str, Any]:
+        """``seq.meta``, which must hold ``keys`` (what :meth:`sequences` put there to find the sequence again
+        after it left the :meth:`per_sequence` cache or went to another process)."""
+        meta = seq.meta or {}
+        if not set(keys) <= set(meta):
+            raise InputError(f"{self.name}: unknown sequence '{seq.id}'; list it with sequences(root) first")
+        return meta
 
     def _root(self, root: str | Path) -> Path:
         p = Path(root).expanduser()

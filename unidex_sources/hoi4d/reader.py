@@ -46,8 +46,8 @@ from unidex_core.sources import (
 )
 from unidex_core.sources.mano import (
     as_float_array,
+    mano_hand_problems,
     mano_layer,
-    mano_side_problems,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -276,10 +276,7 @@ class Hoi4dReader(BaseSourceReader):
             out.append(Problem(sid, "error", str(err)))
         if not any(files.hands.values()):
             out.append(Problem(sid, "error", "no hand pose folder (Hand_pose/handpose_{left,right}_hand/...)"))
-        for side in SIDE_ORDER:
-            params, hand_problems = self._hand_params(files, side)
-            out += mano_side_problems(sid, side, hand_problems, any(x is not None for x in params), self.mano_dir)
-        return out
+        return out + mano_hand_problems(sid, lambda side: self._hand_params(files, side), self.mano_dir)
 
     # -- files --------------------------------------------------------------------------------------
     def _seq_files(self, seq: Sequence) -> _SeqFiles:
@@ -288,9 +285,7 @@ class Hoi4dReader(BaseSourceReader):
 
     def _relocate(self, seq: Sequence) -> _SeqFiles:
         """Find one sequence's files again (pushed out of the cache, or a Sequence sent to another process)."""
-        meta = seq.meta or {}
-        if "root" not in meta or "key" not in meta:
-            raise InputError(f"hoi4d: unknown sequence '{seq.id}'; list it with sequences(root) first")
+        meta = self.sequence_meta(seq, ("root", "key"))
         layout = _Layout.find(Path(meta["root"]))
         key = tuple(str(meta["key"]).split("/"))
         folders = [tree.joinpath(*key) for tree in layout.data_trees if tree.joinpath(*key).is_dir()]

@@ -34,7 +34,6 @@ from typing import Any, Literal, overload
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
-from unidex_core.faas import SIDE_ORDER
 from unidex_core.geometry import invert_transform
 from unidex_core.sources import (
     BaseSourceReader,
@@ -70,8 +69,8 @@ def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
 
 from unidex_core.sources.mano import (  # noqa: E402
     as_float_array,
+    mano_hand_problems,
     mano_layer,
-    mano_side_problems,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -223,10 +222,12 @@ class TacoReader(BaseSourceReader):
                     f"extrinsics; like the official toolkit the images of this sequence are not used (lost frames)")
         if files.depth and set(files.depth) == set(range(n)):
             out.extend(self._check_depth_unit(sid, files.depth[0]))
-        for side in SIDE_ORDER:
+
+        def side_params(side: str):
             (params, _), problems = self._hand_params(files, side, n)
-            out += mano_side_problems(sid, side, problems, any(x is not None for x in params), self.mano_dir)
-        return out
+            return params, problems
+
+        return out + mano_hand_problems(sid, side_params, self.mano_dir)
 
     # -- files --------------------------------------------------------------------------------------
     def _seq_files(self, seq: Sequence) -> _SeqFiles:
@@ -235,9 +236,7 @@ class TacoReader(BaseSourceReader):
 
     def _locate(self, seq: Sequence) -> _SeqFiles:
         """List one sequence's files again (it was pushed out of the cache, or comes from another process)."""
-        meta = seq.meta or {}
-        if not {"root", "triplet", "session"} <= set(meta):
-            raise InputError(f"taco: unknown sequence '{seq.id}'; list it with sequences(root) first")
+        meta = self.sequence_meta(seq, ("root", "triplet", "session"))
         root, trip, name = Path(meta["root"]), str(meta["triplet"]), str(meta["session"])
         dirs = {tree: root / folder / trip / name for tree, folder in TREES.items()
                 if (root / folder / trip / name).is_dir()}

@@ -46,6 +46,7 @@ from unidex_core.sources.mano.model import (
     ManoNotFoundError,
     as_float_array,
     load_mano_model,
+    mano_hand_problems,
     mano_side_problems,
     resolve_mano_dir,
 )
@@ -62,6 +63,7 @@ __all__ = [
     "ManoLayer",
     "resolve_mano_dir",
     "load_mano_model",
+    "mano_hand_problems",
     "mano_side_problems",
     "mano_layer",
     "axis_angle_to_matrix",

@@ -10,6 +10,7 @@ from __future__ import annotations
 import io
 import os
 import pickle
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -228,6 +229,20 @@ def load_mano_model(side: str, mano_dir: str | os.PathLike | None = None) -> Man
     if not path.is_file():
         raise ManoNotFoundError(_how_to_get(f"{folder} has no {path.name} (needed for the {side} hand)"))
     return _load_cached(str(path.resolve()), path.stat().st_mtime_ns, side)
+
+
+def mano_hand_problems(sequence_id: str | None, side_params: Callable[[str], tuple[Iterable[Any], Any]],
+                       mano_dir: str | os.PathLike | None = None) -> list[Problem]:
+    """:func:`mano_side_problems` of both hand sides in the FAAS side order: ``side_params(side)`` gives the
+    side's per-frame MANO parameters (``None`` where a frame has none) and the reader's ``(severity, message)``
+    pairs for it."""
+    from unidex_core.faas import SIDE_ORDER
+
+    out: list[Problem] = []
+    for side in SIDE_ORDER:
+        params, messages = side_params(side)
+        out += mano_side_problems(sequence_id, side, messages, any(x is not None for x in params), mano_dir)
+    return out
 
 
 def mano_side_problems(sequence_id: str | None, side: str, messages, has_params: bool,
