@@ -134,7 +134,7 @@ def test_bad_input_is_reported_per_sequence(fx, tmp_path):
     # a missing profile
     (bad / "umetrack_hand_user_profile.json").unlink()
     probs = Hot3DReader().problems(fx.root)
-    assert any(p.sequence == "Aria/P0004_broken" and "hand profile is missing" in p.message for p in probs)
+    assert any(p.sequence == "Aria/P0004_broken" and "is missing (the hand profile" in p.message for p in probs)
 
     # an empty folder and a missing one
     (tmp_path / "empty").mkdir()

@@ -24,7 +24,7 @@ from unidex_core.sources.camera import (
     points_gl_to_cv,
     scale_intrinsics,
 )
-from unidex_core.sources.files import numbered_files, read_text_file, walk_dirs
+from unidex_core.sources.files import numbered_files, read_json_file, read_text_file, walk_dirs
 from unidex_core.sources.keypoints import (
     BONES,
     FINGER_KEYPOINTS,
@@ -78,6 +78,7 @@ __all__ = [
     "numbered_files",
     "open_reader",
     "points_gl_to_cv",
+    "read_json_file",
     "read_text_file",
     "reader_from_spec",
     "reference_frame",

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from unidex_core.errors import InputError
 
-__all__ = ["read_text_file", "walk_dirs", "numbered_files"]
+__all__ = ["read_text_file", "read_json_file", "walk_dirs", "numbered_files"]
 
 def read_text_file(path: str | Path, missing: str = "") -> str:
     """The UTF-8 text of a source file.
@@ -23,6 +25,19 @@ def read_text_file(path: str | Path, missing: str = "") -> str:
         raise InputError(f"{path} is missing" + (f" ({missing})" if missing else "")) from None
     except OSError as err:
         raise InputError(f"{path}: cannot read ({err.strerror})") from err
+
+
+def read_json_file(path: str | Path, missing: str = "") -> Any:
+    """The parsed JSON of a source file.
+
+    Raises:
+        InputError: as :func:`read_text_file`, or ``{path}: not valid JSON (...)``.
+    """
+    text = read_text_file(path, missing)
+    try:
+        return json.loads(text)
+    except ValueError as err:
+        raise InputError(f"{path}: not valid JSON ({err})") from None
 
 
 def walk_dirs(root: str | Path, max_depth: int) -> Iterator[Path]:

@@ -20,7 +20,6 @@ dropped.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 
 from unidex_core.errors import InputError
 from unidex_core.geometry import rotation_about_axis
+from unidex_core.sources.files import read_json_file
 
 __all__ = [
     "NUM_JOINTS",
@@ -144,13 +144,7 @@ def load_profile(path: str | Path) -> UmeTrackProfile:
         InputError: missing or unreadable file, wrong shapes, or lengths that are not millimetres.
     """
     p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{p}: hand profile is missing (needed to turn UmeTrack joint angles into "
-                         "keypoints)") from None
-    except (OSError, ValueError) as err:
-        raise InputError(f"{p}: not a readable JSON hand profile ({err})") from err
+    data = read_json_file(p, "the hand profile, needed to turn UmeTrack joint angles into keypoints")
     return profile_from_dict(data, str(p))
 
 

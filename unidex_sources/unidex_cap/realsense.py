@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.sources.files import read_json_file
 
 __all__ = ["L515_DEPTH_SCALE", "RealSenseFrames", "load_saved_frames", "SessionWriter", "extract_bag",
            "read_intrinsics"]
@@ -80,13 +81,7 @@ def read_intrinsics(path: Path) -> tuple[np.ndarray, tuple[int, int], float, lis
     from unidex_core.sources import intrinsics_matrix
 
     problems: list[tuple[str, str]] = []
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path} is missing (the colour stream's intrinsics: width, height, fx, fy, ppx, "
-                         "ppy)") from None
-    except (OSError, ValueError) as err:
-        raise InputError(f"{path}: not readable JSON ({err})") from None
+    data = read_json_file(path, "the colour stream's intrinsics: width, height, fx, fy, ppx, ppy")
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a JSON object")
     intr = data.get("color", data) if isinstance(data.get("color"), dict) else data
