@@ -20,7 +20,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from unidex_policies.unidex_vla.flow import euler_integrate, rtc_prefix_weights
+from unidex_policies.unidex_vla.flow import euler_integrate, sampling_start
 from unidex_policies.unidex_vla.mot import MixtureOfTransformers, block_attention_mask
 
 __all__ = ["Pi0Model", "pi0_time_embedding", "sample_pi0_time", "resize_with_pad", "build_vision_tower"]
@@ -201,14 +201,8 @@ class Pi0Model(nn.Module):
         """
         c = self.cfg
         b, h = state.shape[0], c.chunk_size
-        dev = state.device
-        if noise is None:
-            noise = torch.randn((b, h, c.action_dim), generator=generator, device=dev, dtype=state.dtype)
-        weights = None
-        if prev_chunk is not None:
-            if execution_horizon is None:
-                raise ValueError("pi0: real-time chunking (prev_chunk) needs execution_horizon")
-            weights = rtc_prefix_weights(h, delay, execution_horizon, device=dev)
+        noise, weights = sampling_start("pi0", (b, h, c.action_dim), state, noise, generator, prev_chunk, delay,
+                                        execution_horizon)
         prefix, valid = self.embed_prefix(images, text_ids, text_mask)
         if use_kv_cache:
             allowed, pos = self._layout(valid)

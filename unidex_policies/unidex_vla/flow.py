@@ -22,7 +22,7 @@ import torch
 
 __all__ = [
     "sample_time", "flow_interpolate", "flow_target", "sinusoidal_time_embedding", "euler_integrate",
-    "rtc_prefix_weights", "rtc_guidance_coefficient", "guided_velocity",
+    "rtc_prefix_weights", "rtc_guidance_coefficient", "guided_velocity", "sampling_start",
 ]
 
 VelocityFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
@@ -105,6 +105,26 @@ def guided_velocity(velocity_fn: VelocityFn, x_t: torch.Tensor, t: torch.Tensor,
         (g,) = torch.autograd.grad(x1_hat, x, grad_outputs=err)
     coef = rtc_guidance_coefficient(t, beta).to(x_t.dtype)
     return (v.detach() + _bcast(coef, x_t) * g).detach()
+
+
+def sampling_start(who: str, shape: tuple[int, int, int], like: torch.Tensor, noise: torch.Tensor | None,
+                   generator: torch.Generator | None, prev_chunk: torch.Tensor | None, delay,
+                   execution_horizon) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """The start of a sampled chunk: ``(x0, weights)``.
+
+    ``x0`` (B, H, A) is ``noise``, else ``randn(shape)`` from ``generator`` on ``like``'s device and dtype;
+    ``weights`` are the RTC prefix weights (:func:`rtc_prefix_weights`) when ``prev_chunk`` is given (then
+    ``execution_horizon`` is required; the error names ``who``), else ``None``.
+    """
+    dev = like.device
+    if noise is None:
+        noise = torch.randn(shape, generator=generator, device=dev, dtype=like.dtype)
+    weights = None
+    if prev_chunk is not None:
+        if execution_horizon is None:
+            raise ValueError(f"{who}: real-time chunking (prev_chunk) needs execution_horizon")
+        weights = rtc_prefix_weights(shape[1], delay, execution_horizon, device=dev)
+    return noise, weights
 
 
 def euler_integrate(velocity_fn: VelocityFn, x0: torch.Tensor, num_steps: int, clip: float | None = None,

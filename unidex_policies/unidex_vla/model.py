@@ -18,8 +18,8 @@ from .flow import (
     euler_integrate,
     flow_interpolate,
     flow_target,
-    rtc_prefix_weights,
     sample_time,
+    sampling_start,
     sinusoidal_time_embedding,
 )
 from .mot import MixtureOfTransformers, block_attention_mask, position_ids
@@ -157,13 +157,8 @@ class UniDexVLAModel(nn.Module):
         b, h = state.shape[0], c.chunk_size
         steps = num_steps or c.num_inference_steps
         dev = state.device
-        if noise is None:
-            noise = torch.randn((b, h, c.action_dim), generator=generator, device=dev, dtype=state.dtype)
-        weights = None
-        if prev_chunk is not None:
-            if execution_horizon is None:
-                raise ValueError("unidex-vla: real-time chunking (prev_chunk) needs execution_horizon")
-            weights = rtc_prefix_weights(h, delay, execution_horizon, device=dev)
+        noise, weights = sampling_start("unidex-vla", (b, h, c.action_dim), state, noise, generator, prev_chunk,
+                                        delay, execution_horizon)
         prefix = self._prefix_embeds(points, text_ids, state)
         allowed = self._mask(text_mask)
         pos = self._positions(dev)
