@@ -147,9 +147,10 @@ def steps_child(args) -> None:
         yield
         t[name] = t.get(name, 0.0) + time.process_time() - c
 
+    retarget_clip(clip, spec, source="h2o", options=opts, frames=frames).robots(0, 1)  # one-time: model, meshes
     with clock("retarget (both sides)"):
         rc = retarget_clip(clip, spec, source="h2o", options=opts, frames=frames)
-    with clock("pose robot meshes"):
+    with clock("pose robot meshes (batched FK)"):
         robots = rc.robots(0, rc.num_frames)
     shared = args.fps == "shared" and numba_available()
     K, size = frames[0].K, frames[0].image_size
@@ -173,12 +174,20 @@ def steps_child(args) -> None:
         else:
             with clock("merge (z-buffer)"):
                 al = align_frame(depth, rgb, K, human_mask=mask, robot_depth=rd)
-            with clock("back-project"):
-                pts = backproject(al["depth"], al["rgb"], K, opts.max_depth)
-            with clock("crop"):
-                pts = crop_box(pts, *box) if box is not None else pts
-            with clock("FPS (exact)"):
-                farthest_point_sample(pts, args.points)
+            if numba_available():
+                from unidex_core.pointcloud import _kernels
+
+                with clock("back-project + crop (one compiled pass)"):
+                    pts = _kernels.backproject_crop(al["depth"], al["rgb"], K, opts.max_depth, 1, box)
+                with clock("FPS (exact, grid)"):
+                    farthest_point_sample(pts, args.points)
+            else:
+                with clock("back-project"):
+                    pts = backproject(al["depth"], al["rgb"], K, opts.max_depth)
+                with clock("crop"):
+                    pts = crop_box(pts, *box) if box is not None else pts
+                with clock("FPS (exact, fpsample)"):
+                    farthest_point_sample(pts, args.points)
     print(json.dumps({"frames": rc.num_frames, "steps_s": t}))
 
 
@@ -291,7 +300,7 @@ def main(argv=None) -> None:
     ap.add_argument("--hand", action="append", default=None, help="hand(s) of the one-hand runs (default: shadow)")
     ap.add_argument("--points", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--fps", default="shared", choices=["shared", "exact"], help=argparse.SUPPRESS)
+    ap.add_argument("--fps", default="auto", choices=["auto", "shared", "exact"], help=argparse.SUPPRESS)
     ap.add_argument("--frames", type=int, default=30, help="frames per clip (two-hand recordings)")
     ap.add_argument("--clips", type=int, default=2, help="clips of the 1x memory run (10x runs 10 times as many)")
     ap.add_argument("--size", default="640x480")
@@ -326,11 +335,15 @@ def main(argv=None) -> None:
     def per_core(r):
         return r["frames"] / r["cpu_s"]
 
-    print("per-step CPU, ms per frame (one hand, one clip)")
-    st_new = run_child(through / "subject1" / "h1" / "0", work / "out", args.hand, args.points, 1, mode="--steps-child")
-    st_old = run_child(through / "subject1" / "h1" / "0", work / "out", args.hand, args.points, 1, baseline=True,
-                       mode="--steps-child")
-    for label, st in (("baseline", st_old), ("new", st_new)):
+    print("per-step CPU, ms per frame (one hand, one clip; one-time model and mesh loading excluded)")
+    clip0 = through / "subject1" / "h1" / "0"
+    st_old = run_child(clip0, work / "out", args.hand, args.points, 1, baseline=True, mode="--steps-child")
+    st_exact = run_child(clip0, work / "out", args.hand, args.points, 1, fps="exact", mode="--steps-child")
+    st_shared = run_child(clip0, work / "out", args.hand, args.points, 1, fps="shared", mode="--steps-child")
+    for label, st in (("baseline (numpy kernels, fpsample)", st_old),
+                      ("new, --fps exact (what auto takes for one hand)", st_exact),
+                      ("new, --fps shared (auto with several hands; the scene part is paid once per frame)",
+                       st_shared)):
         print(f"  {label}:")
         for k, v in st["steps_s"].items():
             print(f"    {k:<48} {1e3 * v / st['frames']:8.2f}")
@@ -342,14 +355,14 @@ def main(argv=None) -> None:
     for name, pts, key in (("no point clouds, 1 hand", 0, "no_clouds"), (f"{args.points} points, 1 hand", args.points,
                                                                          "clouds")):
         old = run_child(through, work / "out", args.hand, pts, 1, baseline=True)
-        new = run_child(through, work / "out", args.hand, pts, 1)
+        new = run_child(through, work / "out", args.hand, pts, 1, fps="auto")
         res[key] = (old, new)
         print(f"  {name:<46} {new['frames']:>6} {new['cpu_s']:>7.2f} {per_core(old):>9.1f} {per_core(new):>9.1f} "
               f"{per_core(new) / per_core(old):>6.2f} {TARGETS[key]:>7.0f}  "
               f"{'met' if per_core(new) >= TARGETS[key] else 'NOT met'}")
     one = res["clouds"]
     old8 = sum(run_child(through, work / "out", [h], args.points, 1, baseline=True)["cpu_s"] for h in ALL_HANDS)
-    new8 = run_child(through, work / "out", list(ALL_HANDS), args.points, 1)
+    new8 = run_child(through, work / "out", list(ALL_HANDS), args.points, 1, fps="auto")
     r_old, r_new = old8 / one[0]["cpu_s"], new8["cpu_s"] / one[1]["cpu_s"]
     print(f"  eight hands with clouds, CPU over one hand's: baseline {r_old:.2f}x, new {r_new:.2f}x "
           f"(target <= {TARGETS['eight_hands']:.0f}x: {'met' if r_new <= TARGETS['eight_hands'] else 'NOT met'}); "

@@ -104,3 +104,17 @@ def test_compiled_raster_equals_the_numpy_raster(monkeypatch):
     slow = render_depth(V, F, K, (320, 240))
     assert np.isfinite(fast).sum() > 5000
     np.testing.assert_array_equal(fast, slow)
+
+
+@pytest.mark.parametrize("radius", [0.02, 0.1, 2.0])
+def test_nearest_distance_equals_scipy_kdtree_clamped(radius):
+    from scipy.spatial import cKDTree
+
+    from unidex_core.pointcloud._fps_grid import nearest_distance2
+
+    rng = np.random.default_rng(7)
+    ref = rng.uniform(0, 1, (2000, 3)).astype(np.float32)
+    q = rng.uniform(-0.1, 1.1, (5000, 3)).astype(np.float32)
+    d, _ = cKDTree(ref).query(q)
+    expect = np.minimum(d ** 2, np.float32(radius) ** 2)
+    np.testing.assert_allclose(nearest_distance2(q, ref, radius), expect, rtol=1e-5, atol=1e-9)

@@ -286,11 +286,13 @@ def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop
         raise ValueError(f"grid_fps: need 1 <= starts ({len(st)}) <= n ({n}) <= points ({len(pts)})")
     d0 = (np.full(len(pts), np.inf, np.float32) if initial is None
           else np.ascontiguousarray(initial, dtype=np.float32).reshape(len(pts)))
+    from unidex_core.pointcloud._kernels import bbox
+
+    lo, hi = bbox(pts)
+    ext = np.maximum(hi - lo, 1e-3)
     if cell is None:
-        ext = np.maximum(pts.max(0) - pts.min(0), 1e-3).astype(np.float64)
         cell = max(2.0 * float(np.prod(ext) / len(pts)) ** (1 / 3), 1e-3)  # 2x: measured fastest (1x-4x)
     cell = float(cell)
-    ext = np.maximum(pts.max(0) - pts.min(0), 1e-3).astype(np.float64)
     while np.prod(np.floor(ext / cell) + 1) > 2 * len(pts) + 4096:  # a grid of about P cells at most
         cell *= 1.25
     idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(stop_below) ** 2, d0)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["backproject_crop", "raster_spans"]
+__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox"]
 
 @numba.njit(cache=True, nogil=True)
 def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out, pix):
@@ -117,3 +117,57 @@ def raster_spans(izbuf: np.ndarray, w: int, x0, y0, bw, bh, a, b, c, plane) -> N
           np.ascontiguousarray(bw, np.int64), np.ascontiguousarray(bh, np.int64),
           np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64),
           np.ascontiguousarray(c, np.float64), np.ascontiguousarray(plane, np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _robot_wins(rd, sd, wins):
+    h, w = rd.shape
+    v0, v1, u0, u1 = h, -1, w, -1
+    zmin = np.float32(np.inf)
+    for v in range(h):
+        for u in range(w):
+            r = rd[v, u]
+            s = sd[v, u]
+            if np.isfinite(r) and r > 0 and (s == 0 or r < s):
+                wins[v, u] = True
+                v0 = min(v0, v)
+                v1 = max(v1, v)
+                u0 = min(u0, u)
+                u1 = max(u1, u)
+                zmin = min(zmin, r)
+            else:
+                wins[v, u] = False
+    return v0, v1, u0, u1, zmin
+
+
+def robot_wins(robot_depth: np.ndarray, scene_depth: np.ndarray):
+    """The pixels the robot takes by the z-merge rule of :func:`.merge.merge_depth` (robot depth valid, and the
+    scene empty (0) or farther), in one pass: ``(wins (H, W) bool, (v0, v1, u0, u1) or None, nearest robot depth)``."""
+    rd = np.ascontiguousarray(robot_depth, dtype=np.float32)
+    sd = np.ascontiguousarray(scene_depth, dtype=np.float32)
+    wins = np.empty(rd.shape, np.bool_)
+    v0, v1, u0, u1, zmin = _robot_wins(rd, sd, wins)
+    return wins, ((int(v0), int(v1), int(u0), int(u1)) if v1 >= 0 else None), float(zmin)
+
+
+@numba.njit(cache=True, nogil=True)
+def _bbox(p):
+    lo = np.full(3, np.inf, np.float64)
+    hi = np.full(3, -np.inf, np.float64)
+    for i in range(p.shape[0]):
+        for a in range(3):
+            x = p[i, a]
+            if x < lo[a]:
+                lo[a] = x
+            if x > hi[a]:
+                hi[a] = x
+    return lo, hi
+
+
+def bbox(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo (3,), hi (3,))`` float64 of the xyz of ``points (P, >=3)`` (numpy's axis-0 min/max on a (P, 3) array
+    walks row by row: 30x slower)."""
+    p = np.asarray(points)
+    if p.dtype != np.float32 and p.dtype != np.float64:
+        p = p.astype(np.float64)
+    return _bbox(p)

@@ -104,16 +104,36 @@ def _continue(cand: np.ndarray, picks: np.ndarray, n: int, stop: float, radius: 
     if lim is None or len(picks) == 0:
         d0 = np.full(len(cand), np.inf, np.float32)
     else:
-        d0 = nearest_distance2(cand[:, :3], picks[:, :3], lim)
+        from unidex_core.pointcloud._kernels import bbox
+
+        lo, hi = bbox(cand)
+        lo, hi = lo - lim, hi + lim  # farther picks cannot be nearer than lim
+        p = picks[:, :3]
+        near = (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1]) \
+            & (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2])
+        d0 = nearest_distance2(cand[:, :3], p[near], lim)
     n = min(n, len(cand))
     if n == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.float32)
     return grid_fps(cand[:, :3], n, np.zeros(0, np.int64), stop_below=stop, return_distances=True, initial=d0)
 
 
+def _ranges(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The concatenation of ``arange(a[i], b[i])`` (``a <= b``, int64)."""
+    lens = b - a
+    total = int(lens.sum())
+    if total == 0:
+        return np.zeros(0, np.int64)
+    offs = np.repeat(a - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
+    return offs + np.arange(total)
+
+
 def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=ROBOT_COLOR, *,
                return_count: bool = False):
     """Step 2 of the module: the ``(N, 6) float32`` cloud of one hand (``robot_depth`` ``(H, W)``, inf = none).
+
+    Only the scene near the robot is looked at: the robot's pixel box, grown by the image size of 5
+    covering radii at the robot's nearest depth (every scene point farther out keeps its nearest pick).
 
     Returns the cloud, with ``return_count`` also how many of the N points are real (fewer real
     points are padded by cyclic repetition, as :func:`.fps.farthest_point_sample` does).
@@ -122,64 +142,82 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
 
     n = scene.n_points
     h, w = scene.depth.shape
-    kept = np.ones(len(scene.points), dtype=bool)
-    robot_pts = np.zeros((0, 6), np.float32)
-    if robot_depth is not None:
-        rd = np.asarray(robot_depth, dtype=np.float32)
-        if rd.shape != (h, w):
-            raise InputError(f"hand_cloud: robot_depth has shape {rd.shape}, expected {(h, w)}")
-        sd = scene.depth
-        wins = np.isfinite(rd) & (rd > 0) & ((sd == 0) | (rd < sd))  # the robot takes the pixel (merge_depth)
-        kept = ~wins.ravel()[scene.pixels]
-        if wins.any():
-            col = np.empty((h, w, 3), np.uint8)
-            col[:] = np.asarray(robot_color, dtype=np.uint8)
-            robot_pts = _kernels.backproject_crop(np.where(wins, rd, np.float32(0)), col, scene.K, scene.max_depth,
-                                                  1, scene.box)
+    rd = None if robot_depth is None else np.asarray(robot_depth, dtype=np.float32)
+    if rd is not None and rd.shape != (h, w):
+        raise InputError(f"hand_cloud: robot_depth has shape {rd.shape}, expected {(h, w)}")
+    if rd is None:
+        return _pad(scene.points[:n], n, return_count)
+    wins, bbox, z_robot = _kernels.robot_wins(rd, scene.depth)  # the merge_depth rule, pixel by pixel
+    if bbox is None:
+        return _pad(scene.points[:n], n, return_count)  # nothing changed: the picks are in FPS order already
+    kept = ~wins.ravel()[scene.pixels]
     ks, kd = scene.points[kept], scene.d2[kept]
-    seen = ~wins.ravel()[scene.cloud_pixels] if robot_depth is not None else np.ones(len(scene.cloud), bool)
-    if len(robot_pts) == 0 and kept.all():
-        out = ks[:n]  # nothing changed: the scene's picks are in FPS order already
-    else:
-        # Open points: the robot's, and the scene points still seen that the chosen scene picks no longer
-        # cover (their nearest pick is hidden, or dropped near the robot; a prefix of an FPS sequence
-        # covers all its other points within its last pick distance). FPS continues over them.
-        def open_points(n_chosen: int) -> np.ndarray:
-            chosen = np.zeros(len(scene.points), bool)
-            chosen[np.flatnonzero(kept)[:n_chosen]] = True
-            lost = seen & ~chosen[scene.owner]
-            hidden_owner = seen & ~kept[scene.owner]
-            tail = lost & ~hidden_owner
-            if tail.any():
-                ref = np.concatenate([scene.cloud[hidden_owner][:, :3], robot_pts[:, :3]])
-                if len(ref) and n_chosen:
-                    margin = 3.0 * float(np.sqrt(kd[n_chosen - 1]))
-                    lo, hi = ref.min(0) - margin, ref.max(0) + margin
-                    c = scene.cloud
-                    for a in range(3):
-                        tail &= (c[:, a] >= lo[a]) & (c[:, a] <= hi[a])
-                else:
-                    tail[:] = False
-            return np.concatenate([scene.cloud[hidden_owner | tail], robot_pts])
+    # the window: the robot's pixels, grown by 5 covering radii at its nearest depth
+    r_n = float(np.sqrt(kd[min(n, len(kd)) - 1])) if len(kd) else 0.0
+    z_near = max(z_robot - 5 * r_n, 0.05)
+    m_px = int(np.ceil(max(scene.K[0, 0], scene.K[1, 1]) * 5 * r_n / z_near)) + 1
+    rv0, rv1, ru0, ru1 = bbox[0], bbox[1] + 1, bbox[2], bbox[3] + 1
+    v0, v1 = max(rv0 - m_px, 0), min(rv1 - 1 + m_px, h - 1)
+    u0, u1 = max(ru0 - m_px, 0), min(ru1 - 1 + m_px, w - 1)
+    # the robot's points (its pixel box only)
+    win = wins[rv0:rv1, ru0:ru1]
+    col = np.empty((*win.shape, 3), np.uint8)
+    col[:] = np.asarray(robot_color, dtype=np.uint8)
+    K_win = scene.K.copy()
+    K_win[0, 2] -= ru0
+    K_win[1, 2] -= rv0
+    robot_pts = _kernels.backproject_crop(np.where(win, rd[rv0:rv1, ru0:ru1], np.float32(0)), col, K_win,
+                                          scene.max_depth, 1, scene.box)
+    # the scene points in the window (the cloud is in raster order)
+    vs = np.arange(v0, v1 + 1, dtype=np.int64) * w
+    local = _ranges(np.searchsorted(scene.cloud_pixels, vs + u0), np.searchsorted(scene.cloud_pixels, vs + u1 + 1))
+    l_pts = scene.cloud[local]
+    l_own = scene.owner[local]
+    l_seen = ~wins.ravel()[scene.cloud_pixels[local]]
+    kept_idx = np.flatnonzero(kept)
 
-        # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
-        # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
-        n_scene = int(kept[:n].sum())
-        cand = open_points(n_scene)
-        if len(cand) and n_scene:
-            r_s = float(np.sqrt(kd[n_scene - 1]))
-            idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
-            n_scene = max(0, min(n_scene, n - len(idx)))
-        cand2 = open_points(n_scene)
-        m = n - n_scene
-        prefix, pd = ks[:n_scene], kd[:n_scene]
-        if m > 0 and len(cand2):
-            r_c = float(np.sqrt(pd[-1])) if n_scene else np.inf
-            idx, d2 = _continue(cand2, prefix, min(m, len(cand2)), 0.0, r_c)
-            allp, alld = np.concatenate([prefix, cand2[idx]]), np.concatenate([pd, d2])
-            out = allp[np.argsort(-alld, kind="stable")]  # FPS-like order: by pick distance
-        else:
-            out = prefix
+    # Open points: the robot's, and the scene points still seen that the chosen scene picks no longer
+    # cover (their nearest pick is hidden, or dropped near the robot; a prefix of an FPS sequence
+    # covers all its other points within its last pick distance). FPS continues over them.
+    def open_points(n_chosen: int) -> np.ndarray:
+        chosen = np.zeros(len(scene.points), bool)
+        chosen[kept_idx[:n_chosen]] = True
+        hidden_owner = l_seen & ~kept[l_own]
+        tail = l_seen & ~chosen[l_own] & ~hidden_owner
+        if tail.any():
+            ref = np.concatenate([l_pts[hidden_owner][:, :3], robot_pts[:, :3]])
+            if len(ref) and n_chosen:
+                margin = 3.0 * float(np.sqrt(kd[n_chosen - 1]))
+                lo, hi = _kernels.bbox(ref)
+                lo, hi = lo - margin, hi + margin
+                for a in range(3):
+                    tail &= (l_pts[:, a] >= lo[a]) & (l_pts[:, a] <= hi[a])
+            else:
+                tail[:] = False
+        return np.concatenate([l_pts[hidden_owner | tail], robot_pts])
+
+    # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
+    # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
+    n_scene = int(kept[:n].sum())
+    cand = open_points(n_scene)
+    if len(cand) and n_scene:
+        r_s = float(np.sqrt(kd[n_scene - 1]))
+        idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
+        n_scene = max(0, min(n_scene, n - len(idx)))
+    cand2 = open_points(n_scene) if n_scene != int(kept[:n].sum()) else cand
+    m = n - n_scene
+    prefix, pd = ks[:n_scene], kd[:n_scene]
+    if m > 0 and len(cand2):
+        r_c = float(np.sqrt(pd[-1])) if n_scene else np.inf
+        idx, d2 = _continue(cand2, prefix, min(m, len(cand2)), 0.0, r_c)
+        allp, alld = np.concatenate([prefix, cand2[idx]]), np.concatenate([pd, d2])
+        out = allp[np.argsort(-alld, kind="stable")]  # FPS-like order: by pick distance
+    else:
+        out = prefix
+    return _pad(out, n, return_count)
+
+
+def _pad(out: np.ndarray, n: int, return_count: bool):
     real = len(out)
     if real == 0:
         out = np.zeros((n, 6), np.float32)
