@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from unidex_policies.unidex_vla.checkpoints import CheckpointError, LoadReport, strict_load
-from unidex_policies.unidex_vla.paligemma import safetensors_files
+from unidex_policies.unidex_vla.paligemma import safetensors_entries, safetensors_files
 
 if TYPE_CHECKING:
     import torch
@@ -108,24 +108,17 @@ def load_pi0_weights(model, path) -> LoadReport:
     source: dict[str, str] = {}
     ignored: dict[str, str] = {}
     lm_head = None
-    for f in safetensors_files(path, WHAT):
-        try:
-            with safe_open(str(f), framework="pt") as fh:
-                for key in fh.keys():
-                    kind, val = map_pi0_key(key)
-                    if kind == "ignore":
-                        ignored[key] = val
-                        if key.split(_ROOT, 1)[-1].startswith(_VLM_LM_HEAD):
-                            lm_head = (f, key)
-                        continue
-                    name = val if kind == "load" else key
-                    if name in state:
-                        raise CheckpointError(f"{WHAT}: {path}: keys {source[name]} and {key} both give {name}")
-                    state[name], source[name] = fh.get_tensor(key), key
-        except CheckpointError:
-            raise
-        except Exception as err:  # noqa: BLE001 - report any reader failure with the file name
-            raise CheckpointError(f"{WHAT}: cannot read safetensors file {f}: {err}") from err
+    for f, key, load in safetensors_entries(safetensors_files(path, WHAT), WHAT):
+        kind, val = map_pi0_key(key)
+        if kind == "ignore":
+            ignored[key] = val
+            if key.split(_ROOT, 1)[-1].startswith(_VLM_LM_HEAD):
+                lm_head = (f, key)
+            continue
+        name = val if kind == "load" else key
+        if name in state:
+            raise CheckpointError(f"{WHAT}: {path}: keys {source[name]} and {key} both give {name}")
+        state[name], source[name] = load(), key
     emb = "mot.vlm.embed_tokens.weight"
     if emb not in state and lm_head is not None:  # the tied tensor stored once, under lm_head
         with safe_open(str(lm_head[0]), framework="pt") as fh:

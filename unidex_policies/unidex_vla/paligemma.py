@@ -19,7 +19,9 @@ Freezing (embedding, last-layer post-attention parts) is :meth:`UniDexVLAModel.f
 
 from __future__ import annotations
 
+import functools
 import json
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,7 +30,8 @@ from .checkpoints import CheckpointError, LoadReport, strict_load
 if TYPE_CHECKING:
     import torch
 
-__all__ = ["load_paligemma_weights", "classify_paligemma_key", "safetensors_files", "LANGUAGE_PREFIXES", "IGNORED"]
+__all__ = ["load_paligemma_weights", "classify_paligemma_key", "safetensors_files", "safetensors_entries",
+           "LANGUAGE_PREFIXES", "IGNORED"]
 
 WHAT = "PaliGemma weights"
 LANGUAGE_PREFIXES = ("language_model.model.", "model.language_model.")
@@ -79,6 +82,32 @@ def safetensors_files(path: Path, what: str = WHAT) -> list[Path]:
     return files
 
 
+def safetensors_entries(files: list[Path], what: str = WHAT) -> Iterator[tuple[Path, str, Callable[[], torch.Tensor]]]:
+    """``(file, key, load)`` for every key of the safetensors ``files`` in turn; ``load()`` reads its tensor
+    (while the loop is at that key: the file is open).
+
+    Raises:
+        CheckpointError: a file that cannot be opened or read, named with ``what``.
+    """
+    from safetensors import safe_open
+
+    def load(fh, f: Path, key: str) -> torch.Tensor:
+        try:
+            return fh.get_tensor(key)
+        except Exception as err:  # noqa: BLE001 - report any reader failure with the file name
+            raise CheckpointError(f"{what}: cannot read safetensors file {f}: {err}") from err
+
+    for f in files:
+        try:
+            with safe_open(str(f), framework="pt") as fh:
+                for key in fh.keys():
+                    yield f, key, functools.partial(load, fh, f, key)
+        except CheckpointError:
+            raise
+        except Exception as err:  # noqa: BLE001 - report any reader failure with the file name
+            raise CheckpointError(f"{what}: cannot read safetensors file {f}: {err}") from err
+
+
 def load_paligemma_weights(vlm, path) -> LoadReport:
     """Load PaliGemma's language model from ``path`` (a folder of HF safetensors, or one file) into ``vlm``.
 
@@ -89,24 +118,15 @@ def load_paligemma_weights(vlm, path) -> LoadReport:
     Raises:
         CheckpointError: missing path/shard, unreadable file, or missing / unexpected / wrong-shape keys.
     """
-    from safetensors import safe_open
-
     path = Path(path)
     state: dict[str, torch.Tensor] = {}
     ignored: dict[str, str] = {}
-    for f in safetensors_files(path):
-        try:
-            with safe_open(str(f), framework="pt") as fh:
-                for key in fh.keys():
-                    kind, val = classify_paligemma_key(key)
-                    if kind == "ignore":
-                        ignored[key] = val
-                    else:
-                        state[val] = fh.get_tensor(key)
-        except CheckpointError:
-            raise
-        except Exception as err:  # noqa: BLE001 - report any reader failure with the file name
-            raise CheckpointError(f"{WHAT}: cannot read safetensors file {f}: {err}") from err
+    for _, key, load in safetensors_entries(safetensors_files(path)):
+        kind, val = classify_paligemma_key(key)
+        if kind == "ignore":
+            ignored[key] = val
+        else:
+            state[val] = load()
     report = strict_load(vlm, state, WHAT, str(path))
     report.ignored = dict(sorted(ignored.items()))
     return report
