@@ -9,7 +9,7 @@ from typing import Any
 import click
 
 from unidex_core import hookimpl
-from unidex_core.cli.helpers import emit_json
+from unidex_core.cli.helpers import emit_json, fit_or_serve
 
 
 def _session(source, hand, input_dir, side, clip, frames, mano_dir):
@@ -47,22 +47,22 @@ def _session(source, hand, input_dir, side, clip, frames, mano_dir):
 def calibrate_cmd(source, hand, input_dir, side, clip, frames, host, port, save_to, auto, mano_dir, as_json):
     """Tune a (source, hand) dummy-base offset with sliders in a web GUI, or automatically (--auto)."""
     session = _session(source, hand, input_dir, side, clip, frames, mano_dir)
-    if auto:
+
+    def fit():
         before = session.mean_residual_mm()
         session.auto()
         path = session.save(save_to)
         out = {"saved": str(path), "offset": list(session.offset.as_vector()), "residual_before_mm": before,
                "residual_after_mm": session.mean_residual_mm()}
-        if as_json:
-            emit_json(out)
-        else:
-            click.echo(f"automatic calibration: mean residual {before:.2f} -> {out['residual_after_mm']:.2f} mm; "
-                       f"saved {path}")
-        return
-    from unidex_core.gui.app import CalibrationApp
-    from unidex_core.gui.sliders import serve_gui
+        return out, (f"automatic calibration: mean residual {before:.2f} -> {out['residual_after_mm']:.2f} mm; "
+                     f"saved {path}")
 
-    serve_gui(lambda: CalibrationApp(session, host=host, port=port, save_to=save_to), host, "calibration GUI")
+    def make_app():
+        from unidex_core.gui.app import CalibrationApp
+
+        return CalibrationApp(session, host=host, port=port, save_to=save_to)
+
+    fit_or_serve(auto, fit, make_app, host, "calibration GUI", as_json)
 
 
 @click.group("calibrations")

@@ -17,12 +17,12 @@ This module imports nothing of the command line itself, so any command module ca
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import click
 
-__all__ = ["emit_json", "parse_options"]
+__all__ = ["emit_json", "parse_options", "fit_or_serve"]
 
 
 def emit_json(data: Any) -> None:
@@ -43,3 +43,20 @@ def parse_options(pairs: Iterable[str], param_hint: str = "--option") -> dict[st
             raise click.BadParameter(f"'{pair}' is not KEY=VALUE", param_hint=param_hint)
         out[key.strip().replace("-", "_")] = value
     return out
+
+
+def fit_or_serve(auto: bool, fit: Callable[[], tuple[dict[str, Any], str]], make_app: Callable[[], Any], host: str,
+                 label: str, as_json: bool = False) -> None:
+    """The two ways of a calibration command: with ``auto``, ``fit()`` (the automatic fit, saved) gives its result
+    and a one-line summary, printed as JSON with ``as_json`` and as the line otherwise; without, serve the GUI
+    ``make_app()`` on ``host`` (:func:`unidex_core.gui.sliders.serve_gui`, ``label`` names it)."""
+    if auto:
+        out, line = fit()
+        if as_json:
+            emit_json(out)
+        else:
+            click.echo(line)
+        return
+    from unidex_core.gui.sliders import serve_gui
+
+    serve_gui(make_app, host, label)

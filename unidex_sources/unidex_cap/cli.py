@@ -41,27 +41,27 @@ def _size(text: str) -> tuple[int, int]:
 def cap_calibrate(input_dir, session, auto, init, save_to, frames, max_frames, options, host, port, as_json):
     """Estimate the rig calibration T_RS_VP: sliders move the Vision Pro skeleton onto the RealSense hand points
     in a web GUI, or --auto fits it (robust, coarse-to-fine ICP)."""
-    from unidex_core.cli.helpers import emit_json
+    from unidex_core.cli.helpers import fit_or_serve
     from unidex_sources.unidex_cap.calib_session import open_session
 
     s = open_session(input_dir, _options(options), init=init, frames=frames, max_frames=max_frames, sequence=session)
-    if auto:
+
+    def fit():
         before = s.residual()[0]
         s.auto()
         after, inl = s.residual()
         path = s.save(save_to)
         out = {"saved": str(path), "T_RS_VP": s.T.tolist(), "xyz_rpy": s.pose.tolist(), "mount": s.mount,
                "frames": s.stems, "residual_before_mm": before, "residual_after_mm": after, "inlier_fraction": inl}
-        if as_json:
-            emit_json(out)
-        else:
-            click.echo(f"rig calibration fitted on {len(s.stems)} frame(s): median distance {before:.2f} -> "
-                       f"{after:.2f} mm ({inl * 100:.0f}% within 5 mm); saved {path}")
-        return
-    from unidex_core.gui.sliders import serve_gui
-    from unidex_sources.unidex_cap.app import RigCalibrationApp
+        return out, (f"rig calibration fitted on {len(s.stems)} frame(s): median distance {before:.2f} -> "
+                     f"{after:.2f} mm ({inl * 100:.0f}% within 5 mm); saved {path}")
 
-    serve_gui(lambda: RigCalibrationApp(s, host=host, port=port, save_to=save_to), host, "rig calibration GUI")
+    def make_app():
+        from unidex_sources.unidex_cap.app import RigCalibrationApp
+
+        return RigCalibrationApp(s, host=host, port=port, save_to=save_to)
+
+    fit_or_serve(auto, fit, make_app, host, "rig calibration GUI", as_json)
 
 
 @click.command("cap-extract-bag")
