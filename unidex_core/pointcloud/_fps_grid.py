@@ -36,7 +36,7 @@ def _pick(a, b, cmax, cbest):
     return b
 
 @numba.njit(cache=True, nogil=True)
-def _grid_fps(xyz, n, starts, cell, stop2, d0):
+def _grid_fps(xyz, n, starts, cell, stop2, d0, track):
     p = xyz.shape[0]
     x = np.ascontiguousarray(xyz[:, 0])
     y = np.ascontiguousarray(xyz[:, 1])
@@ -66,14 +66,10 @@ def _grid_fps(xyz, n, starts, cell, stop2, d0):
             grid[g] = nz
             nz += 1
     first = np.zeros(nz + 1, np.int64)  # compact cell -> its points order[first[c]:first[c + 1]]
-    coord = np.empty((nz, 3), np.int64)
     c = 0
     for g in range(ncell):
         if grid[g] >= 0:
             first[c + 1] = first[c] + count[g + 1]
-            coord[c, 0] = g // (dims[1] * dims[2])
-            coord[c, 1] = (g // dims[2]) % dims[1]
-            coord[c, 2] = g % dims[2]
             c += 1
     fill = first[:-1].copy()
     order = np.empty(p, np.int64)
@@ -127,7 +123,9 @@ def _grid_fps(xyz, n, starts, cell, stop2, d0):
     big = np.float32(np.inf)
     g0 = np.empty(3, np.int64)
     g1 = np.empty(3, np.int64)
+    touched = np.empty(nz, np.int64)
     for k in range(n):
+        nt = 0
         # the farthest point is the best cell's; its distance bounds every point's
         far = carg[tree[1]]
         radius2 = d[far]
@@ -181,17 +179,27 @@ def _grid_fps(xyz, n, starts, cell, stop2, d0):
                         acc += dz * dz
                         if acc < d[j]:
                             d[j] = acc
-                            own[j] = k
+                            if track:
+                                own[j] = k
                         if d[j] > mx:  # strict: the lowest index among equal distances (index order)
                             mx = d[j]
                             marg = j
-                    cmax[cc] = mx
-                    carg[cc] = marg
-                    cbest[cc] = order[marg]
-                    i = (m + cc) // 2
-                    while i >= 1:
-                        tree[i] = _pick(tree[2 * i], tree[2 * i + 1], cmax, cbest)
-                        i //= 2
+                    if mx != cmax[cc] or marg != carg[cc]:
+                        cmax[cc] = mx
+                        carg[cc] = marg
+                        cbest[cc] = order[marg]
+                        touched[nt] = cc
+                        nt += 1
+        # the tree: whole when many cells changed (the first picks), else the changed cells' paths
+        if nt * 16 > m:
+            for i in range(m - 1, 0, -1):
+                tree[i] = _pick(tree[2 * i], tree[2 * i + 1], cmax, cbest)
+        else:
+            for t in range(nt):
+                i = (m + touched[t]) // 2
+                while i >= 1:
+                    tree[i] = _pick(tree[2 * i], tree[2 * i + 1], cmax, cbest)
+                    i //= 2
     return out, dist, _unsort(own, order)
 
 
@@ -295,7 +303,7 @@ def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop
     cell = float(cell)
     while np.prod(np.floor(ext / cell) + 1) > 2 * len(pts) + 4096:  # a grid of about P cells at most
         cell *= 1.25
-    idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(stop_below) ** 2, d0)
+    idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(stop_below) ** 2, d0, bool(return_owner))
     extra = ((dist,) if return_distances else ()) + ((own,) if return_owner else ())
     return (idx, *extra) if extra else idx
 
