@@ -103,7 +103,7 @@ def robot_mesh(wrist):
             spec = load_hand_spec(REPO / "plugins/unidex-hands-example/src/unidex_hands_example/hand.toml")
         info = spec.urdf_info("right")
         _, q = preview_configurations(spec, "right")
-        poses = link_poses_numpy(info, dict(zip(info.actuated_joints, q[:, None])), 1)
+        poses = link_poses_numpy(info, dict(zip(info.actuated_joints, q[:, None], strict=True)), 1)
         T = make_transform(rotation_from_rpy([np.pi / 2, 0.0, 0.0]), wrist)
         verts, faces = posed_vertices(spec, "right", {k: T @ v for k, v in poses.items()})
         return spec.name, verts[0], faces

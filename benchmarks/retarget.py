@@ -184,7 +184,7 @@ class _quiet_fds:
         os.close(null)
 
     def __exit__(self, *exc):
-        for fd, saved in zip((1, 2), self._saved):
+        for fd, saved in zip((1, 2), self._saved, strict=True):
             os.dup2(saved, fd)
             os.close(saved)
 
@@ -238,7 +238,7 @@ def run_pybullet(spec, prob: Problem, repeats: int):
 
         def tip_error(target):
             st = pb.getLinkStates(body, tips, computeForwardKinematics=True, physicsClientId=cid)
-            return float(sum(np.linalg.norm(np.array(s[4]) - t) for s, t in zip(st, target)))
+            return float(sum(np.linalg.norm(np.array(s[4]) - t) for s, t in zip(st, target, strict=True)))
 
         # FK agreement check (not timed): our FK vs pybullet's at ground-truth frame 0
         set_q(prob.q_gt[0][order])

@@ -258,7 +258,7 @@ def test_cli_on_ray_cluster_survives_a_killed_worker_and_equals_local(tmp_path, 
     data = pa.concat_tables(_parquet_tables(b, "data/**/*.parquet").values())
     index = data.column("index").to_numpy()
     np.testing.assert_array_equal(np.sort(index), np.arange(info_b["total_frames"]))
-    pairs = set(zip(data.column("episode_index").to_pylist(), data.column("frame_index").to_pylist()))
+    pairs = set(zip(data.column("episode_index").to_pylist(), data.column("frame_index").to_pylist(), strict=True))
     assert len(pairs) == data.num_rows == summary_ray["frames"]
     assert info_b["total_episodes"] == CLIPS
     # the killed attempt's spool and temp files are gone

@@ -18,7 +18,7 @@ def _table() -> dict[str, dict[str, str]]:
         if not line.startswith("|"):
             break
         cells = [c.strip() for c in line.strip("|").split("|")]
-        rows[cells[0].strip("`")] = dict(zip(COLUMNS, cells))
+        rows[cells[0].strip("`")] = dict(zip(COLUMNS, cells, strict=True))
     return rows
 
 

@@ -27,7 +27,7 @@ def _same_kinematics(a, b):
 
 def _tip_poses(info, spec, side, q):
     """``(B, n_tips, 4, 4)`` fingertip poses in ``info``'s root frame."""
-    poses = link_poses_numpy(info, dict(zip(spec.actuated_joints(side), q.T)), len(q))
+    poses = link_poses_numpy(info, dict(zip(spec.actuated_joints(side), q.T, strict=True)), len(q))
     return np.stack([poses[t] for t in spec.side(side).fingertip_links], axis=1)
 
 
@@ -76,7 +76,7 @@ def test_source_export_hangs_the_hand_from_the_dummy_base(spec, side, tmp_path):
     model = _load_yourdfpy(path)
     assert model.base_link == DUMMY_BASE_LINK
     names = spec.actuated_joints(side)
-    model.update_cfg({n: float(v) for n, v in zip(names, q[0]) if n in model.actuated_joint_names})
+    model.update_cfg({n: float(v) for n, v in zip(names, q[0], strict=True) if n in model.actuated_joint_names})
     T_hand_base = spec.side(side).offset_for(source).matrix()
     for k, tip in enumerate(spec.side(side).fingertip_links):
         np.testing.assert_allclose(model.get_transform(tip, DUMMY_BASE_LINK), T_hand_base @ plain[0, k], atol=1e-9)

@@ -68,7 +68,7 @@ def test_faas_map_covers_every_actuated_joint_once(spec, side):
 def test_faas_blocks_follow_the_fingertips(spec, side):
     """Each joint on the chain to the k-th fingertip sits in finger k's block (or an extra slot)."""
     hs = spec.side(side)
-    for finger, tip in zip(spec.fingers, hs.fingertip_links):
+    for finger, tip in zip(spec.fingers, hs.fingertip_links, strict=True):
         block = set(range(FINGER_BASE[finger], FINGER_BASE[finger] + 5))
         chain = finger_chain(spec, side, tip)
         assert chain, f"{tip} hangs off no movable joint"

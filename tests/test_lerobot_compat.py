@@ -232,7 +232,7 @@ def compare_layouts(ours: Path, ref: Path, rep: Report) -> None:
     sa = pq.read_schema(first(ours, "data/*/*.parquet"))
     sb = pq.read_schema(first(ref, "data/*/*.parquet"))
     fields_equal = [f.name for f in sa] == [f.name for f in sb] and all(
-        fa.type == fb.type and (fa.metadata or {}) == (fb.metadata or {}) for fa, fb in zip(sa, sb))
+        fa.type == fb.type and (fa.metadata or {}) == (fb.metadata or {}) for fa, fb in zip(sa, sb, strict=True))
     rep.check("layout: data parquet fields (names, types, extension metadata)", fields_equal,
               f"ours {sa.to_string(show_schema_metadata=False)[:300]} | theirs "
               f"{sb.to_string(show_schema_metadata=False)[:300]}")
@@ -308,7 +308,7 @@ def test_lerobot_reads_our_dataset(tmp_path, lerobot):
     root = tmp_path / "ours"
     w = DatasetWriter(root, fps=30, features=features, robot_type="shadow",
                       info_extra={"hands": ["shadow"], "source": "tests"})
-    for e, (ep, task) in enumerate(zip(episodes, tasks)):
+    for e, (ep, task) in enumerate(zip(episodes, tasks, strict=True)):
         with w.begin_episode(f"clip{e}") as rec:
             rec.add_frames(ep)
             rec.commit(task)

@@ -28,7 +28,7 @@ def _poses(spec, side, qs):
     """Link poses ``(B, 4, 4)`` for joint vectors ``qs`` ``(B, n_actuated)``."""
     info = spec.urdf_info(side)
     qs = np.atleast_2d(qs)
-    return link_poses_numpy(info, dict(zip(info.actuated_joints, qs.T)), len(qs))
+    return link_poses_numpy(info, dict(zip(info.actuated_joints, qs.T, strict=True)), len(qs))
 
 
 def _moving_link(spec, side):

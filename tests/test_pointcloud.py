@@ -423,7 +423,7 @@ def test_render_posed_hand_mesh_matches_ray_casting(example_spec):
     side = "right"
     info = example_spec.urdf_info(side)
     _, q_half = preview_configurations(example_spec, side)  # fingers half closed: self-occlusion
-    poses = link_poses_numpy(info, dict(zip(info.actuated_joints, q_half[:, None])), 1)
+    poses = link_poses_numpy(info, dict(zip(info.actuated_joints, q_half[:, None], strict=True)), 1)
     T_camera_base = make_transform(rotation_from_rpy([1.2, 0.3, -0.4]), [0.0, 0.0, 0.35])
     poses = {k: T_camera_base @ v for k, v in poses.items()}  # T_camera_link
     verts, faces = posed_vertices(example_spec, side, poses)

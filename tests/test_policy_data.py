@@ -115,7 +115,7 @@ def _scene():
     cur = {"right": [T(rz(0.4) @ rx(-0.2), [0.02, 0.1, 0.5]), T(rx(0.9), [-0.1, 0.0, 0.4])],
            "left": [T(ry(-0.5), [0.2, -0.1, 0.6]), T(rz(-2.0) @ rx(0.3), [0.0, 0.2, 0.3])]}
     fut = {side: [[T(rz(0.2 * k + 0.1 * b + s) @ ry(0.15 * k), [0.1 * k + b, -0.05 * k, 0.4 + s])
-                   for k in range(3)] for b in range(2)] for s, side in zip((0.0, 0.5), ("right", "left"))}
+                   for k in range(3)] for b in range(2)] for s, side in zip((0.0, 0.5), ("right", "left"), strict=True)}
     chunk_cams = [[T(ry(0.3 + 0.1 * (k + 1)) @ rx(-0.2 * b), [0.1 + 0.02 * k, -0.2, 0.05 * b]) for k in range(3)]
                   for b in range(2)]
     rng = np.random.default_rng(0)

@@ -105,7 +105,7 @@ def _np_encoder(enc, pts: np.ndarray) -> np.ndarray:
     """Per-point Linear -> LayerNorm -> ReLU, max over points, Linear -> LayerNorm, written out in numpy."""
     mods = list(enc.mlp)
     x = pts.astype(np.float64)
-    for lin, ln in zip(mods[0::3], mods[1::3]):
+    for lin, ln in zip(mods[0::3], mods[1::3], strict=True):
         x = x @ lin.weight.detach().double().numpy().T + lin.bias.detach().double().numpy()
         x = np.maximum(_np_layernorm(x, ln.weight.detach().double().numpy(), ln.bias.detach().double().numpy()), 0)
     x = x.max(axis=1)
@@ -185,7 +185,7 @@ def test_native_faas_round_trip_inspire_with_mimic(reg, norm):
     # FAAS slots by hand: thumb 1 yaw, 2 pitch, 3 = 1.334 pitch, 4 = 0.667 pitch (mimic); a finger's proximal slot
     # holds q, its intermediate slot q_int - 0.04545 with q_int = 1.06399 q - 0.04545 (mimic)
     want = {1: yaw, 2: pitch, 3: 1.334 * pitch, 4: 0.667 * pitch}
-    for s, q in zip((7, 12, 17, 22), (idx, mid_, ring, pinky)):
+    for s, q in zip((7, 12, 17, 22), (idx, mid_, ring, pinky), strict=True):
         want[s], want[s + 1] = q, 1.06399 * q - 0.04545 - 0.04545
     for s, v in want.items():
         assert j[s] == pytest.approx(v, abs=1e-9), s

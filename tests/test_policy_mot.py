@@ -122,7 +122,7 @@ def _naive_layer(mot, embeds, positions, allowed, cfg):
             att[i, hh] = (w[:, None] * v[:, kvh]).sum(0)
     att = att.reshape(L, nh * hd)
     out, off = {}, 0
-    for n, ln in zip(names, lens):
+    for n, ln in zip(names, lens, strict=True):
         mix = getattr(mot, n)
         lay = mix.layers[0]
         x = embeds[n][0].double() + att[off:off + ln] @ lay.self_attn.o_proj.weight.double().T

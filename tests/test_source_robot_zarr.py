@@ -122,7 +122,7 @@ def test_teleop_wrist_convention_hand_computed(installed, tmp_path):
         want = T_ref @ M @ official  # the base frame undoes the official flip
         np.testing.assert_allclose(_pose9_matrix(st[:, 0:9].astype(np.float64)), want, atol=2e-6)
         # action = next frame's wrist in the world (the robot base), the last frame held
-        for e, (a, b) in zip(ep, ((0, 10), (10, 18))):
+        for e, (a, b) in zip(ep, ((0, 10), (10, 18)), strict=True):
             nxt = np.minimum(np.arange(a, b) + 1, b - 1)
             np.testing.assert_allclose(_pose9_matrix(e["action"][:, 0:9].astype(np.float64)), rb[nxt], atol=2e-6)
             np.testing.assert_allclose(_pose9_matrix(e["observation.T_world_camera"].astype(np.float64)),

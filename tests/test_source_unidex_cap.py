@@ -113,7 +113,7 @@ def test_25_to_21_keypoint_map():
     assert names[0] == "wrist" and len(set(vpm.UNIFIED_FROM_VP)) == 21
     assert not any("Metacarpal" in n for n in names)
     finger = {"thumb": "thumb", "index": "index", "middle": "middle", "ring": "ring", "little": "little"}
-    for unified, vp in zip(KEYPOINT_NAMES[1:], names[1:]):
+    for unified, vp in zip(KEYPOINT_NAMES[1:], names[1:], strict=True):
         assert vp.startswith(finger[unified.split("_")[0]])
     tips = [vpm.UNIFIED_FROM_VP[i] for i in (4, 8, 12, 16, 20)]
     assert tips == list(vpm.VP_TIPS) and all(vpm.VP_JOINT_NAMES[t].endswith("Tip") for t in tips)
