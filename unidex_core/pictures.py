@@ -97,7 +97,7 @@ def _finger_of_links(info, fingers: Iterable[str], tips: Iterable[str]) -> dict[
     """Link -> finger name for the links on exactly one fingertip's chain; others -> ``palm``."""
     parent = {j.child: j.parent for j in info.joints}
     owners: dict[str, set[str]] = {}
-    for finger, tip in zip(fingers, tips):
+    for finger, tip in zip(fingers, tips, strict=True):
         lk: str | None = tip
         while lk is not None:
             owners.setdefault(lk, set()).add(finger)
@@ -117,7 +117,7 @@ def _common_ancestor(info, links: list[str]) -> str:
 
     chains = [chain(lk) for lk in links]
     common = info.root_link
-    for level in zip(*chains):
+    for level in zip(*chains, strict=False):  # the chains' common prefix: it ends with the shortest chain
         if len(set(level)) != 1:
             break
         common = level[0]
@@ -217,7 +217,7 @@ def _zbuffer(tri: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
     bins = np.maximum(2, 2 ** np.ceil(np.log2(np.maximum(span, 1)))).astype(np.int64)
     todo_idx = np.flatnonzero(todo)
     groups: dict[tuple[int, int], list[int]] = {}
-    for f, (bw, bh) in zip(todo_idx, bins[todo_idx]):
+    for f, (bw, bh) in zip(todo_idx, bins[todo_idx], strict=True):
         groups.setdefault((int(bw), int(bh)), []).append(int(f))
     for (bw, bh), members in groups.items():
         members_arr = np.array(members)
@@ -303,14 +303,14 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
     labels: list[dict] = []
     tips = view.project(np.stack([poses[t][:3, 3] for t in hs.fingertip_links]))
     ax.scatter(tips[:, 0], tips[:, 1], s=80, marker="*", c="black", edgecolors="white", linewidths=0.6, zorder=5)
-    for finger, p in zip(spec.fingers, tips):
+    for finger, p in zip(spec.fingers, tips, strict=True):
         labels.append(dict(text=finger, anchor=p[:2], fontsize=8, colour=FINGER_COLOURS[finger], weight="bold",
                            face="white", edge=FINGER_COLOURS[finger], style="normal", tip=True))
     if with_slots:
         T_w = poses[spec.wrist_link]
         R_c = T_w[:3, :3] @ np.asarray(hs.R_wrist_canonical, float)
         o = view.project(T_w[:3, 3])
-        for k, (axis_name, col) in enumerate(zip("XYZ", ("#c0392b", "#27ae60", "#2c6fbb"))):
+        for k, (axis_name, col) in enumerate(zip("XYZ", ("#c0392b", "#27ae60", "#2c6fbb"), strict=True)):
             e = view.project(T_w[:3, 3] + 0.22 * scale * R_c[:, k])
             ax.annotate("", e[:2], o[:2], zorder=7,
                         arrowprops=dict(arrowstyle="-|>", color=col, lw=1.3, shrinkA=0, shrinkB=0))
@@ -349,7 +349,7 @@ def _draw_panel(ax, spec: HandSpec, side: str, poses: dict[str, np.ndarray], vie
 
     ax.add_collection(LineCollection(list(np.stack([anchor, pos], axis=1)), colors=[lb["edge"] for lb in labels],
                                      linewidths=0.6, zorder=7.5))
-    for lb, p in zip(labels, pos):  # a plain line per label: annotate's arrows are slow to clip
+    for lb, p in zip(labels, pos, strict=True):  # a plain line per label: annotate's arrows are slow to clip
         ax.text(p[0], p[1], lb["text"], ha="center", va="center", fontsize=lb["fontsize"], zorder=8,
                 color=lb["colour"], fontweight=lb["weight"], fontstyle=lb["style"],
                 bbox=dict(boxstyle="round,pad=0.2", fc=lb["face"], ec=lb["edge"], lw=0.5, alpha=0.95))
@@ -438,7 +438,7 @@ def hand_picture(spec: HandSpec, path: str | Path, sides: Iterable[str] | None =
             views.append(_View(R, R.T @ ((lo + hi) / 2)))
             size = max(size, float(hi[0] - lo[0]), float(hi[1] - lo[1]))
         half = 0.5 * size * 1.3
-        for c, ((title, b, _, _), view) in enumerate(zip(panels, views)):
+        for c, ((title, b, _, _), view) in enumerate(zip(panels, views, strict=True)):
             ax = fig.add_subplot(grid[r, c])
             ax.set_xlim(-half, half)
             ax.set_ylim(-half, half)

@@ -36,7 +36,7 @@ def contact_frame(fingertips_world: list[np.ndarray], objects_world: list[np.nda
     """
     from scipy.spatial import cKDTree
 
-    for t, (tips, obj) in enumerate(zip(fingertips_world, objects_world)):
+    for t, (tips, obj) in enumerate(zip(fingertips_world, objects_world, strict=True)):
         if len(tips) == 0 or len(obj) == 0:
             continue
         d, _ = cKDTree(obj).query(tips, distance_upper_bound=threshold)

@@ -153,7 +153,7 @@ def faas_demo(hands: tuple[str, ...], seed: int, samples: int) -> None:
         o_side = side if side in other.sides else next(iter(other.sides))
         q_o, _ = faas.decode(other, v0, sides=[o_side])[o_side]
         click.echo(f"\nThe same vector decoded for {other.name}/{o_side} (cross-hand transfer, mimic enforced):")
-        pairs = ", ".join(f"{n}={v:+.3f}" for n, v in zip(faas.faas_map(other, o_side).joint_names, q_o))
+        pairs = ", ".join(f"{n}={v:+.3f}" for n, v in zip(faas.faas_map(other, o_side).joint_names, q_o, strict=True))
         click.echo(textwrap.fill(pairs, width=100, initial_indent="  ", subsequent_indent="  "))
     status = "ok" if worst < 1e-9 else "FAILED"
     click.echo(f"\nround trip {status}: largest error {worst:.2e}")

@@ -127,7 +127,7 @@ def hand_details(spec, sides) -> dict:
         out["sides"][side] = {
             "urdf": str(spec.urdf_path(side)),
             "root_link": info.root_link,
-            "fingertip_links": dict(zip(spec.fingers, hs.fingertip_links)),
+            "fingertip_links": dict(zip(spec.fingers, hs.fingertip_links, strict=True)),
             "joints": [
                 {
                     "name": n,

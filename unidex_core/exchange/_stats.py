@@ -55,7 +55,7 @@ MASKS: dict[str, str] = {STATE: FAAS_MASK, ACTION: FAAS_MASK}
 """Feature -> the bool feature of the same shape that says which of its entries are present."""
 
 NEUTRAL: dict[str, float] = {"mean": 0.0, "std": 1.0, "min": -1.0, "max": 1.0,
-                             **{k: 2.0 * q - 1.0 for k, q in zip(QUANTILE_KEYS, QUANTILES)}}
+                             **{k: 2.0 * q - 1.0 for k, q in zip(QUANTILE_KEYS, QUANTILES, strict=True)}}
 """The statistics of a masked dim that is never present (a uniform on [-1, 1]; std 1, not its 0.58)."""
 
 #: a present dim of a masked feature with ``std <= CONSTANT_STD_RTOL * max(1, |mean|)`` is constant
@@ -250,7 +250,7 @@ class RunningStats:
             std = np.where(has, np.sqrt(np.maximum(self._m2 / np.maximum(self._n, 1), 0.0)), np.nan)
             qs = nan_quantiles(self._res_rows, QUANTILES, self.channels)
         out = {"min": self._min.copy(), "max": self._max.copy(), "mean": mean, "std": std}
-        for key, q in zip(QUANTILE_KEYS, qs):
+        for key, q in zip(QUANTILE_KEYS, qs, strict=True):
             out[key] = np.asarray(q, dtype=np.float64)
         if self.masked:
             out = _with_neutral(out, has)

@@ -106,7 +106,7 @@ class CalibrationApp(PoseSliderApp):
                                   precision="float32")
         fingers = s.spec.fingers
         r = res.residual_mm[i]
-        rows = (" | ".join(f"{f} {v:.1f}" for f, v in zip(fingers, r)) if res.valid[i]
+        rows = (" | ".join(f"{f} {v:.1f}" for f, v in zip(fingers, r, strict=True)) if res.valid[i]
                 else "hand not valid in this frame")
         mean = np.nanmean(res.residual_mm) if np.isfinite(res.residual_mm).any() else float("nan")
         off = s.offset

@@ -55,7 +55,7 @@ class PoseSliderApp:
         gui.add_markdown(title)
         with gui.add_folder(folder):
             self.sliders = [gui.add_slider(name, lo, hi, step, float(np.clip(v, lo, hi)))
-                            for (name, lo, hi, step), v in zip(self.axes, pose)]
+                            for (name, lo, hi, step), v in zip(self.axes, pose, strict=True)]
         self.add_controls(gui)
         self.scrubber = gui.add_slider("frame", 0, self.num_frames - 1, 1, 0)
         self.play = gui.add_checkbox("play", False)
@@ -132,7 +132,7 @@ class PoseSliderApp:
         """Move the sliders to ``pose`` without re-applying it."""
         self._updating = True
         try:
-            for s, (_, lo, hi, _), v in zip(self.sliders, self.axes, pose):
+            for s, (_, lo, hi, _), v in zip(self.sliders, self.axes, pose, strict=True):
                 s.value = float(np.clip(v, lo, hi))
         finally:
             self._updating = False

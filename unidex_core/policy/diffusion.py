@@ -48,7 +48,7 @@ def unet1d_params(action_dim: int, global_cond_dim: int, down_dims, kernel_size:
     a, e, k = action_dim, step_embed_dim, kernel_size
     cond = e + global_cond_dim
     dims = list(down_dims)
-    in_out = [(a, dims[0])] + list(zip(dims[:-1], dims[1:]))
+    in_out = [(a, dims[0])] + list(zip(dims[:-1], dims[1:], strict=True))
     n = linear_params(e, 4 * e) + linear_params(4 * e, e)
     for ind, (i, o) in enumerate(in_out):
         n += _res_block(i, o, cond, k, film_scale) + _res_block(o, o, cond, k, film_scale)

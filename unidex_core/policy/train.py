@@ -222,8 +222,9 @@ def train(opts: TrainOptions) -> dict[str, Any]:
                         cfg.mask_loss) for v in views]
     sensors = window_sensors(opts.policy)
     _check_sensors(views, sensors, opts.policy)
-    windows = [WindowDataset(v, c, **sensors) for v, c in zip(views, chunks)]
-    mix = Mixture(windows, [v.frames_of(e) for v, e in zip(views, train_eps)], list(opts.weights), opts.seed)
+    windows = [WindowDataset(v, c, **sensors) for v, c in zip(views, chunks, strict=True)]
+    mix = Mixture(windows, [v.frames_of(e) for v, e in zip(views, train_eps, strict=True)], list(opts.weights),
+                  opts.seed)
 
     torch.manual_seed(opts.seed)
     model = family.build(cfg, norm)

@@ -125,7 +125,7 @@ def _episode_bounds(root, n: int, where: str) -> list[tuple[int, int]]:
         raise InputError(f"{where}: meta/window_ends {ends.tolist()[:8]}{'...' if len(ends) > 8 else ''} must be "
                          f"increasing episode ends, the last = the {n} frames of data/")
     starts = np.concatenate([[0], ends[:-1]])
-    return [(int(a), int(b)) for a, b in zip(starts, ends)]
+    return [(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
 
 
 def _fps(root, bounds, fps: int | None, where: str, notes: list[str]) -> int:

@@ -102,7 +102,7 @@ def mp4_info(path: str | Path) -> VideoInfo:
                     n = struct.unpack(">I", moov[a + 4:a + 8])[0]
                     entries = struct.unpack(f">{2 * n}I", moov[a + 8:a + 8 + 8 * n])
                     track["samples"] = sum(entries[0::2])
-                    track["ticks"] = sum(c * d for c, d in zip(entries[0::2], entries[1::2]))
+                    track["ticks"] = sum(c * d for c, d in zip(entries[0::2], entries[1::2], strict=True))
 
         walk(8, len(moov), None)
     except (OSError, ValueError, struct.error, IndexError) as err:

@@ -116,7 +116,7 @@ def write_policy_dataset(root: Path, spec, lengths=(40, 35), points: int = 64, f
                       robot_type=spec.name, info_extra={"hands": [spec.name], "source": "tests", "sides": ["right"],
                                                         "frames": {"state": "camera", "action": "world"},
                                                         "data": "human"})
-    for e, (n, task) in enumerate(zip(lengths, tasks)):
+    for e, (n, task) in enumerate(zip(lengths, tasks, strict=True)):
         with w.begin_episode(f"clip{e}/{spec.name}") as rec:
             arrays = episode_arrays(spec, n, seed + e, points, moving_camera)
             if image_size is not None:

@@ -148,7 +148,7 @@ def _write_scene_teleop(path: Path, spec, side: str, lengths: list[int], points:
     for e, k in enumerate(lengths):
         arrays, truth = scene_episode(spec, frames=k, points=points, seed=seed + e, moving_camera=False,
                                       images=image)
-        q = dict(zip(urdf, truth.q))
+        q = dict(zip(urdf, truth.q, strict=True))
         cols["joints"].append(np.tile([q[j] for j in order], (k, 1)))
         cols["pos"].append(truth.T_world_wrist[:, :3, 3])
         cols["rotvec"].append(Rotation.from_matrix(truth.T_world_wrist[:, :3, :3]).as_rotvec())

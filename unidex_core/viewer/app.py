@@ -229,7 +229,7 @@ class DatasetViewer:
                 colors = np.array([residual_rgb(v) for v in mm], np.uint8)
                 self._tips[side] = scene.add_point_cloud(f"/robot/tips/{side}", p.tips_world.astype(np.float32),
                                                          colors, point_size=0.008, precision="float32")
-                for f, v, xyz in zip(spec.fingers, mm, p.tips_world):
+                for f, v, xyz in zip(spec.fingers, mm, p.tips_world, strict=True):
                     text = f"{f} {v:.1f} mm" if np.isfinite(v) else f
                     labelled.add((side, f))
                     lab = self._labels.get((side, f))
@@ -269,7 +269,8 @@ class DatasetViewer:
         if data.converged is not None:
             lines.append("converged: " + ", ".join(f"{s} {'yes' if c else 'no'}"
                                                    for s, c, present in zip(faas.SIDE_ORDER, data.converged,
-                                                                            (data.present(s) for s in faas.SIDE_ORDER))
+                                                                            (data.present(s) for s in faas.SIDE_ORDER),
+                                                                            strict=True)
                                                    if present))
         if not fr.has_cloud:
             lines.append("no point cloud in this dataset")

@@ -81,4 +81,4 @@ def residual_table(names: list[str], residual_mm: np.ndarray | None) -> dict[str
     """``{'right.thumb': mm, ...}`` for the finite entries of a frame's ``retarget.residual_mm``."""
     if residual_mm is None:
         return {}
-    return {n: float(v) for n, v in zip(names, np.asarray(residual_mm, np.float64)) if np.isfinite(v)}
+    return {n: float(v) for n, v in zip(names, np.asarray(residual_mm, np.float64), strict=True) if np.isfinite(v)}
