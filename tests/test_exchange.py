@@ -69,7 +69,7 @@ def assert_same(a: np.ndarray, b: np.ndarray, what: str) -> None:
 def write_dataset(root: Path, episodes: list[dict], tasks: list[str], **kw) -> DatasetWriter:
     w = DatasetWriter(root, fps=30, features=faas_features(pointcloud_points=POINTS), robot_type="toy5",
                       info_extra={"hands": ["toy5"], "sides": ["right"], "source": "tests"}, **kw)
-    for e, (ep, task) in enumerate(zip(episodes, tasks)):
+    for e, (ep, task) in enumerate(zip(episodes, tasks, strict=True)):
         with w.begin_episode(f"clip{e:02d}/toy5", batch_bytes=4096) as rec:
             if e % 2:  # frame by frame
                 n = len(ep[STATE])
@@ -301,6 +301,21 @@ def test_stats_episode_and_aggregate(tmp_path):
     # stats.json: float64 (lerobot 0.6's normaliser cannot subtract bools); episode rows keep bool
     assert stats[FAAS_MASK]["min"][0] == 1.0 and isinstance(stats[FAAS_MASK]["min"][0], float)
     assert stats["index"]["max"] == [14]
+
+
+def test_tasks_file_without_task_names_is_refused(tmp_path):
+    """meta/tasks.parquet whose task_index has no name column (__index_level_0__ or task) beside it: an InputError
+    naming the file and the columns, not a dataset with no tasks."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    root = tmp_path / "ds"
+    write_dataset(root, [make_episode(0, 3), make_episode(1, 3)], ["a", "b"]).finalize()
+    assert load_dataset(root).tasks == ["a", "b"]
+    pq.write_table(pa.table({"task_index": [0, 1]}), root / "meta/tasks.parquet")
+    with pytest.raises(InputError, match=r"tasks\.parquet: 2 task_index values but 0 task names \(column "
+                                         r"__index_level_0__ or task\)"):
+        load_dataset(root)
 
 
 # --- refusing an existing dataset / resume settings -------------------------------------------------------

@@ -86,8 +86,11 @@ class LocalDataset:
         self.tasks: list[str] = []
         if (self.root / TASKS_PATH).is_file():
             t = pq.read_table(self.root / TASKS_PATH).to_pydict()
-            names = t.get("__index_level_0__") or t.get("task") or []
-            order = sorted(zip(t["task_index"], names))
+            index, names = t.get("task_index", []), t.get("__index_level_0__") or t.get("task") or []
+            if len(index) != len(names):
+                raise InputError(f"{self.root / TASKS_PATH}: {len(index)} task_index values but {len(names)} task "
+                                 "names (column __index_level_0__ or task)")
+            order = sorted(zip(index, names, strict=True))
             self.tasks = [name for _, name in order]
         self._episodes: list[dict] = read_episode_rows(episode_meta_files(self.root))
         upath = self.root / UNIDEX_PATH
