@@ -202,17 +202,8 @@ class Retargeter:
             rhs = -(g * free)
             step = torch.linalg.solve(H, rhs.unsqueeze(-1)).squeeze(-1)
             z_c = torch.minimum(torch.maximum(z + step, self._lo), self._hi)
-            r_c, Jz_c, cost_c = evaluate(z_c)
-            accept = cost_c < cost
-            decrease = torch.where(accept, cost - cost_c, torch.zeros_like(cost))
-            tiny_step = (z_c - z).abs().amax(-1) < 1e-10
-            converged = converged | (accept & (decrease < cfg.tol + cfg.rtol * cost_c)) | tiny_step
-            a = accept[:, None]
-            z = torch.where(a, z_c, z)
-            r = torch.where(a, r_c, r)
-            Jz = torch.where(a[..., None], Jz_c, Jz)
-            cost = torch.where(accept, cost_c, cost)
-            lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
+            z, r, Jz, cost, lam, converged = _lm_accept(torch, (z, r, Jz, cost), (z_c, *evaluate(z_c)), lam,
+                                                        converged, cfg.tol, cfg.rtol)
         B = SB // S
         best = cost.reshape(S, B).argmin(0)  # (B,)
         cols = torch.arange(B, device=self.device)
@@ -276,17 +267,8 @@ class Retargeter:
             H = H * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
             step = torch.linalg.solve(H, (-g * free).unsqueeze(-1)).squeeze(-1)
             z_c = torch.minimum(torch.maximum(z + step, lo), hi)
-            r_c, J_c, cost_c = evaluate(z_c)
-            accept = cost_c < cost
-            decrease = torch.where(accept, cost - cost_c, torch.zeros_like(cost))
-            tiny = (z_c - z).abs().amax(-1) < 1e-10
-            converged = converged | (accept & (decrease < self.config.tol + self.config.rtol * cost_c)) | tiny
-            a = accept[..., None]
-            z = torch.where(a, z_c, z)
-            r = torch.where(a, r_c, r)
-            J = torch.where(a[..., None], J_c, J)
-            cost = torch.where(accept, cost_c, cost)
-            lam = torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6)
+            z, r, J, cost, lam, converged = _lm_accept(torch, (z, r, J, cost), (z_c, *evaluate(z_c)), lam,
+                                                       converged, self.config.tol, self.config.rtol)
         B = SB // S
         best = cost.reshape(m, S, B).argmin(1)  # (m, B): per finger and frame, the best start
         mi, bi = torch.meshgrid(torch.arange(m, device=self.device), torch.arange(B, device=self.device),
@@ -300,3 +282,23 @@ class Retargeter:
         out[:, torch.as_tensor(ch.zidx[fi, si], device=self.device)] = z[fi, :, si].T
         res = torch.linalg.vector_norm(r, dim=-1).T  # (B, m)
         return out, res, converged.all(dim=0)
+
+
+def _lm_accept(torch, current, candidate, lam, converged, tol: float, rtol: float):
+    """One accept/reject of the projected Levenberg-Marquardt loops (whole hand and per finger).
+
+    ``current`` and ``candidate`` are ``(z (..., n), r (..., x), J (..., x, n), cost (...))``; where the candidate
+    lowers the cost it is taken and the damping ``lam (..., 1)`` shrinks (x0.3), elsewhere the current point is
+    kept and ``lam`` grows (x10), clamped to [1e-9, 1e6]. ``converged (...)`` turns true on an accepted step that
+    lowers the cost by less than ``tol + rtol * cost``, or a step under 1e-10. Returns ``(z, r, J, cost, lam,
+    converged)``.
+    """
+    z, r, J, cost = current
+    z_c, r_c, J_c, cost_c = candidate
+    accept = cost_c < cost
+    decrease = torch.where(accept, cost - cost_c, torch.zeros_like(cost))
+    tiny_step = (z_c - z).abs().amax(-1) < 1e-10
+    converged = converged | (accept & (decrease < tol + rtol * cost_c)) | tiny_step
+    a = accept[..., None]
+    return (torch.where(a, z_c, z), torch.where(a, r_c, r), torch.where(a[..., None], J_c, J),
+            torch.where(accept, cost_c, cost), torch.where(a, lam * 0.3, lam * 10.0).clamp(1e-9, 1e6), converged)
