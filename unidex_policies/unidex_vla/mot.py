@@ -239,7 +239,7 @@ class MixtureOfTransformers(nn.Module):
         active = [n for n in MIXTURES if n in embeds]
         hidden = {n: embeds[n] for n in active}
         lens = [hidden[n].shape[1] for n in active]
-        starts = dict(zip(active, [sum(lens[:i]) for i in range(len(lens))]))
+        starts = dict(zip(active, [sum(lens[:i]) for i in range(len(lens))], strict=True))
         new_cache: KVCache = []
         for i in range(self.n_layers):
             last = i == self.n_layers - 1

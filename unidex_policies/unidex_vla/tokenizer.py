@@ -130,7 +130,7 @@ class PromptTokenizer:
         out = []
         for i, row in enumerate(ids.tolist()):
             if mask is not None:
-                row = [t for t, m in zip(row, mask[i].tolist()) if m]
+                row = [t for t, m in zip(row, mask[i].tolist(), strict=True) if m]
             if row and row[0] == self.bos_id:
                 row = row[1:]
             text = self.sp.decode(row)
