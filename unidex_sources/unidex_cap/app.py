@@ -29,7 +29,7 @@ class RigCalibrationApp(PoseSliderApp):
         self.session = session
         self.save_to = save_to
         p = session.pose
-        axes = [(n, float(v - 0.5), float(v + 0.5), 0.001) for n, v in zip(("x", "y", "z"), p[:3])]
+        axes = [(n, float(v - 0.5), float(v + 0.5), 0.001) for n, v in zip(("x", "y", "z"), p[:3], strict=True)]
         axes += [(n, -math.pi, math.pi, 0.002) for n in ("roll", "pitch", "yaw")]
         title = (f"### UniDex-Cap rig calibration\nsession `{session.seq.id}` ({session.seq.path.name}), mount "
                  f"**{session.mount}**, {len(session.indices)} frames. Move the skeleton onto the hand's points "

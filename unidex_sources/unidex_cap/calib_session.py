@@ -119,7 +119,7 @@ class RigCalibrationSession:
     def skeleton_rs(self, i: int) -> dict[str, np.ndarray]:
         """side -> ``(25, 3)`` Vision Pro joints of session frame ``i`` in the RealSense frame (tracked hands only)."""
         out = {}
-        for side, J in zip(("left", "right"), self.skeletons[i]):
+        for side, J in zip(("left", "right"), self.skeletons[i], strict=True):
             if np.isfinite(J).all():
                 out[side] = transform_points(self.T, J[None])[0]
         return out

@@ -117,7 +117,7 @@ def residual_mm(T, clouds, skeletons, within: float = 0.02) -> tuple[float, floa
     those within 5 mm. ``clouds``: per frame ``(P, 3)`` RealSense points; ``skeletons``: per frame
     ``(H, 25, 3)`` Vision Pro joints (VP frame)."""
     es = []
-    for q, J in zip(clouds, skeletons):
+    for q, J in zip(clouds, skeletons, strict=True):
         A, B, r = capsules(J)
         if len(A) == 0:
             continue
@@ -150,7 +150,7 @@ class FitResult:
 def _axis_samples(A, B, r, step: float = 0.005):
     """Points every ``step`` along each capsule axis, with their radii."""
     pts, rad = [], []
-    for a, b, rr in zip(A, B, r):
+    for a, b, rr in zip(A, B, r, strict=True):
         k = max(2, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)
         t = np.linspace(0.0, 1.0, k)[:, None]
         pts.append(a + t * (b - a))
@@ -163,7 +163,7 @@ def free_space_fraction(T, depths, K, skeletons, margin: float = 0.015) -> float
     ``margin`` (the depth image sees through them: the skeleton is where there is no hand). Samples that
     project outside the image or onto unknown depth are not counted."""
     bad = tot = 0
-    for d, J in zip(depths, skeletons):
+    for d, J in zip(depths, skeletons, strict=True):
         if d is None:
             continue
         A, B, r = capsules(J)
@@ -188,7 +188,7 @@ def _score(T, clouds, models, skeletons, depths, K, cap: float = 0.02) -> float:
     """Lower is better: mean truncated surface distance of ``clouds`` (fixed point sets) + ``cap`` x the
     free-space fraction (when depth images are given)."""
     tot, n = 0.0, 0
-    for q, (A0, B0, r) in zip(clouds, models):
+    for q, (A0, B0, r) in zip(clouds, models, strict=True):
         if len(A0) == 0 or len(q) == 0:
             continue
         e, _, _ = surface_residuals(q, _transform(T, A0), _transform(T, B0), r)
@@ -206,7 +206,7 @@ def _gn_stage(T, clouds, models, gate, iters, max_points, rng, history):
     while it < iters:
         it += 1
         rows_e, rows_c, rows_n = [], [], []
-        for q, (A0, B0, r) in zip(clouds, models):
+        for q, (A0, B0, r) in zip(clouds, models, strict=True):
             if len(A0) == 0:
                 continue
             A, B = _transform(T, A0), _transform(T, B0)
@@ -291,13 +291,13 @@ def fit_rig_transform(clouds, skeletons, T_init, gates=(0.05, 0.025, 0.012, 0.00
     T0 = np.asarray(T_init, dtype=np.float64).copy()
     # only points within 15 cm of the starting skeleton can ever be used: crop once (full frames are 300k points)
     clouds = [q[_near_box(q, _transform(T0, A), _transform(T0, B), 0.15)] if len(A) else q[:0]
-              for q, (A, B, _) in zip(clouds, models)]
+              for q, (A, B, _) in zip(clouds, models, strict=True)]
     before, _ = residual_mm(T0, clouds, skeletons)
     rng = np.random.default_rng(seed)
     history: list[tuple[float, float]] = []
     # fixed point sets for comparing candidates: everything near the starting skeleton
     score_sets = []
-    for q, (A0, B0, _r) in zip(clouds, models):
+    for q, (A0, B0, _r) in zip(clouds, models, strict=True):
         if len(A0) == 0:
             score_sets.append(q[:0])
             continue

@@ -135,7 +135,7 @@ def _read_timestamps(path: Path, stems: list[str]) -> tuple[dict[str, float], li
     else:
         keys = [r[fcol].strip() if len(r) > fcol else "" for r in body]
     numeric = {int(s): s for s in stems if s.isdigit()}
-    for k, r in zip(keys, body):
+    for k, r in zip(keys, body, strict=True):
         try:
             t = float(r[tcol]) * unit
         except (IndexError, ValueError):

@@ -76,7 +76,7 @@ def vp_joints_from_keypoints(kp21, T_world_hand) -> np.ndarray:
 def _ray_capsules(dirs, A, B, r) -> np.ndarray:
     """Distance along unit rays ``dirs (P, 3)`` from the origin to the first hit of any capsule (inf if none)."""
     best = np.full(len(dirs), np.inf)
-    for a, b, rad in zip(A, B, r):
+    for a, b, rad in zip(A, B, r, strict=True):
         ba = b - a
         oa = -a
         baba = ba @ ba

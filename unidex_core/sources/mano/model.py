@@ -169,7 +169,7 @@ class ManoModel:
         arr = {k: _to_array(d[k], k, p) for k in (*_SHAPES, "f", "hands_components", "hands_mean")}
         for k, shape in _SHAPES.items():
             got = arr[k].shape
-            if len(got) != len(shape) or any(s is not None and s != g for s, g in zip(shape, got)):
+            if len(got) != len(shape) or any(s is not None and s != g for s, g in zip(shape, got, strict=True)):
                 want = "x".join("n" if s is None else str(s) for s in shape)
                 raise InputError(f"{p}: field '{k}' has shape {got}, expected ({want})")
         comps, mean = arr["hands_components"], arr["hands_mean"].reshape(-1)
