@@ -42,23 +42,34 @@ def _table(rows: list[dict], cols: list[str]) -> None:
         click.echo("  ".join(str(r[c]).ljust(widths[c]) for c in cols).rstrip())
 
 
+def _listing(rows: list[dict], as_json: bool, empty: str, columns, cols: list[str]) -> None:
+    """Print a ``list-*`` command's rows: as JSON (``as_json``), ``empty`` when there are none, else a table of
+    ``cols`` after ``columns(row)`` adds the table's own columns to each row."""
+    if as_json:
+        emit_json(rows)
+        return
+    if not rows:
+        click.echo(empty)
+        return
+    for r in rows:
+        columns(r)
+    _table(rows, cols)
+
+
 @click.command("list-hands")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def list_hands(as_json: bool) -> None:
     """List the installed robot hands (sorted by name)."""
     reg = _registry()
     rows = [hand_summary(reg.hands.get(n)) for n in reg.hands.names()]
-    if as_json:
-        emit_json(rows)
-        return
-    if not rows:
-        click.echo("No hands installed. Install one, e.g.: pip install unidex-hands-inspire")
-        return
-    for r in rows:
+
+    def columns(r):
         r["sides_"] = ",".join(r["sides"])
         r["dof"] = f"{r['joints']} ({r['active_dof']} active)"
         r["fingers_"] = len(r["fingers"])
-    _table(rows, ["name", "display_name", "vendor", "sides_", "fingers_", "dof", "distribution"])
+
+    _listing(rows, as_json, "No hands installed. Install one, e.g.: pip install unidex-hands-inspire", columns,
+             ["name", "display_name", "vendor", "sides_", "fingers_", "dof", "distribution"])
 
 
 @click.command("list-sources")
@@ -71,15 +82,12 @@ def list_sources(as_json: bool) -> None:
          "distribution": s.distribution, "description": s.description}
         for s in (reg.sources.get(n) for n in reg.sources.names())
     ]
-    if as_json:
-        emit_json(rows)
-        return
-    if not rows:
-        click.echo("No sources installed. Install one, e.g.: pip install unidex-sources-hot3d")
-        return
-    for r in rows:
+
+    def columns(r):
         r["modalities_"] = ",".join(r["modalities"])
-    _table(rows, ["name", "display_name", "modalities_", "distribution"])
+
+    _listing(rows, as_json, "No sources installed. Install one, e.g.: pip install unidex-sources-hot3d", columns,
+             ["name", "display_name", "modalities_", "distribution"])
 
 
 @click.command("list-policies")
@@ -88,16 +96,13 @@ def list_policies(as_json: bool) -> None:
     """List the installed policy families."""
     reg = _registry()
     rows = [policy_summary(reg.policies.get(n)) for n in reg.policies.names()]
-    if as_json:
-        emit_json(rows)
-        return
-    if not rows:
-        click.echo("No policies installed.")
-        return
-    for r in rows:
+
+    def columns(r):
         r["inputs_"] = ",".join(r["inputs"])
         r["presets_"] = ", ".join(f"{p['name']} ({_human(p['parameters'])})" for p in r["presets"])
-    _table(rows, ["name", "display_name", "inputs_", "action_space", "lerobot_type", "presets_", "distribution"])
+
+    _listing(rows, as_json, "No policies installed.", columns,
+             ["name", "display_name", "inputs_", "action_space", "lerobot_type", "presets_", "distribution"])
 
 
 def policy_summary(spec) -> dict:
