@@ -95,6 +95,13 @@ class UniDexLeRobotMixin:
     if TYPE_CHECKING:  # from torch.nn.Module, through PreTrainedPolicy
         def parameters(self, recurse: bool = True) -> Iterator[torch.nn.Parameter]: ...
 
+    unidex_family: ClassVar[Any] = None
+    """The UniDex policy family the LeRobot policy wraps (the plugin's ``FAMILY``), built by ``__init__``."""
+
+    def __init__(self, config, dataset_meta=None, **kwargs) -> None:
+        cast(Any, super()).__init__(config)  # PreTrainedPolicy's: the mixin comes first in the policy's bases
+        self.init_unidex(config, self.unidex_family, dataset_meta)
+
     def init_unidex(self, config, family, dataset_meta=None) -> None:
         """Build the UniDex policy of a LeRobot config (call after ``PreTrainedPolicy.__init__``).
 

@@ -14,7 +14,4 @@ __all__ = ["DPLeRobotPolicy"]
 class DPLeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = DPLeRobotConfig
     name = "unidex_dp"
-
-    def __init__(self, config: DPLeRobotConfig, dataset_meta=None, **kwargs):
-        super().__init__(config)
-        self.init_unidex(config, FAMILY, dataset_meta)
+    unidex_family = FAMILY

@@ -14,7 +14,4 @@ __all__ = ["DP3LeRobotPolicy"]
 class DP3LeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = DP3LeRobotConfig
     name = "unidex_dp3"
-
-    def __init__(self, config: DP3LeRobotConfig, dataset_meta=None, **kwargs):
-        super().__init__(config)
-        self.init_unidex(config, FAMILY, dataset_meta)
+    unidex_family = FAMILY

@@ -14,7 +14,4 @@ __all__ = ["Pi0LeRobotPolicy"]
 class Pi0LeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = Pi0LeRobotConfig
     name = "unidex_pi0"
-
-    def __init__(self, config: Pi0LeRobotConfig, dataset_meta=None, **kwargs):
-        super().__init__(config)
-        self.init_unidex(config, FAMILY, dataset_meta)
+    unidex_family = FAMILY

@@ -14,7 +14,4 @@ __all__ = ["UniDexVLALeRobotPolicy"]
 class UniDexVLALeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = UniDexVLALeRobotConfig
     name = "unidex_vla"
-
-    def __init__(self, config: UniDexVLALeRobotConfig, dataset_meta=None, **kwargs):
-        super().__init__(config)
-        self.init_unidex(config, FAMILY, dataset_meta)
+    unidex_family = FAMILY
