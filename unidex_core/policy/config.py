@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
+
+if TYPE_CHECKING:
+    from unidex_core.specs import PolicySpec
 
 __all__ = ["RecipeConfig", "NativeActionConfig", "CHUNK_FRAMES", "RECIPE_FIELDS", "REFERENCE_NATIVE_DIM",
-           "policy_presets"]
+           "policy_presets", "family_spec"]
 
 CHUNK_FRAMES = ("camera", "official")
 RECIPE_FIELDS = ("lr", "betas", "eps", "weight_decay", "warmup_steps", "decay_steps", "decay_lr_ratio", "schedule")
@@ -139,6 +142,16 @@ def policy_presets(config_class: type[RecipeConfig], param_counts, descriptions:
         out.append(PolicyPreset(name=name, parameters=param_counts(cfg)["total"], recipe=cfg.recipe,
                                 description=descriptions.get(name, "") + note))
     return tuple(out)
+
+
+def family_spec(config_class: type[RecipeConfig], param_counts, descriptions: dict[str, str], note: str = "",
+                **fields: Any) -> PolicySpec:
+    """A policy family's :class:`~unidex_core.specs.PolicySpec`: its ``fields`` (name, inputs, factory ...) and
+    one preset per ``config_class.PRESETS`` entry (:func:`policy_presets` with ``param_counts``, ``descriptions``
+    and ``note``). What a policy plugin's ``register_policies`` hook registers."""
+    from unidex_core.specs import PolicySpec
+
+    return PolicySpec(presets=policy_presets(config_class, param_counts, descriptions, note), **fields)
 
 
 REFERENCE_NATIVE_DIM = 30

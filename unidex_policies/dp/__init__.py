@@ -7,7 +7,7 @@ from :mod:`.config`.
 
 from unidex_core import hookimpl
 from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import policy_presets
+from unidex_core.policy.config import family_spec
 from unidex_core.specs import PolicySpec
 from unidex_policies.dp.config import REFERENCE_NATIVE_DIM, DPConfig, param_counts
 
@@ -19,16 +19,14 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = policy_presets(DPConfig, param_counts, _DESCRIPTIONS,
-                             f" (count for a {REFERENCE_NATIVE_DIM}-D native action, one camera)")
-    return PolicySpec(
+    return family_spec(
+        DPConfig, param_counts, _DESCRIPTIONS, f" (count for a {REFERENCE_NATIVE_DIM}-D native action, one camera)",
         name="dp",
         display_name="DP",
         description="Diffusion Policy (LeRobot's DiffusionModel): ResNet + spatial-softmax image encoder and state, "
                     "conditional 1D U-Net, DDPM (the hand's native joints and wrist; FAAS as an option)",
         inputs=("image", "state"),
         action_space="native",
-        presets=presets,
         lerobot_type="unidex_dp",
         factory="unidex_policies.dp.policy:FAMILY",
     )

@@ -42,7 +42,7 @@ from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM, NativeA
 from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
 __all__ = ["DPConfig", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "BACKBONES", "IMAGENET_MEAN", "IMAGENET_STD",
-           "param_counts", "preset_names"]
+           "param_counts"]
 
 # Recipes: Diffusion Policy's, shared with DP3 (unidex_core.policy.diffusion): ``paper`` (= ``posttrain``) is DP's
 # optimiser as LeRobot's DiffusionConfig presets it (AdamW 1e-4, betas 0.95/0.999, weight decay 1e-6, 500 warm-up
@@ -67,10 +67,6 @@ BACKBONES: dict[str, tuple[int, ...]] = {"resnet18": (2, 2, 2, 2), "resnet34": (
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
-
-
-def preset_names() -> list[str]:
-    return list(PRESETS)
 
 
 @dataclass

@@ -5,7 +5,7 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 
 from unidex_core import hookimpl
 from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import policy_presets
+from unidex_core.policy.config import family_spec
 from unidex_core.specs import PolicySpec
 from unidex_policies.dp3.config import REFERENCE_NATIVE_DIM, DP3Config, param_counts
 
@@ -16,16 +16,14 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = policy_presets(DP3Config, param_counts, _DESCRIPTIONS,
-                             f" (count for a {REFERENCE_NATIVE_DIM}-D native action)")
-    return PolicySpec(
+    return family_spec(
+        DP3Config, param_counts, _DESCRIPTIONS, f" (count for a {REFERENCE_NATIVE_DIM}-D native action)",
         name="dp3",
         display_name="DP3",
         description="3D Diffusion Policy: compact point encoder + state MLP, conditional 1D U-Net, DDPM/DDIM "
                     "(the hand's native joints and wrist; FAAS as an option)",
         inputs=("pointcloud", "state"),
         action_space="native",
-        presets=presets,
         lerobot_type="unidex_dp3",
         factory="unidex_policies.dp3.policy:FAMILY",
     )

@@ -35,7 +35,7 @@ from typing import Any, ClassVar
 from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM, NativeActionConfig
 from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
 
-__all__ = ["DP3Config", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "param_counts", "preset_names"]
+__all__ = ["DP3Config", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "param_counts"]
 
 # Recipes: DP's (unidex_core.policy.diffusion): ``paper`` (= ``posttrain``) is DP3's optimiser and schedule, AdamW
 # 1e-4, betas 0.95/0.999, weight decay 1e-6, 500 warm-up steps, cosine to 0; ``short`` for short CPU runs.
@@ -50,10 +50,6 @@ PRESETS: dict[str, dict[str, Any]] = {
                  down_dims=(32, 64), diffusion_step_embed_dim=32, chunk_size=32, recipe="short"),
 }
 
-
-
-def preset_names() -> list[str]:
-    return list(PRESETS)
 
 
 @dataclass

@@ -6,7 +6,7 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 
 from unidex_core import hookimpl
 from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import policy_presets
+from unidex_core.policy.config import family_spec
 from unidex_core.specs import PolicySpec
 from unidex_policies.pi0.config import Pi0Config, param_counts
 
@@ -18,15 +18,14 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = policy_presets(Pi0Config, param_counts, _DESCRIPTIONS)
-    return PolicySpec(
+    return family_spec(
+        Pi0Config, param_counts, _DESCRIPTIONS,
         name="pi0",
         display_name="π0",
         description="SigLIP image tokens + PaliGemma mixture of transformers (vlm + action expert), pi0 flow "
                     "matching (Beta time sampling), FAAS chunks; imports lerobot's pi0 weights",
         inputs=("image", "state", "language"),
         action_space="faas",
-        presets=presets,
         lerobot_type="unidex_pi0",
         factory="unidex_policies.pi0.policy:FAMILY",
     )

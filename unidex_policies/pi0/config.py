@@ -32,7 +32,7 @@ from typing import Any, ClassVar
 from unidex_core.policy.config import FROM_PRESET, RecipeConfig
 from unidex_policies.unidex_vla.config import _gemma_layer, _linear
 
-__all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts", "preset_names"]
+__all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts"]
 
 # Recipes. ``posttrain``: the paper post-trains π0 with AdamW at 2.5e-5 (batch 8); betas, eps, weight decay and
 # the gradient clip are openpi's / lerobot's PI0Config defaults (0.9/0.95, 1e-8, 0.01, 1.0), the schedule constant.
@@ -62,10 +62,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         expert_width=1024, expert_mlp=4096, max_text_tokens=48, recipe="posttrain",
     ),
 }
-
-
-def preset_names() -> list[str]:
-    return list(PRESETS)
 
 
 @dataclass

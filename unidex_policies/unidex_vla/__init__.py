@@ -5,7 +5,7 @@ Registration is cheap (no torch import): presets and parameter counts come from 
 
 from unidex_core import hookimpl
 from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import policy_presets
+from unidex_core.policy.config import family_spec
 from unidex_core.specs import PolicySpec
 from unidex_policies.unidex_vla.config import UniDexVLAConfig, param_counts
 
@@ -17,14 +17,13 @@ _DESCRIPTIONS = {
 
 
 def policy_spec() -> PolicySpec:
-    presets = policy_presets(UniDexVLAConfig, param_counts, _DESCRIPTIONS)
-    return PolicySpec(
+    return family_spec(
+        UniDexVLAConfig, param_counts, _DESCRIPTIONS,
         name="unidex-vla",
         display_name="UniDex-VLA",
         description="Uni3D point-cloud encoder + PaliGemma mixture of transformers, flow matching (FAAS chunks)",
         inputs=("pointcloud", "state", "language"),
         action_space="faas",
-        presets=presets,
         lerobot_type="unidex_vla",
         factory="unidex_policies.unidex_vla.policy:FAMILY",
     )

@@ -25,7 +25,7 @@ from typing import Any, ClassVar, Protocol
 
 from unidex_core.policy.config import FROM_PRESET, RecipeConfig
 
-__all__ = ["UniDexVLAConfig", "PRESETS", "PC_VARIANTS", "RECIPES", "param_counts", "preset_names"]
+__all__ = ["UniDexVLAConfig", "PRESETS", "PC_VARIANTS", "RECIPES", "param_counts"]
 
 # Uni3D's point-encoder widths by name, from timm's EVA-02 / EVA configs the official code instantiates
 # (``eva02_{tiny,small}_patch14_224``, ``eva02_{base,large}_patch14_448``, ``eva_giant_patch14_560``).
@@ -82,10 +82,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     # the official dimensions: Uni3D-L + PaliGemma's Gemma-2B + two 1024-wide experts
     "paper": _PAPER,
 }
-
-
-def preset_names() -> list[str]:
-    return list(PRESETS)
 
 
 @dataclass
