@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
 
 if TYPE_CHECKING:
     from unidex_core.specs import PolicySpec
 
 __all__ = ["RecipeConfig", "NativeActionConfig", "CHUNK_FRAMES", "RECIPE_FIELDS", "REFERENCE_NATIVE_DIM",
-           "policy_presets", "family_spec"]
+           "policy_presets", "family_spec", "RecipeFamily"]
 
 CHUNK_FRAMES = ("camera", "official")
 RECIPE_FIELDS = ("lr", "betas", "eps", "weight_decay", "warmup_steps", "decay_steps", "decay_lr_ratio", "schedule")
@@ -125,6 +125,23 @@ class RecipeConfig:
         if unknown:
             raise ValueError(f"{cls.policy_name} config: unknown fields {unknown}; valid: {sorted(names)}")
         return cls(**d)
+
+
+ConfigT = TypeVar("ConfigT", bound=RecipeConfig)
+
+
+class RecipeFamily(Generic[ConfigT]):
+    """``make_config`` and ``config_from_dict`` of a policy family
+    (:class:`~unidex_core.policy.contract.PolicyFamily`) whose config is the :class:`RecipeConfig` subclass
+    ``config_class``; the family adds ``name``, ``lerobot_type`` and ``build``."""
+
+    config_class: type[ConfigT]
+
+    def make_config(self, preset: str = "tiny", **overrides: Any) -> ConfigT:
+        return self.config_class(preset=preset, **overrides)
+
+    def config_from_dict(self, d: dict[str, Any]) -> ConfigT:
+        return self.config_class.from_dict(d)
 
 
 def policy_presets(config_class: type[RecipeConfig], param_counts, descriptions: dict[str, str],

@@ -22,6 +22,7 @@ import torch
 from unidex_core import faas
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
+from unidex_core.policy.config import RecipeFamily
 from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp.config import DPConfig
 from unidex_policies.dp.model import diffusion_config, lerobot_observation
@@ -96,16 +97,10 @@ class DPPolicy(torch.nn.Module):
         return model_chunk_to_faas(x, batch, self.native, self.normalizer)
 
 
-class DPFamily:
+class DPFamily(RecipeFamily[DPConfig]):
     name = "dp"
     lerobot_type = "unidex_dp"
     config_class = DPConfig
-
-    def make_config(self, preset: str = "tiny", **overrides: Any) -> DPConfig:
-        return DPConfig(preset=preset, **overrides)
-
-    def config_from_dict(self, d: dict[str, Any]) -> DPConfig:
-        return DPConfig.from_dict(d)
 
     def configure_for_data(self, config: DPConfig, metas: list[dict]) -> DPConfig:
         """``unidex train``: the datasets' metadata (``meta/unidex.json``) names the hand of the native space."""

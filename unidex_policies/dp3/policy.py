@@ -17,6 +17,7 @@ import torch
 from unidex_core import faas
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
+from unidex_core.policy.config import RecipeFamily
 from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp3.config import DP3Config
 from unidex_policies.dp3.model import DP3Net
@@ -61,16 +62,10 @@ class DP3Policy(torch.nn.Module):
         return model_chunk_to_faas(x, batch, self.native, self.normalizer)
 
 
-class DP3Family:
+class DP3Family(RecipeFamily[DP3Config]):
     name = "dp3"
     lerobot_type = "unidex_dp3"
     config_class = DP3Config
-
-    def make_config(self, preset: str = "tiny", **overrides: Any) -> DP3Config:
-        return DP3Config(preset=preset, **overrides)
-
-    def config_from_dict(self, d: dict[str, Any]) -> DP3Config:
-        return DP3Config.from_dict(d)
 
     def configure_for_data(self, config: DP3Config, metas: list[dict]) -> DP3Config:
         """``unidex train``: the datasets' metadata (``meta/unidex.json``) names the hand of the native space."""

@@ -14,6 +14,7 @@ import torch
 
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
+from unidex_core.policy.config import RecipeFamily
 from unidex_policies.pi0.config import Pi0Config
 from unidex_policies.pi0.model import Pi0Model, sample_pi0_time
 from unidex_policies.unidex_vla.tokenizer import PromptTokenizer
@@ -73,16 +74,10 @@ class Pi0Policy(torch.nn.Module):
         return self.model.sample_actions(images, ids, tmask, state, generator=generator, **options)
 
 
-class Pi0Family:
+class Pi0Family(RecipeFamily[Pi0Config]):
     name = "pi0"
     lerobot_type = "unidex_pi0"
     config_class = Pi0Config
-
-    def make_config(self, preset: str = "tiny", **overrides: Any) -> Pi0Config:
-        return Pi0Config(preset=preset, **overrides)
-
-    def config_from_dict(self, d: dict[str, Any]) -> Pi0Config:
-        return Pi0Config.from_dict(d)
 
     def build(self, config: Pi0Config, normalizer: Normalizer) -> Pi0Policy:
         policy = Pi0Policy(config, normalizer)

@@ -14,6 +14,7 @@ import torch
 
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
+from unidex_core.policy.config import RecipeFamily
 from unidex_policies.unidex_vla.config import UniDexVLAConfig
 from unidex_policies.unidex_vla.model import UniDexVLAModel
 from unidex_policies.unidex_vla.tokenizer import PromptTokenizer
@@ -63,16 +64,10 @@ class UniDexVLAPolicy(torch.nn.Module):
         return self.model.sample_actions(pts, ids, tmask, state, generator=generator, **options)
 
 
-class UniDexVLAFamily:
+class UniDexVLAFamily(RecipeFamily[UniDexVLAConfig]):
     name = "unidex-vla"
     lerobot_type = "unidex_vla"
     config_class = UniDexVLAConfig
-
-    def make_config(self, preset: str = "tiny", **overrides: Any) -> UniDexVLAConfig:
-        return UniDexVLAConfig(preset=preset, **overrides)
-
-    def config_from_dict(self, d: dict[str, Any]) -> UniDexVLAConfig:
-        return UniDexVLAConfig.from_dict(d)
 
     def build(self, config: UniDexVLAConfig, normalizer: Normalizer) -> UniDexVLAPolicy:
         policy = UniDexVLAPolicy(config, normalizer)
