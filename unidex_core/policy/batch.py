@@ -25,8 +25,8 @@ import torch
 from unidex_core import faas
 from unidex_core.policy.chunks import chunk_in_current_camera, relative_chunk
 
-__all__ = ["ChunkSpec", "prepare_batch", "prepare_observation", "TorchNormalizer", "STATE", "ACTION", "MASK", "CAMERA",
-           "POINTS", "IMAGES", "CHUNK_CAMERA"]
+__all__ = ["ChunkSpec", "masked_mean", "prepare_batch", "prepare_observation", "TorchNormalizer", "STATE", "ACTION",
+           "MASK", "CAMERA", "POINTS", "IMAGES", "CHUNK_CAMERA"]
 
 STATE, ACTION, MASK = "observation.state", "action", "observation.faas_mask"
 CAMERA, POINTS = "observation.T_world_camera", "observation.pointcloud"
@@ -134,3 +134,13 @@ def prepare_observation(raw: dict, normalizer: TorchNormalizer) -> dict[str, Any
     }
     _add_sensors(raw, out)
     return out
+
+
+def masked_mean(err: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """The loss of a chunk: the mean of ``err`` (B, H, D) over the entries ``mask`` (broadcastable to it, e.g. the
+    slot mask (B, 1, D) or (B, H, D)) keeps, the mean of all of ``err`` without a mask; a mask that keeps
+    nothing gives 0 (the divisor is at least 1)."""
+    if mask is None:
+        return err.mean()
+    m = mask.to(err.dtype)
+    return (err * m).sum() / m.sum().clamp(min=1.0)

@@ -21,7 +21,7 @@ import torch
 
 from unidex_core import faas
 from unidex_core.faas import Normalizer
-from unidex_core.policy.batch import TorchNormalizer
+from unidex_core.policy.batch import TorchNormalizer, masked_mean
 from unidex_core.policy.config import RecipeFamily
 from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp.config import DPConfig
@@ -62,11 +62,7 @@ class DPPolicy(torch.nn.Module):
                           generator=generator).long().to(actions.device)
         pred = self.diffusion.unet(sched.add_noise(actions, noise, t), t, global_cond=cond)
         target = noise if self.config.prediction_type == "epsilon" else actions
-        err = (pred - target) ** 2
-        if mask is None:
-            return err.mean()
-        m = mask.to(err.dtype)
-        return (err * m).sum() / m.sum().clamp(min=1.0)
+        return masked_mean((pred - target) ** 2, mask)
 
     def forward(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
         return self.loss(batch, generator)

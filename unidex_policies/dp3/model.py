@@ -14,6 +14,7 @@ from types import SimpleNamespace
 import torch
 from torch import nn
 
+from unidex_core.policy.batch import masked_mean
 from unidex_policies.dp3.config import DP3Config
 
 __all__ = ["farthest_point_sample", "downsample_points", "PointEncoder", "StateMLP", "make_unet", "DP3Net"]
@@ -141,11 +142,7 @@ class DP3Net(nn.Module):
         noisy = self.train_scheduler.add_noise(actions, noise, t)
         pred = self.unet(noisy, t, global_cond=cond)
         target = actions if self.config.prediction_type == "sample" else noise
-        err = (pred - target) ** 2
-        if mask is None:
-            return err.mean()
-        m = mask.to(err.dtype)
-        return (err * m).sum() / m.sum().clamp(min=1.0)
+        return masked_mean((pred - target) ** 2, mask)
 
     @torch.no_grad()
     def sample(self, cond: torch.Tensor, horizon: int, generator: torch.Generator | None = None,

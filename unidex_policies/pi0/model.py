@@ -20,6 +20,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from unidex_core.policy.batch import masked_mean
 from unidex_policies.unidex_vla.flow import euler_integrate, sampling_start
 from unidex_policies.unidex_vla.mot import MixtureOfTransformers, block_attention_mask
 
@@ -179,10 +180,7 @@ class Pi0Model(nn.Module):
         err = (u - self.velocity(prefix, valid, state, x_t, time)).pow(2)
         if not reduce:
             return err
-        if loss_mask is None:
-            return err.mean()
-        m = loss_mask.to(err.dtype)
-        return (err * m).sum() / m.sum().clamp_min(1.0)
+        return masked_mean(err, loss_mask)
 
     # --- inference --------------------------------------------------------------------------------------------
     @torch.no_grad()

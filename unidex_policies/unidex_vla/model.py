@@ -14,6 +14,8 @@ import math
 import torch
 from torch import nn
 
+from unidex_core.policy.batch import masked_mean
+
 from .flow import (
     euler_integrate,
     flow_interpolate,
@@ -129,11 +131,7 @@ class UniDexVLAModel(nn.Module):
         u = flow_target(x0, actions, sigma)
         v = self.velocity(self._prefix_embeds(points, text_ids, state), x_t, t, self._mask(text_mask),
                           self._positions(actions.device))
-        err = (v - u).pow(2)
-        if loss_mask is None:
-            return err.mean()
-        m = loss_mask.to(err.dtype)
-        return (err * m).sum() / m.sum().clamp_min(1.0)
+        return masked_mean((v - u).pow(2), loss_mask)
 
     # --- inference --------------------------------------------------------------------------------------------
     @torch.no_grad()
