@@ -1,17 +1,21 @@
-"""Benchmark of ``unidex convert``: throughput with and without point clouds at 640x480, and peak memory.
+"""Benchmark of ``unidex convert``: the per-step costs, the three speed targets of issue #16, the shared
+sampling's coverage, and peak memory.
 
     python benchmarks/convert.py                      # figures of docs/conversion.md
     python benchmarks/convert.py --quick              # a smaller run (CI smoke)
 
-Input: a synthetic RGB-D reach-and-grasp recording (:mod:`unidex_core.synthetic`) rendered once at
-640x480 and stored in the H2O layout; the sequence folder is copied to make more clips (one clip
-per sequence). Every measurement runs in a fresh subprocess (``--child``), so peak RSS
-(``VmHWM`` of /proc, Linux) is that run's own, and CPU time covers the conversion only (imports and the reader
-warm-up happen before the clock starts).
+Input: a synthetic two-hand RGB-D reach-and-grasp recording (:mod:`unidex_core.synthetic`) rendered once at
+640x480 and stored in the H2O layout (a 150-frame clip by default: a HOT3D-Clips clip); the sequence folder is
+copied to make more clips. Every measurement runs in a fresh subprocess (``--child``), so peak RSS (``VmHWM``
+of /proc, Linux) is that run's own, and CPU time (user + system of the process and its workers) covers the
+conversion only: imports, the reader, the meshes and the compiled kernels are loaded before the clock.
 
-Printed: frames/s (wall), frames/s per core (frames / CPU seconds of the process and its workers),
-ms per frame; peak RSS of the driving process (and of the largest worker) for 1x and 10x the
-number of clips and for 5x and 10x longer clips, with the ratios.
+The baseline is the path of before, measured in the same run: ``UNIDEX_NUMBA=0`` (numpy kernels,
+fpsample FPS), ``--fps exact`` and one run per hand (each hand re-reads and re-decodes the clip).
+
+Printed: the per-step CPU of one hand (baseline, ``--fps exact``, ``--fps shared``); frames per CPU-second
+with and without clouds and the CPU of eight hands over one hand's, each against its target; the coverage
+of the shared sampling over exact FPS per hand; peak RSS for 1x and 10x the clips and 5x and 10x longer clips.
 """
 
 from __future__ import annotations
@@ -301,7 +305,9 @@ def main(argv=None) -> None:
     ap.add_argument("--points", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--fps", default="auto", choices=["auto", "shared", "exact"], help=argparse.SUPPRESS)
-    ap.add_argument("--frames", type=int, default=30, help="frames per clip (two-hand recordings)")
+    ap.add_argument("--frames", type=int, default=150,
+                    help="frames of the throughput clip (two-hand recording; 150 = a HOT3D-Clips clip, 5 s at 30 fps)")
+    ap.add_argument("--mem-frames", type=int, default=20, help="frames per clip of the memory runs")
     ap.add_argument("--clips", type=int, default=2, help="clips of the 1x memory run (10x runs 10 times as many)")
     ap.add_argument("--size", default="640x480")
     ap.add_argument("--quick", action="store_true", help="8-frame clips, 1 clip in the 1x run, no memory section")
@@ -316,19 +322,19 @@ def main(argv=None) -> None:
         steps_child(args)
         return
     if args.quick:
-        args.frames, args.clips, args.no_memory = 8, 1, True
+        args.frames, args.mem_frames, args.clips, args.no_memory = 8, 8, 1, True
     width, height = (int(v) for v in args.size.split("x"))
     size = (width, height)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="unidex-bench-convert-"))
     work.mkdir(parents=True, exist_ok=True)
     cache: dict = {}
     cores = os.cpu_count() or 1
-    print(f"unidex convert benchmark: synthetic two-hand H2O recording {size[0]}x{size[1]}, {args.frames} frames/clip, "
+    print(f"unidex convert benchmark: synthetic two-hand H2O recording {size[0]}x{size[1]}, a {args.frames}-frame clip, "
           f"hand {','.join(args.hand)}, {args.points} points; {cores} CPU core(s) (python {sys.version.split()[0]})")
     print("baseline = the exact-FPS, hand-by-hand path of before (UNIDEX_NUMBA=0: numpy kernels and fpsample; "
           "--fps exact; one run per hand)")
     t = time.perf_counter()
-    n_through = 2
+    n_through = 1
     through = make_input(work / "through", n_through, args.frames, size, cache)
     print(f"input rendered and written in {time.perf_counter() - t:.1f} s\n")
 
@@ -376,9 +382,9 @@ def main(argv=None) -> None:
     if not args.no_memory:
         print("\npeak RSS (driving process; with point clouds, 1 process)")
         mem = []
-        for name, clips, frames in (("1x clips", args.clips, args.frames), ("10x clips", 10 * args.clips, args.frames),
-                                    ("1 clip, 5x longer", 1, 5 * args.frames),
-                                    ("1 clip, 10x longer", 1, 10 * args.frames)):
+        mf = args.mem_frames
+        for name, clips, frames in (("1x clips", args.clips, mf), ("10x clips", 10 * args.clips, mf),
+                                    ("1 clip, 5x longer", 1, 5 * mf), ("1 clip, 10x longer", 1, 10 * mf)):
             inp = make_input(work / f"mem_{clips}_{frames}", clips, frames, size, cache)
             r = run_child(inp, work / "out", args.hand, args.points, 1)
             mem.append((name, clips, frames, r))

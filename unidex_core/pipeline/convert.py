@@ -304,7 +304,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
     spools = [EpisodeSpool(**spool_args, key=results[i].key) for i, _, _ in live]
     try:
         stream_episodes([rc for _, rc, _ in live], frames, spools, [fn for _, _, fn in live], options)
-        for (i, rc, _), spool in zip(live, spools):
+        for (i, rc, _), spool in zip(live, spools, strict=True):
             results[i].spooled = spool.finish(rc.task)
     except (UnidexError, OSError) as err:
         for spool in spools:
@@ -390,7 +390,7 @@ def _worker_init() -> None:
 # -- executors: (cfg, jobs, window, spool_args) -> iterator of (task, result) in task order -----------
 def _run_local(cfg, jobs, window, spool_args) -> Iterator[tuple[Task, TaskResult]]:
     for job in jobs:
-        yield from zip(job, run_job(cfg, job, spool_args))
+        yield from zip(job, run_job(cfg, job, spool_args), strict=True)
 
 
 def _run_processes(cfg, jobs, window, spool_args):
@@ -411,7 +411,7 @@ def _run_processes(cfg, jobs, window, spool_args):
             nxt = next(it, None)
             if nxt is not None:
                 pending.append((nxt, pool.submit(run_job, cfg, nxt, spool_args)))
-            yield from zip(j, res)
+            yield from zip(j, res, strict=True)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -467,7 +467,7 @@ def _run_ray(cfg, jobs, window, spool_args):
             nxt = next(it, None)
             if nxt is not None:
                 pending.append((nxt, remote.remote(cwd, cfg_ref, nxt, spool_args)))
-            yield from zip(j, res)
+            yield from zip(j, res, strict=True)
 
 
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}

@@ -288,7 +288,7 @@ def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, 
     if hi <= lo:
         return np.zeros((0, points, 6), np.float32)
     return np.stack([np.asarray(_call(pointcloud_fn, frames[int(rc.kept[t])], robot, None), dtype=np.float32)
-                     for t, robot in zip(range(lo, hi), rc.robots(lo, hi))])
+                     for t, robot in zip(range(lo, hi), rc.robots(lo, hi), strict=True)])
 
 
 def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callable | None = None,

@@ -35,8 +35,10 @@ from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, crop_box, mer
 
 __all__ = ["SceneSample", "sample_scene", "hand_cloud", "SCENE_EXTRA"]
 
-SCENE_EXTRA = 0.25
-"""Scene picks beyond N (a fraction of N), so a hand that hides scene samples still leaves N to choose from."""
+SCENE_EXTRA = 0.0
+"""Scene picks beyond N, as a fraction of N. None are needed: a hand keeps a prefix of the first N scene picks
+(the robot's points take the place of the rest), and the points of the dropped picks are found through
+``SceneSample.owner``; 0.25 gave the same clouds at 1.25x the scene's sampling cost."""
 
 
 @dataclass(frozen=True)
