@@ -329,7 +329,8 @@ def main(argv=None) -> None:
     work.mkdir(parents=True, exist_ok=True)
     cache: dict = {}
     cores = os.cpu_count() or 1
-    print(f"unidex convert benchmark: synthetic two-hand H2O recording {size[0]}x{size[1]}, a {args.frames}-frame clip, "
+    print(f"unidex convert benchmark: synthetic two-hand H2O recording {size[0]}x{size[1]}, a {args.frames}-frame "
+          f"clip, "
           f"hand {','.join(args.hand)}, {args.points} points; {cores} CPU core(s) (python {sys.version.split()[0]})")
     print("baseline = the exact-FPS, hand-by-hand path of before (UNIDEX_NUMBA=0: numpy kernels and fpsample; "
           "--fps exact; one run per hand)")
