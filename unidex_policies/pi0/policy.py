@@ -13,29 +13,22 @@ from typing import Any
 import torch
 
 from unidex_core.faas import Normalizer
-from unidex_core.policy.batch import TorchNormalizer
 from unidex_core.policy.config import RecipeFamily
 from unidex_policies.pi0.config import Pi0Config
 from unidex_policies.pi0.model import Pi0Model, sample_pi0_time
-from unidex_policies.unidex_vla.tokenizer import PromptTokenizer
+from unidex_policies.unidex_vla.policy import PromptFlowPolicy
 
 __all__ = ["Pi0Policy", "Pi0Family", "FAMILY"]
 
 _OPTIONS = ("use_kv_cache", "num_steps", "prev_chunk", "delay", "execution_horizon", "beta")
 
 
-class Pi0Policy(torch.nn.Module):
-    """The trainable policy: ``loss(batch)``, ``predict_chunk(batch)``; ``forward`` is the loss (for DDP)."""
+class Pi0Policy(PromptFlowPolicy):
+    """π0: the camera images, the prompt and the state (:class:`~unidex_policies.unidex_vla.policy.PromptFlowPolicy`)
+    """
 
-    load_report: dict[str, Any]
-    """What :meth:`build` loaded from the configured checkpoints (empty for none)."""
-
-    def __init__(self, config: Pi0Config, normalizer: Normalizer):
-        super().__init__()
-        self.config = config
-        self.model = Pi0Model(config)
-        self.tokenizer = PromptTokenizer.from_config(config)
-        self.normalizer = TorchNormalizer(normalizer)
+    model_class = Pi0Model
+    config: Pi0Config
 
     def _inputs(self, batch: dict[str, Any]):
         images = batch.get("images") or {}
@@ -48,30 +41,15 @@ class Pi0Policy(torch.nn.Module):
         ids, mask = self.tokenizer.encode(list(batch["prompts"]))
         return [images[c].to(dev) for c in self.config.cameras], ids.to(dev), mask.to(dev), batch["state"]
 
-    def loss(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
-        images, ids, tmask, state = self._inputs(batch)
-        actions = batch["actions"]
-        noise = time = None
-        if generator is not None:
-            c = self.config
-            noise = torch.randn(actions.shape, generator=generator, dtype=actions.dtype).to(actions.device)
-            time = sample_pi0_time(actions.shape[0], c.time_beta_alpha, c.time_beta_beta, c.time_scale,
-                                   c.time_offset, generator=generator, device=actions.device)
-        return self.model.loss(images, ids, tmask, state, actions, batch.get("action_mask"), noise=noise, time=time)
+    def _time(self, actions: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+        c = self.config
+        return sample_pi0_time(actions.shape[0], c.time_beta_alpha, c.time_beta_beta, c.time_scale, c.time_offset,
+                               generator=generator, device=actions.device)
 
-    def forward(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
-        return self.loss(batch, generator)
-
-    @torch.no_grad()
-    def predict_chunk(self, batch: dict[str, Any], generator: torch.Generator | None = None,
-                      **options: Any) -> torch.Tensor:
-        """``(B, H, 82)`` normalised relative chunk; ``options``: use_kv_cache, num_steps, prev_chunk, delay,
-        execution_horizon, beta (real-time chunking)."""
+    def _check_options(self, options: dict[str, Any]) -> None:
         unknown = set(options) - set(_OPTIONS)
         if unknown:
             raise TypeError(f"pi0 predict_chunk: unknown options {sorted(unknown)} (valid: {', '.join(_OPTIONS)})")
-        images, ids, tmask, state = self._inputs(batch)
-        return self.model.sample_actions(images, ids, tmask, state, generator=generator, **options)
 
 
 class Pi0Family(RecipeFamily[Pi0Config]):
