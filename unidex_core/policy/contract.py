@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
     from unidex_core.faas import Normalizer
 
-__all__ = ["PolicyConfig", "PolicyFamily", "PolicyModel"]
+__all__ = ["PolicyConfig", "PolicyFamily", "PolicyModel", "refuse_unknown_options"]
 
 
 @runtime_checkable
@@ -69,3 +69,11 @@ class PolicyFamily(Protocol):
     def config_from_dict(self, d: dict[str, Any]) -> Any: ...
 
     def build(self, config: Any, normalizer: Normalizer) -> PolicyModel: ...
+
+
+def refuse_unknown_options(who: str, options: dict[str, Any], valid: tuple[str, ...]) -> None:
+    """A policy's ``predict_chunk`` check: ``TypeError`` naming ``who`` when ``options`` holds a key not in
+    ``valid``."""
+    unknown = set(options) - set(valid)
+    if unknown:
+        raise TypeError(f"{who} predict_chunk: unknown options {sorted(unknown)} (valid: {', '.join(valid)})")

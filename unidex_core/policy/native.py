@@ -34,9 +34,11 @@ import numpy as np
 
 from unidex_core import faas
 from unidex_core.errors import InputError
+from unidex_core.policy.config import ConfigT, RecipeFamily
 
 __all__ = ["NativeLayout", "native_layout", "free_joints", "hand_from_metadata", "lerobot_dataset_unidex_meta",
-           "NativeActions", "build_native", "model_state", "model_targets", "hold_chunk", "model_chunk_to_faas"]
+           "NativeActions", "build_native", "model_state", "model_targets", "hold_chunk", "model_chunk_to_faas",
+           "NativeFamily"]
 
 
 @dataclass(frozen=True)
@@ -284,3 +286,20 @@ if importlib.util.find_spec("torch") is not None:
         if native is None:
             return x
         return native.to_faas(x, hold_chunk(batch, normalizer, x.shape[1]))
+
+
+class NativeFamily(RecipeFamily[ConfigT]):
+    """The family of a native-action policy (DP, DP3): ``configure_for_data`` fills the hand of the native space
+    from the datasets' metadata (:func:`hand_from_metadata`, errors naming ``name``) and ``build`` is
+    ``policy_class(config, normalizer)``; the subclass sets ``name``, ``lerobot_type``, ``config_class`` and
+    ``policy_class``."""
+
+    name: str
+    policy_class: Any
+
+    def configure_for_data(self, config: ConfigT, metas: list[dict]) -> ConfigT:
+        """``unidex train``: the datasets' metadata (``meta/unidex.json``) names the hand of the native space."""
+        return hand_from_metadata(config, metas, self.name)
+
+    def build(self, config: ConfigT, normalizer: faas.Normalizer) -> Any:
+        return self.policy_class(config, normalizer)

@@ -22,8 +22,8 @@ import torch
 from unidex_core import faas
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer, masked_mean
-from unidex_core.policy.config import RecipeFamily
-from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
+from unidex_core.policy.contract import refuse_unknown_options
+from unidex_core.policy.native import NativeFamily, build_native, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp.config import DPConfig
 from unidex_policies.dp.model import diffusion_config, lerobot_observation
 
@@ -72,9 +72,7 @@ class DPPolicy(torch.nn.Module):
                       **options: Any) -> torch.Tensor:
         """``(B, H, 82)`` normalised relative chunk; ``options``: ``num_steps`` (denoising steps; default the
         config's ``num_inference_steps``, else ``num_train_timesteps``)."""
-        unknown = set(options) - {"num_steps"}
-        if unknown:
-            raise TypeError(f"dp predict_chunk: unknown options {sorted(unknown)} (valid: num_steps)")
+        refuse_unknown_options("dp", options, ("num_steps",))
         cond = self.global_condition(batch)
         model = self.diffusion
         default = steps = model.num_inference_steps
@@ -93,17 +91,11 @@ class DPPolicy(torch.nn.Module):
         return model_chunk_to_faas(x, batch, self.native, self.normalizer)
 
 
-class DPFamily(RecipeFamily[DPConfig]):
+class DPFamily(NativeFamily[DPConfig]):
     name = "dp"
     lerobot_type = "unidex_dp"
     config_class = DPConfig
-
-    def configure_for_data(self, config: DPConfig, metas: list[dict]) -> DPConfig:
-        """``unidex train``: the datasets' metadata (``meta/unidex.json``) names the hand of the native space."""
-        return hand_from_metadata(config, metas, "dp")
-
-    def build(self, config: DPConfig, normalizer: Normalizer) -> DPPolicy:
-        return DPPolicy(config, normalizer)
+    policy_class = DPPolicy
 
 
 FAMILY = DPFamily()

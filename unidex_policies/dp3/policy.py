@@ -17,8 +17,8 @@ import torch
 from unidex_core import faas
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
-from unidex_core.policy.config import RecipeFamily
-from unidex_core.policy.native import build_native, hand_from_metadata, model_chunk_to_faas, model_state, model_targets
+from unidex_core.policy.contract import refuse_unknown_options
+from unidex_core.policy.native import NativeFamily, build_native, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp3.config import DP3Config
 from unidex_policies.dp3.model import DP3Net
 
@@ -54,25 +54,17 @@ class DP3Policy(torch.nn.Module):
     def predict_chunk(self, batch: dict[str, Any], generator: torch.Generator | None = None,
                       **options: Any) -> torch.Tensor:
         """``(B, H, 82)`` normalised relative chunk; ``options``: ``num_steps`` (DDIM steps)."""
-        unknown = set(options) - {"num_steps"}
-        if unknown:
-            raise TypeError(f"dp3 predict_chunk: unknown options {sorted(unknown)} (valid: num_steps)")
+        refuse_unknown_options("dp3", options, ("num_steps",))
         cond = self._condition(batch, generator)
         x = self.net.sample(cond, self.config.chunk_size, generator, options.get("num_steps"))
         return model_chunk_to_faas(x, batch, self.native, self.normalizer)
 
 
-class DP3Family(RecipeFamily[DP3Config]):
+class DP3Family(NativeFamily[DP3Config]):
     name = "dp3"
     lerobot_type = "unidex_dp3"
     config_class = DP3Config
-
-    def configure_for_data(self, config: DP3Config, metas: list[dict]) -> DP3Config:
-        """``unidex train``: the datasets' metadata (``meta/unidex.json``) names the hand of the native space."""
-        return hand_from_metadata(config, metas, "dp3")
-
-    def build(self, config: DP3Config, normalizer: Normalizer) -> DP3Policy:
-        return DP3Policy(config, normalizer)
+    policy_class = DP3Policy
 
 
 FAMILY = DP3Family()

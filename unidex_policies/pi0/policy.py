@@ -14,6 +14,7 @@ import torch
 
 from unidex_core.faas import Normalizer
 from unidex_core.policy.config import RecipeFamily
+from unidex_core.policy.contract import refuse_unknown_options
 from unidex_policies.pi0.config import Pi0Config
 from unidex_policies.pi0.model import Pi0Model, sample_pi0_time
 from unidex_policies.unidex_vla.policy import PromptFlowPolicy
@@ -47,9 +48,7 @@ class Pi0Policy(PromptFlowPolicy):
                                generator=generator, device=actions.device)
 
     def _check_options(self, options: dict[str, Any]) -> None:
-        unknown = set(options) - set(_OPTIONS)
-        if unknown:
-            raise TypeError(f"pi0 predict_chunk: unknown options {sorted(unknown)} (valid: {', '.join(_OPTIONS)})")
+        refuse_unknown_options("pi0", options, _OPTIONS)
 
 
 class Pi0Family(RecipeFamily[Pi0Config]):
