@@ -12,12 +12,10 @@ from typing import Any
 
 import torch
 
-from unidex_core.faas import Normalizer
-from unidex_core.policy.config import RecipeFamily
 from unidex_core.policy.contract import refuse_unknown_options
 from unidex_policies.pi0.config import Pi0Config
 from unidex_policies.pi0.model import Pi0Model, sample_pi0_time
-from unidex_policies.unidex_vla.policy import PromptFlowPolicy
+from unidex_policies.unidex_vla.policy import PromptFlowFamily, PromptFlowPolicy
 
 __all__ = ["Pi0Policy", "Pi0Family", "FAMILY"]
 
@@ -51,15 +49,11 @@ class Pi0Policy(PromptFlowPolicy):
         refuse_unknown_options("pi0", options, _OPTIONS)
 
 
-class Pi0Family(RecipeFamily[Pi0Config]):
+class Pi0Family(PromptFlowFamily[Pi0Config]):
     name = "pi0"
     lerobot_type = "unidex_pi0"
     config_class = Pi0Config
-
-    def build(self, config: Pi0Config, normalizer: Normalizer) -> Pi0Policy:
-        policy = Pi0Policy(config, normalizer)
-        policy.load_report = policy.model.load_pretrained()
-        return policy
+    policy_class = Pi0Policy
 
 
 FAMILY = Pi0Family()

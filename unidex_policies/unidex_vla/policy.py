@@ -14,12 +14,12 @@ import torch
 
 from unidex_core.faas import Normalizer
 from unidex_core.policy.batch import TorchNormalizer
-from unidex_core.policy.config import RecipeFamily
+from unidex_core.policy.config import ConfigT, RecipeFamily
 from unidex_policies.unidex_vla.config import UniDexVLAConfig
 from unidex_policies.unidex_vla.model import UniDexVLAModel
 from unidex_policies.unidex_vla.tokenizer import PromptTokenizer
 
-__all__ = ["PromptFlowPolicy", "UniDexVLAPolicy", "UniDexVLAFamily", "FAMILY"]
+__all__ = ["PromptFlowPolicy", "PromptFlowFamily", "UniDexVLAPolicy", "UniDexVLAFamily", "FAMILY"]
 
 
 class PromptFlowPolicy(torch.nn.Module):
@@ -88,15 +88,23 @@ class UniDexVLAPolicy(PromptFlowPolicy):
         return torch.rand((actions.shape[0],), generator=generator, dtype=actions.dtype).to(actions.device)
 
 
-class UniDexVLAFamily(RecipeFamily[UniDexVLAConfig]):
+class PromptFlowFamily(RecipeFamily[ConfigT]):
+    """The family of a :class:`PromptFlowPolicy`: ``build`` makes ``policy_class(config, normalizer)`` and loads
+    the checkpoints its config names (``model.load_pretrained()``, kept as ``load_report``)."""
+
+    policy_class: Any
+
+    def build(self, config: ConfigT, normalizer: Normalizer) -> Any:
+        policy = self.policy_class(config, normalizer)
+        policy.load_report = policy.model.load_pretrained()
+        return policy
+
+
+class UniDexVLAFamily(PromptFlowFamily[UniDexVLAConfig]):
     name = "unidex-vla"
     lerobot_type = "unidex_vla"
     config_class = UniDexVLAConfig
-
-    def build(self, config: UniDexVLAConfig, normalizer: Normalizer) -> UniDexVLAPolicy:
-        policy = UniDexVLAPolicy(config, normalizer)
-        policy.load_report = policy.model.load_pretrained()
-        return policy
+    policy_class = UniDexVLAPolicy
 
 
 FAMILY = UniDexVLAFamily()
