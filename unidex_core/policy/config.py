@@ -38,6 +38,9 @@ class RecipeConfig:
 
     policy_name: ClassVar[str] = "policy"
     """Names the policy in error messages."""
+    lerobot_type: ClassVar[str] = ""
+    """The policy's LeRobot type (``lerobot-train --policy.type=...``): the one owner of the name its spec, family,
+    LeRobot config and LeRobot policy class give LeRobot; ``""``: none."""
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = {}
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ()
@@ -136,6 +139,19 @@ class RecipeFamily(Generic[ConfigT]):
     ``config_class``; the family adds ``name``, ``lerobot_type`` and ``build``."""
 
     config_class: type[ConfigT]
+    name: str
+    """The policy's name: ``config_class.policy_name`` unless the subclass sets it."""
+    lerobot_type: str | None
+    """``config_class.lerobot_type`` (``None`` for none) unless the subclass sets it."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        config_class = cls.__dict__.get("config_class")
+        if config_class is not None:
+            if "name" not in cls.__dict__:
+                cls.name = config_class.policy_name
+            if "lerobot_type" not in cls.__dict__:
+                cls.lerobot_type = config_class.lerobot_type or None
 
     def make_config(self, preset: str = "tiny", **overrides: Any) -> ConfigT:
         return self.config_class(preset=preset, **overrides)
@@ -163,11 +179,14 @@ def policy_presets(config_class: type[RecipeConfig], param_counts, descriptions:
 
 def family_spec(config_class: type[RecipeConfig], param_counts, descriptions: dict[str, str], note: str = "",
                 **fields: Any) -> PolicySpec:
-    """A policy family's :class:`~unidex_core.specs.PolicySpec`: its ``fields`` (name, inputs, factory ...) and
+    """A policy family's :class:`~unidex_core.specs.PolicySpec`: its ``fields`` (inputs, factory ...; ``name`` and
+    ``lerobot_type`` default to ``config_class.policy_name`` and ``config_class.lerobot_type``) and
     one preset per ``config_class.PRESETS`` entry (:func:`policy_presets` with ``param_counts``, ``descriptions``
     and ``note``). What a policy plugin's ``register_policies`` hook registers."""
     from unidex_core.specs import PolicySpec
 
+    fields.setdefault("name", config_class.policy_name)
+    fields.setdefault("lerobot_type", config_class.lerobot_type or None)
     return PolicySpec(presets=policy_presets(config_class, param_counts, descriptions, note), **fields)
 
 

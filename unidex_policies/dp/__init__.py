@@ -21,13 +21,11 @@ _DESCRIPTIONS = {
 def policy_spec() -> PolicySpec:
     return family_spec(
         DPConfig, param_counts, _DESCRIPTIONS, f" (count for a {REFERENCE_NATIVE_DIM}-D native action, one camera)",
-        name="dp",
         display_name="DP",
         description="Diffusion Policy (LeRobot's DiffusionModel): ResNet + spatial-softmax image encoder and state, "
                     "conditional 1D U-Net, DDPM (the hand's native joints and wrist; FAAS as an option)",
         inputs=("image", "state"),
         action_space="native",
-        lerobot_type="unidex_dp",
         factory="unidex_policies.dp.policy:FAMILY",
     )
 

@@ -75,6 +75,7 @@ class DPConfig(NativeActionConfig):
     fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
     policy_name: ClassVar[str] = "dp"
+    lerobot_type: ClassVar[str] = "unidex_dp"
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras", "image_size", "down_dims", "sides")

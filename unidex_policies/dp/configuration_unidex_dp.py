@@ -20,7 +20,7 @@ from unidex_policies.dp.config import DPConfig
 __all__ = ["DPLeRobotConfig"]
 
 
-@PreTrainedConfig.register_subclass("unidex_dp")
+@PreTrainedConfig.register_subclass(DPConfig.lerobot_type)
 @dataclass
 class DPLeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, DPConfig):
     unidex_config_class = DPConfig

@@ -13,5 +13,5 @@ __all__ = ["DPLeRobotPolicy"]
 
 class DPLeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = DPLeRobotConfig
-    name = "unidex_dp"
+    name = DPLeRobotConfig.lerobot_type
     unidex_family = FAMILY

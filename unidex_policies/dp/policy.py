@@ -92,8 +92,6 @@ class DPPolicy(torch.nn.Module):
 
 
 class DPFamily(NativeFamily[DPConfig]):
-    name = "dp"
-    lerobot_type = "unidex_dp"
     config_class = DPConfig
     policy_class = DPPolicy
 

@@ -18,13 +18,11 @@ _DESCRIPTIONS = {
 def policy_spec() -> PolicySpec:
     return family_spec(
         DP3Config, param_counts, _DESCRIPTIONS, f" (count for a {REFERENCE_NATIVE_DIM}-D native action)",
-        name="dp3",
         display_name="DP3",
         description="3D Diffusion Policy: compact point encoder + state MLP, conditional 1D U-Net, DDPM/DDIM "
                     "(the hand's native joints and wrist; FAAS as an option)",
         inputs=("pointcloud", "state"),
         action_space="native",
-        lerobot_type="unidex_dp3",
         factory="unidex_policies.dp3.policy:FAMILY",
     )
 

@@ -58,6 +58,7 @@ class DP3Config(NativeActionConfig):
     fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
     policy_name: ClassVar[str] = "dp3"
+    lerobot_type: ClassVar[str] = "unidex_dp3"
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_widths", "state_widths", "down_dims", "sides")

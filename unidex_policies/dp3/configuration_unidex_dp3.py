@@ -17,7 +17,7 @@ from unidex_policies.dp3.config import DP3Config
 __all__ = ["DP3LeRobotConfig"]
 
 
-@PreTrainedConfig.register_subclass("unidex_dp3")
+@PreTrainedConfig.register_subclass(DP3Config.lerobot_type)
 @dataclass
 class DP3LeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, DP3Config):
     unidex_config_class = DP3Config

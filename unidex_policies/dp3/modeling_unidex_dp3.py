@@ -13,5 +13,5 @@ __all__ = ["DP3LeRobotPolicy"]
 
 class DP3LeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = DP3LeRobotConfig
-    name = "unidex_dp3"
+    name = DP3LeRobotConfig.lerobot_type
     unidex_family = FAMILY

@@ -61,8 +61,6 @@ class DP3Policy(torch.nn.Module):
 
 
 class DP3Family(NativeFamily[DP3Config]):
-    name = "dp3"
-    lerobot_type = "unidex_dp3"
     config_class = DP3Config
     policy_class = DP3Policy
 

@@ -20,13 +20,11 @@ _DESCRIPTIONS = {
 def policy_spec() -> PolicySpec:
     return family_spec(
         Pi0Config, param_counts, _DESCRIPTIONS,
-        name="pi0",
         display_name="π0",
         description="SigLIP image tokens + PaliGemma mixture of transformers (vlm + action expert), pi0 flow "
                     "matching (Beta time sampling), FAAS chunks; imports lerobot's pi0 weights",
         inputs=("image", "state", "language"),
         action_space="faas",
-        lerobot_type="unidex_pi0",
         factory="unidex_policies.pi0.policy:FAMILY",
     )
 

@@ -70,6 +70,7 @@ class Pi0Config(RecipeConfig):
     fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
     policy_name: ClassVar[str] = "pi0"  # also names the policy in the shared tokenizer's messages
+    lerobot_type: ClassVar[str] = "unidex_pi0"
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras",)

@@ -17,7 +17,7 @@ from unidex_policies.pi0.config import Pi0Config
 __all__ = ["Pi0LeRobotConfig"]
 
 
-@PreTrainedConfig.register_subclass("unidex_pi0")
+@PreTrainedConfig.register_subclass(Pi0Config.lerobot_type)
 @dataclass
 class Pi0LeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, Pi0Config):
     unidex_config_class = Pi0Config

@@ -13,5 +13,5 @@ __all__ = ["Pi0LeRobotPolicy"]
 
 class Pi0LeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = Pi0LeRobotConfig
-    name = "unidex_pi0"
+    name = Pi0LeRobotConfig.lerobot_type
     unidex_family = FAMILY

@@ -50,8 +50,6 @@ class Pi0Policy(PromptFlowPolicy):
 
 
 class Pi0Family(PromptFlowFamily[Pi0Config]):
-    name = "pi0"
-    lerobot_type = "unidex_pi0"
     config_class = Pi0Config
     policy_class = Pi0Policy
 

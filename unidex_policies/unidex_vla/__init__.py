@@ -19,12 +19,10 @@ _DESCRIPTIONS = {
 def policy_spec() -> PolicySpec:
     return family_spec(
         UniDexVLAConfig, param_counts, _DESCRIPTIONS,
-        name="unidex-vla",
         display_name="UniDex-VLA",
         description="Uni3D point-cloud encoder + PaliGemma mixture of transformers, flow matching (FAAS chunks)",
         inputs=("pointcloud", "state", "language"),
         action_space="faas",
-        lerobot_type="unidex_vla",
         factory="unidex_policies.unidex_vla.policy:FAMILY",
     )
 

@@ -90,6 +90,7 @@ class UniDexVLAConfig(RecipeConfig):
     data fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
 
     policy_name: ClassVar[str] = "unidex-vla"
+    lerobot_type: ClassVar[str] = "unidex_vla"
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_patch_widths",)

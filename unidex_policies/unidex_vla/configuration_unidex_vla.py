@@ -16,7 +16,7 @@ from unidex_policies.unidex_vla.config import UniDexVLAConfig
 __all__ = ["UniDexVLALeRobotConfig"]
 
 
-@PreTrainedConfig.register_subclass("unidex_vla")
+@PreTrainedConfig.register_subclass(UniDexVLAConfig.lerobot_type)
 @dataclass
 class UniDexVLALeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, UniDexVLAConfig):
     unidex_config_class = UniDexVLAConfig

@@ -13,5 +13,5 @@ __all__ = ["UniDexVLALeRobotPolicy"]
 
 class UniDexVLALeRobotPolicy(UniDexLeRobotMixin, PreTrainedPolicy):
     config_class = UniDexVLALeRobotConfig
-    name = "unidex_vla"
+    name = UniDexVLALeRobotConfig.lerobot_type
     unidex_family = FAMILY

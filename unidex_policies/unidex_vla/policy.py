@@ -101,8 +101,6 @@ class PromptFlowFamily(RecipeFamily[ConfigT]):
 
 
 class UniDexVLAFamily(PromptFlowFamily[UniDexVLAConfig]):
-    name = "unidex-vla"
-    lerobot_type = "unidex_vla"
     config_class = UniDexVLAConfig
     policy_class = UniDexVLAPolicy
 
