@@ -95,6 +95,11 @@ class TaskResult:
     spacing: str | None = None
     """A warning when the clip's frames are not evenly spaced in time (see :func:`spacing_warning`)."""
 
+    @classmethod
+    def failed(cls, key: str, hand: str, err: BaseException) -> TaskResult:
+        """The result of a task that raised a data error (kept in ``error``; nothing committed)."""
+        return cls(key, hand, error=f"{type(err).__name__}: {err}")
+
 
 def spacing_warning(timestamps_s, fps: float) -> str | None:
     """A warning when frame intervals stray from even spacing (some < 0.5x or > 1.5x the median).
@@ -274,7 +279,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
     try:
         clip, frames = _clip_for(cfg, tasks[0])
     except (UnidexError, OSError) as err:
-        return [TaskResult(t.key, t.hand, error=f"{type(err).__name__}: {err}") for t in tasks]
+        return [TaskResult.failed(t.key, t.hand, err) for t in tasks]
     with_video = any(f.get("dtype") == "video" for f in spool_args["features"].values())
     with_pc = POINTCLOUD in spool_args["features"]
     options = replace(cfg.episode, fps=_job_sampling(cfg.episode, len(tasks)))
@@ -298,7 +303,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
                 fn = make_frame_fn(spec, cfg.source, options, pointcloud=with_pc)
             live.append((len(results) - 1, rc, fn))
         except (UnidexError, OSError) as err:
-            results.append(TaskResult(task.key, task.hand, error=f"{type(err).__name__}: {err}"))
+            results.append(TaskResult.failed(task.key, task.hand, err))
     if not live:
         return results
     spools = [EpisodeSpool(**spool_args, key=results[i].key) for i, _, _ in live]
@@ -310,7 +315,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
         for spool in spools:
             spool.abort()
         for i, _, _ in live:
-            results[i] = TaskResult(results[i].key, results[i].hand, error=f"{type(err).__name__}: {err}")
+            results[i] = TaskResult.failed(results[i].key, results[i].hand, err)
     except BaseException:
         for spool in spools:
             spool.abort()
@@ -399,21 +404,27 @@ def _run_processes(cfg, jobs, window, spool_args):
 
     pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
     try:
-        pending: deque = deque()
-        it = iter(jobs)
-        for j in it:
-            pending.append((j, pool.submit(run_job, cfg, j, spool_args)))
-            if len(pending) >= window:
-                break
-        while pending:
-            j, fut = pending.popleft()
-            res = fut.result()
-            nxt = next(it, None)
-            if nxt is not None:
-                pending.append((nxt, pool.submit(run_job, cfg, nxt, spool_args)))
-            yield from zip(j, res, strict=True)
+        yield from _in_flight(jobs, window, lambda j: pool.submit(run_job, cfg, j, spool_args), lambda f: f.result())
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _in_flight(jobs, window: int, submit: Callable, result: Callable) -> Iterator[tuple[Task, TaskResult]]:
+    """Run ``jobs`` with at most ``window`` submitted at once (``submit(job) -> handle``, ``result(handle) ->
+    [TaskResult]``); yields ``(task, result)`` in job order, so commits stay in plan order."""
+    pending: deque = deque()
+    it = iter(jobs)
+    for j in it:
+        pending.append((j, submit(j)))
+        if len(pending) >= window:
+            break
+    while pending:
+        j, handle = pending.popleft()
+        res = result(handle)
+        nxt = next(it, None)
+        if nxt is not None:
+            pending.append((nxt, submit(nxt)))
+        yield from zip(j, res, strict=True)
 
 
 def _ray_task(cwd: str, cfg: ConvertConfig, job: list[Task], spool_args: dict) -> list[TaskResult]:
@@ -455,19 +466,7 @@ def _run_ray(cfg, jobs, window, spool_args):
         remote = ray.remote(num_cpus=1, max_retries=3, name="run_task")(_ray_task)
         cwd = os.getcwd()
         cfg_ref = ray.put(cfg)
-        pending: deque = deque()
-        it = iter(jobs)
-        for j in it:
-            pending.append((j, remote.remote(cwd, cfg_ref, j, spool_args)))
-            if len(pending) >= window:
-                break
-        while pending:
-            j, ref = pending.popleft()
-            res = ray.get(ref)
-            nxt = next(it, None)
-            if nxt is not None:
-                pending.append((nxt, remote.remote(cwd, cfg_ref, nxt, spool_args)))
-            yield from zip(j, res, strict=True)
+        yield from _in_flight(jobs, window, lambda j: remote.remote(cwd, cfg_ref, j, spool_args), ray.get)
 
 
 EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_processes, "ray": _run_ray}

@@ -4,8 +4,8 @@ Two steps:
 
 1. :func:`retarget_clip` (pure, no images): the clip's hand annotations -> per-frame FAAS state,
    action, slot mask, residuals, convergence and the posed robot (``q``, ``T_camera_base``) per side.
-2. :func:`stream_episode` writes those features into an episode sink (an
-   :class:`~unidex_core.exchange.EpisodeSpool` or ``EpisodeWriter``) in batches of frames, computing
+2. :func:`stream_episodes` writes those features of one or several hands into their episode sinks
+   (:class:`~unidex_core.exchange.EpisodeSpool` or ``EpisodeWriter``) in batches of frames, computing
    the point clouds batch by batch, so memory does not grow with the clip's length.
    :func:`build_episode` is the in-memory variant (all arrays returned; small clips, tests).
 
@@ -44,8 +44,8 @@ from unidex_core.geometry import invert_transform
 from unidex_core.kinematics.numpy_fk import link_poses_numpy
 from unidex_core.specs import HandSpec, Offset
 
-__all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episode",
-           "episode_task", "wrist_link_in_base", "world_actions", "stream_episodes", "DROP_EDGES", "DROP_CLIP",
+__all__ = ["EpisodeOptions", "EpisodeData", "RetargetedClip", "build_episode", "retarget_clip", "stream_episodes",
+           "episode_task", "wrist_link_in_base", "world_actions", "DROP_EDGES", "DROP_CLIP",
            "MASKED_NO_HAND"]
 
 SIDES = faas.SIDE_ORDER  # ("right", "left"), the FAAS order
@@ -287,44 +287,8 @@ def world_actions(state: np.ndarray, T_world_camera: np.ndarray, valid: dict[str
 def _clouds(rc: RetargetedClip, frames: list, pointcloud_fn: Callable, lo: int, hi: int, points: int) -> np.ndarray:
     if hi <= lo:
         return np.zeros((0, points, 6), np.float32)
-    return np.stack([np.asarray(_call(pointcloud_fn, frames[int(rc.kept[t])], robot, None), dtype=np.float32)
+    return np.stack([np.asarray(pointcloud_fn(frames[int(rc.kept[t])], robot), dtype=np.float32)
                      for t, robot in zip(range(lo, hi), rc.robots(lo, hi), strict=True)])
-
-
-def stream_episode(rc: RetargetedClip, frames: list, sink, pointcloud_fn: Callable | None = None,
-                   options: EpisodeOptions = EpisodeOptions(), frame_fn: Callable | None = None) -> int:
-    """Write the kept frames of ``rc`` into ``sink`` (``add_frames``), point clouds computed per batch.
-
-    ``frames`` is the clip's frame list (lazy images: each batch loads only its own depth/RGB).
-    ``frame_fn(frame, robot) -> {feature: array}`` adds per-frame features (point cloud, images:
-    :func:`~unidex_core.pipeline.alignment.make_frame_fn`), in place of ``pointcloud_fn``.
-    Returns the number of frames written. The caller finishes/commits the sink. One hand of
-    :func:`stream_episodes`.
-    """
-    if frame_fn is None and pointcloud_fn is not None and options.points > 0:
-        pc = pointcloud_fn
-
-        def frame_fn(frame, robot, inputs=None):
-            return {"observation.pointcloud": np.asarray(_call(pc, frame, robot, inputs), dtype=np.float32)}
-
-    return stream_episodes([rc], frames, [sink], [frame_fn], options)[0]
-
-
-def _call(fn: Callable, frame, robot, inputs):
-    """``fn(frame, robot, inputs)`` when ``fn`` takes the shared frame inputs, else ``fn(frame, robot)``."""
-    takes = getattr(fn, "_takes_inputs", None)
-    if takes is None:
-        import inspect
-
-        try:
-            takes = "inputs" in inspect.signature(fn).parameters
-        except (TypeError, ValueError):
-            takes = False
-        try:
-            fn._takes_inputs = takes  # type: ignore[attr-defined]
-        except AttributeError:
-            pass
-    return fn(frame, robot, inputs) if takes else fn(frame, robot)
 
 
 def stream_episodes(rcs: list[RetargetedClip], frames: list, sinks: list, frame_fns: list[Callable | None],
@@ -359,7 +323,7 @@ def stream_episodes(rcs: list[RetargetedClip], frames: list, sinks: list, frame_
             if fn is not None:
                 if inputs is None:
                     inputs = FrameInputs(frames[pos], segmenter)
-                feats = _call(fn, frames[pos], posed[i][t % b], inputs)
+                feats = fn(frames[pos], posed[i][t % b], inputs)
             pending[i].append(feats)
             cursor[i] = t + 1
             if len(pending[i]) == b or cursor[i] == n[i]:
@@ -381,7 +345,7 @@ def build_episode(
     pointcloud_fn: Callable | None = None,
     key: str | None = None,
 ) -> EpisodeData:
-    """In-memory episode: :func:`retarget_clip` plus every point cloud (use :func:`stream_episode` for long clips).
+    """In-memory episode: :func:`retarget_clip` plus every point cloud (use :func:`stream_episodes` for long clips).
 
     Args:
         pointcloud_fn: ``(frame, robot) -> (N, 6) float32`` or ``None``; ``robot`` holds per side the
