@@ -110,10 +110,6 @@ class FrameInputs:
         return self._get("rgb", make)
 
     @property
-    def has_rgb(self) -> bool:
-        return self.frame.rgb is not None
-
-    @property
     def mask(self) -> np.ndarray:
         """``(H, W) bool`` the human hand (see :func:`_human_mask`)."""
         return self._get("mask", lambda: _human_mask(self.frame, self.depth, self.rgb, self.segmenter))
@@ -173,21 +169,22 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
             return out
         meshes = robot_meshes_in_camera(spec, robot)
         rd = robot_depth_image(meshes, frame.K, (w, h)) if meshes else None
-        if with_pc and depth is not None and shared:
+        cloud = with_pc and depth is not None
+        if cloud and shared:
             from unidex_core.pointcloud.shared import hand_cloud
 
             out["observation.pointcloud"] = hand_cloud(inp.scene(box, options.points, options.max_depth), rd)
-        aligned = None
-        if (with_pc and depth is not None and not shared) or img_key is not None:
+        if (cloud and not shared) or img_key is not None:  # the z-merge of this hand
             scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
             aligned = align_frame(scene_depth, inp.rgb, frame.K, human_mask=inp.mask, robot_depth=rd)
-        if with_pc and depth is not None and not shared and aligned is not None:
-            out["observation.pointcloud"] = points_from_aligned(aligned, frame.K, box=box, n_points=options.points,
-                                                                max_depth=options.max_depth, stride=stride, start=0)
-        if img_key is not None and aligned is not None:
-            out[img_key] = aligned_image(aligned, frame.K, size)
-            if raw_key is not None:
-                out[raw_key] = to_square(inp.rgb, size)
+            if cloud and not shared:
+                out["observation.pointcloud"] = points_from_aligned(aligned, frame.K, box=box, n_points=options.points,
+                                                                    max_depth=options.max_depth, stride=stride,
+                                                                    start=0)
+            if img_key is not None:
+                out[img_key] = aligned_image(aligned, frame.K, size)
+                if raw_key is not None:
+                    out[raw_key] = to_square(inp.rgb, size)
         return out
 
     return fn

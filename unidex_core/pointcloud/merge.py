@@ -32,6 +32,7 @@ __all__ = [
     "backproject",
     "transform",
     "crop_box",
+    "check_box",
     "box_gl_to_cv",
     "farthest_point_sample",
     "farthest_point_indices",
@@ -153,14 +154,20 @@ def transform(points, T_a_b) -> np.ndarray:
     return out
 
 
+def check_box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """A crop box ``(lo (3,), hi (3,))`` as float64 arrays, or an :class:`InputError` naming what is wrong."""
+    lo, hi = np.asarray(lo, dtype=np.float64).reshape(-1), np.asarray(hi, dtype=np.float64).reshape(-1)
+    if lo.shape != (3,) or hi.shape != (3,) or (lo > hi).any():
+        raise InputError(f"crop_box: lo and hi must be (3,) with lo <= hi, got lo={lo.tolist()} hi={hi.tolist()}")
+    return lo, hi
+
+
 def crop_box(points, lo, hi) -> np.ndarray:
     """Keep the points ``(P, D)`` whose xyz lie in the closed box ``lo <= xyz <= hi`` (``(3,)`` each)."""
     p = np.asarray(points)
-    lo, hi = np.asarray(lo, dtype=np.float64).reshape(-1), np.asarray(hi, dtype=np.float64).reshape(-1)
     if p.ndim != 2 or p.shape[1] < 3:
         raise InputError(f"crop_box: points must be (P, D) with D >= 3, got {p.shape}")
-    if lo.shape != (3,) or hi.shape != (3,) or (lo > hi).any():
-        raise InputError(f"crop_box: lo and hi must be (3,) with lo <= hi, got lo={lo.tolist()} hi={hi.tolist()}")
+    lo, hi = check_box(lo, hi)
     keep = np.ones(len(p), dtype=bool)
     for k in range(3):  # column by column against Python floats: no float64 copy of float32 points
         col = p[:, k]

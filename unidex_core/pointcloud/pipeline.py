@@ -25,6 +25,7 @@ from unidex_core.pointcloud.merge import (
     MAX_DEPTH_M,
     ROBOT_COLOR,
     backproject,
+    check_box,
     crop_box,
     farthest_point_sample,
     merge_depth,
@@ -78,7 +79,7 @@ def points_from_aligned(aligned: dict, K, *, T_out_camera=None, box=None, n_poin
 
     if T_out_camera is None and numba_available():  # back-project and crop in one compiled pass
         if box is not None:
-            crop_box(np.zeros((0, 3), np.float32), *box)  # the box's own checks and error
+            check_box(*box)
         from unidex_core.pointcloud import _kernels
 
         pts = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, max_depth, stride, box)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from unidex_core.errors import InputError
-from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, crop_box, merge_depth
+from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, check_box, merge_depth
 
 __all__ = ["SceneSample", "sample_scene", "hand_cloud", "SCENE_EXTRA"]
 
@@ -79,7 +79,7 @@ def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10
     if d.ndim != 2:
         raise InputError(f"sample_scene: depth must be (H, W), got {d.shape}")
     if box is not None:
-        crop_box(np.zeros((0, 3), np.float32), *box)  # the box's own checks and error
+        check_box(*box)
     if n_points < 1:
         raise InputError(f"sample_scene: n_points must be >= 1, got {n_points}")
     scene_d, scene_rgb = merge_depth(d, rgb, human_mask, None)
@@ -181,10 +181,11 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     # Open points: the robot's, and the scene points still seen that the chosen scene picks no longer
     # cover (their nearest pick is hidden, or dropped near the robot; a prefix of an FPS sequence
     # covers all its other points within its last pick distance). FPS continues over them.
+    hidden_owner = l_seen & ~kept[l_own]
+
     def open_points(n_chosen: int) -> np.ndarray:
         chosen = np.zeros(len(scene.points), bool)
         chosen[kept_idx[:n_chosen]] = True
-        hidden_owner = l_seen & ~kept[l_own]
         tail = l_seen & ~chosen[l_own] & ~hidden_owner
         if tail.any():
             ref = np.concatenate([l_pts[hidden_owner][:, :3], robot_pts[:, :3]])
