@@ -31,6 +31,39 @@ def _other_joints(j0, seed):
     return np.asarray(j0, float) + rng.uniform(-0.1, 0.1, (21, 3)) * (np.arange(21) > 0)[:, None]
 
 
+# --- the one Gram-Schmidt owner every keypoint wrist frame uses -----------------------------------------
+# primary (0, 0, 2) -> first axis (0, 0, 1); secondary (1, 0, 1) minus its part along it = (1, 0, 0) -> second axis;
+# the third by the right-hand rule: xy: z = x cross y = (0, 0, 1) cross (1, 0, 0) = (0, 1, 0);
+# xz: y = z cross x = (1, 0, 0) cross (0, 0, 1) = (0, -1, 0); zx: y = z cross x = (0, 0, 1) cross (1, 0, 0) = (0, 1, 0);
+# yx: z = x cross y = (1, 0, 0) cross (0, 0, 1) = (0, -1, 0).  Columns of R are the frame's x, y, z.
+@pytest.mark.parametrize("axes, x, y, z", [
+    ("xy", (0, 0, 1), (1, 0, 0), (0, 1, 0)),
+    ("xz", (0, 0, 1), (0, -1, 0), (1, 0, 0)),
+    ("zx", (1, 0, 0), (0, 1, 0), (0, 0, 1)),
+    ("yx", (1, 0, 0), (0, 0, 1), (0, -1, 0)),
+])
+def test_frame_from_directions_by_hand(axes, x, y, z):
+    from unidex_core.geometry import frame_from_directions
+
+    T = frame_from_directions((1.0, 2.0, 3.0), (0.0, 0.0, 2.0), (1.0, 0.0, 1.0), axes=axes)
+    np.testing.assert_allclose(T[:3, :3], np.array([x, y, z], float).T, atol=1e-15)
+    np.testing.assert_array_equal(T[:3, 3], (1.0, 2.0, 3.0))
+    np.testing.assert_array_equal(T[3], (0, 0, 0, 1))
+
+
+def test_frame_from_directions_degenerate_and_bad_axes():
+    from unidex_core.errors import InputError
+    from unidex_core.geometry import frame_from_directions
+
+    # parallel directions, a NaN secondary: x (along the primary) stands, y and z are NaN, not made up
+    T = frame_from_directions(np.zeros((2, 3)), [[1.0, 0, 0], [0, 1.0, 0]], [[2.0, 0, 0], [np.nan, 0, 0]])
+    np.testing.assert_array_equal(T[:, :3, 0], [[1, 0, 0], [0, 1, 0]])
+    assert np.isnan(T[:, :3, 1:3]).all()
+    assert np.isnan(frame_from_directions(np.zeros(3), np.zeros(3), (0, 1.0, 0))[:3, :3]).all()  # zero primary
+    with pytest.raises(InputError, match="valid: two distinct letters of xyz"):
+        frame_from_directions(np.zeros(3), (1.0, 0, 0), (0, 1.0, 0), axes="xx")
+
+
 # --- H2O ----------------------------------------------------------------------------------------------
 # camera-frame keypoints: J5 - J0 = (0.06, 0.08, 0) -> x = (0.6, 0.8, 0)
 # J17 - J0 = (0.03, 0.04, 0.07) = 0.05 x + 0.07 e_z (not orthogonal to x: exercises the Gram-Schmidt step)

@@ -28,6 +28,7 @@ __all__ = [
     "rotation_about_axis",
     "rotation_from_axis_angle",
     "rotation_from_quaternion",
+    "frame_from_directions",
 ]
 
 
@@ -168,3 +169,35 @@ def rotation_from_quaternion(q, *, order: str) -> np.ndarray:
     R[..., 2, 1] = 2 * (y * z + x * w)
     R[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def frame_from_directions(origin, primary, secondary, axes: str = "xy") -> np.ndarray:
+    """A right-handed frame built from two directions by Gram-Schmidt: ``T_a_f`` ``(..., 4, 4)``.
+
+    Axis ``axes[0]`` of frame f points along ``primary``; axis ``axes[1]`` is ``secondary`` made orthogonal
+    to it (on secondary's side); the third axis completes a right-handed frame; f's origin is ``origin``.
+    Computed as ``u = n(primary)``, ``c = n(u x n(secondary))``, ``v = c x u`` (``n`` makes unit length);
+    the third axis is ``c`` when ``axes`` is in cyclic order (xy, yz, zx), else ``-c``.
+
+    Args:
+        origin: ``(..., 3)`` in frame a.
+        primary: ``(..., 3)`` direction in frame a (any non-zero length).
+        secondary: ``(..., 3)`` direction in frame a, not parallel to ``primary``.
+        axes: two distinct letters of ``"xyz"``: the axes along ``primary`` and in its plane with ``secondary``.
+
+    Returns:
+        ``(..., 4, 4)`` ``T_a_f`` (NaN where an input is NaN, a direction is zero or the two are parallel).
+    """
+    if len(axes) != 2 or axes[0] == axes[1] or not set(axes) <= set("xyz"):
+        raise InputError(f"axes '{axes}' is not valid; valid: two distinct letters of xyz (e.g. xy, xz)")
+    i, j = "xyz".index(axes[0]), "xyz".index(axes[1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = _unit(np.asarray(primary, dtype=np.float64))
+        c = _unit(np.cross(u, _unit(np.asarray(secondary, dtype=np.float64))))
+    cols = [c if (j - i) % 3 == 1 else -c] * 3  # the third axis; the two named ones replace theirs
+    cols[i], cols[j] = u, np.cross(c, u)
+    return make_transform(np.stack(cols, axis=-1), origin)

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError
-from unidex_core.geometry import transform_points
+from unidex_core.geometry import frame_from_directions, transform_points
 from unidex_core.sources import (
     BaseSourceReader,
     Clip,
@@ -51,18 +51,12 @@ from unidex_sources.h2o import SPEC
 def h2o_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
     """``T_world_hand`` (4, 4) from ``(21, 3)`` keypoints, the official UniDex H2O convention (both sides alike).
 
-    ``x = n(J5 - J0)``, ``y' = n(J17 - J0)``, ``z = n(x cross y')``, ``y = z cross x``, origin ``J0``.
+    ``x = n(J5 - J0)``, ``y' = n(J17 - J0)``, ``z = n(x cross y')``, ``y = z cross x``, origin ``J0``
+    (:func:`~unidex_core.geometry.frame_from_directions` with x along ``J5 - J0``, y in the plane of ``J17 - J0``).
     """
-    from unidex_core.geometry import make_transform
-
     kp = np.asarray(keypoints, dtype=np.float64)
-    def n(v):
-        return v / np.linalg.norm(v, axis=-1, keepdims=True)
-    x = n(kp[..., 5, :] - kp[..., 0, :])
-    yp = n(kp[..., 17, :] - kp[..., 0, :])
-    z = n(np.cross(x, yp))
-    y = np.cross(z, x)
-    return make_transform(np.stack([x, y, z], axis=-1), kp[..., 0, :])
+    j0 = kp[..., 0, :]
+    return frame_from_directions(j0, kp[..., 5, :] - j0, kp[..., 17, :] - j0, axes="xy")
 
 
 __all__ = ["H2OReader", "h2o_wrist_frame", "ACTION_LABELS", "VERBS", "OBJECTS", "FPS", "DEPTH_UNITS_PER_METRE"]
