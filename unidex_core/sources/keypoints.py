@@ -57,12 +57,6 @@ HAND_SIDES: tuple[str, str] = SIDE_ORDER
 """The hand sides a source may carry: the FAAS order (:data:`unidex_core.faas.SIDE_ORDER`, right first)."""
 
 
-def _normalize(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
-
-
 def wrist_frame_from_keypoints(keypoints, side: str) -> np.ndarray:
     """A wrist pose from the 21 unified keypoints, for sources that give no wrist rotation.
 
@@ -85,17 +79,11 @@ def wrist_frame_from_keypoints(keypoints, side: str) -> np.ndarray:
     kp = np.asarray(keypoints, dtype=np.float64)
     if kp.shape[-2:] != (NUM_KEYPOINTS, 3):
         raise InputError(f"keypoints must have shape (..., 21, 3), got {kp.shape}")
-    w = kp[..., WRIST, :]
-    a = kp[..., 5, :] - w
-    b = kp[..., 17, :] - w
-    x = _normalize(np.cross(a, b)) * (1.0 if side == "right" else -1.0)
-    m = kp[..., 9, :] - w
-    z = _normalize(m - np.sum(m * x, axis=-1, keepdims=True) * x)
-    y = np.cross(z, x)
-    from unidex_core.geometry import make_transform
+    from unidex_core.geometry import frame_from_directions
 
-    R = np.stack([x, y, z], axis=-1)
-    return make_transform(R, w)
+    w = kp[..., WRIST, :]
+    palm_normal = np.cross(kp[..., 5, :] - w, kp[..., 17, :] - w) * (1.0 if side == "right" else -1.0)
+    return frame_from_directions(w, palm_normal, kp[..., 9, :] - w, axes="xz")
 
 
 def bone_lengths(keypoints) -> np.ndarray:

@@ -34,7 +34,7 @@ from typing import Any, Literal, overload
 import numpy as np
 
 from unidex_core.errors import InputError, UnidexError
-from unidex_core.geometry import invert_transform
+from unidex_core.geometry import frame_from_directions, invert_transform
 from unidex_core.sources import (
     BaseSourceReader,
     Clip,
@@ -52,19 +52,14 @@ def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
     """``(..., 21, 3)`` keypoints -> ``(..., 4, 4)`` wrist poses, the official UniDex TACO convention.
 
     ``x = n(mean(J8, J11, J14) - J0)``, ``z = n(x cross (J11 - J8))``, ``y = n(z cross x)``, origin ``J0``
-    (manopth order: J8 index tip, J11 middle DIP, J14 ring PIP — reproduced as the official code has it).
+    (manopth order: J8 index tip, J11 middle DIP, J14 ring PIP — reproduced as the official code has it):
+    :func:`~unidex_core.geometry.frame_from_directions` with x along the first direction and y in its plane
+    with ``J11 - J8``.
     """
-    from unidex_core.geometry import make_transform
-
     kp = np.asarray(keypoints, dtype=np.float64)
-
-    def n(v):
-        return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-    x = n(kp[..., [8, 11, 14], :].mean(axis=-2) - kp[..., 0, :])
-    z = n(np.cross(x, kp[..., 11, :] - kp[..., 8, :]))
-    y = n(np.cross(z, x))
-    return make_transform(np.stack([x, y, z], axis=-1), kp[..., 0, :])
+    j0 = kp[..., 0, :]
+    return frame_from_directions(j0, kp[..., [8, 11, 14], :].mean(axis=-2) - j0, kp[..., 11, :] - kp[..., 8, :],
+                                 axes="xy")
 
 
 from unidex_core.sources.mano import (  # noqa: E402
