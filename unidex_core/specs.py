@@ -65,6 +65,18 @@ class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
+class _PluginSpec(_Frozen):
+    """What every registered spec (hand, source, policy) has: its id, its names, and who registered it."""
+
+    name: Id
+    display_name: str
+    description: str = ""
+    plugin: str | None = None
+    """The plugin that registered it (set by the registry)."""
+    distribution: str | None = None
+    """The installed distribution of that plugin (set by the registry)."""
+
+
 class Offset(_Frozen):
     """A rigid offset given as translation (metres) and fixed-axis roll-pitch-yaw (radians).
 
@@ -188,13 +200,10 @@ class SourceOffsets(_Frozen):
     sides: dict[Side, Offset]
 
 
-class HandSpec(_Frozen):
+class HandSpec(_PluginSpec):
     """Everything the library knows about one robot hand, both sides."""
 
-    name: Id
-    display_name: str
     vendor: str
-    description: str = ""
     license: str
     """SPDX identifier of the hand description's licence."""
     upstream: str
@@ -206,8 +215,6 @@ class HandSpec(_Frozen):
     asset_dir: str
     """Absolute folder the side's ``urdf`` paths are relative to (set by the loader)."""
     source_file: str = "<memory>"
-    plugin: str | None = None
-    distribution: str | None = None
     source_offsets: dict[str, SourceOffsets] = {}
     """Offsets installed sources contribute for this hand, by source id (set by the registry, not
     by the manifest). The hand's own ``retarget`` entry for a source wins over them."""
@@ -322,12 +329,9 @@ class HandSpec(_Frozen):
         return problems
 
 
-class SourceSpec(_Frozen):
+class SourceSpec(_PluginSpec):
     """A human-data source (a dataset reader or a capture device)."""
 
-    name: Id
-    display_name: str
-    description: str = ""
     modalities: tuple[str, ...] = ()
     """Any of rgb, depth, hands, mask, language."""
     homepage: str = ""
@@ -345,8 +349,6 @@ class SourceSpec(_Frozen):
     """Dummy-base offsets for data of this source on hands it knows: hand name -> side -> offset.
     Used for a hand whose manifest has no ``retarget`` entry for this source (the hand's own entry
     wins; see :meth:`HandSpec.resolve_offset`); entries for hands that are not installed are unused."""
-    plugin: str | None = None
-    distribution: str | None = None
 
     def load(self) -> Any:
         return import_object(self.reader, f"source '{self.name}'")
@@ -365,12 +367,9 @@ class PolicyPreset(_Frozen):
     recipe: str = ""
 
 
-class PolicySpec(_Frozen):
+class PolicySpec(_PluginSpec):
     """A policy family (UniDex-VLA, DP, DP3, pi0 ...): cheap metadata, no torch import."""
 
-    name: Id
-    display_name: str
-    description: str = ""
     inputs: tuple[str, ...] = ()
     """Observation inputs, from ``pointcloud``, ``image``, ``state``, ``language``."""
     action_space: str = "faas"
@@ -381,6 +380,7 @@ class PolicySpec(_Frozen):
     factory: str
     """``"module:attr"`` of the policy family (:class:`unidex_core.policy.contract.PolicyFamily`),
     imported only when the policy is used."""
+    requires: tuple[str, ...] = ()
 
     @field_validator("inputs")
     @classmethod
@@ -410,9 +410,6 @@ class PolicySpec(_Frozen):
                 return p
         raise SpecError(f"policy '{self.name}'", f"unknown preset '{name}'; valid presets: "
                         f"{', '.join(p.name for p in self.presets)}")
-    requires: tuple[str, ...] = ()
-    plugin: str | None = None
-    distribution: str | None = None
 
     def load(self) -> Any:
         return import_object(self.factory, f"policy '{self.name}'")
