@@ -29,8 +29,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import FROM_PRESET, RecipeConfig
-from unidex_policies.unidex_vla.config import _gemma_layer, _linear
+from unidex_core.policy.config import FROM_PRESET
+from unidex_policies.unidex_vla.config import PromptFlowConfig, _linear, prompt_flow_params
 
 __all__ = ["Pi0Config", "PRESETS", "RECIPES", "param_counts"]
 
@@ -65,9 +65,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 @dataclass
-class Pi0Config(RecipeConfig):
+class Pi0Config(PromptFlowConfig):
     """All π0 settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
-    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
+    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s, the backbone's, action's, state's and
+    tokenizer's :class:`~unidex_policies.unidex_vla.config.PromptFlowConfig`'s."""
 
     policy_name: ClassVar[str] = "pi0"  # also names the policy in the shared tokenizer's messages
     lerobot_type: ClassVar[str] = "unidex_pi0"
@@ -89,31 +90,12 @@ class Pi0Config(RecipeConfig):
     resize_antialias: bool = FROM_PRESET
     """Antialiased resize (tiny: the 224 px frames become 32 px); π0/openpi resize bilinear without it."""
 
-    # --- backbone: the mixture of transformers (vlm + action expert)
-    vlm_width: int = FROM_PRESET
-    vlm_mlp: int = FROM_PRESET
-    vocab_size: int = FROM_PRESET
-    n_layers: int = FROM_PRESET
-    n_heads: int = FROM_PRESET
-    n_kv_heads: int = FROM_PRESET
-    head_dim: int = FROM_PRESET
-    expert_width: int = FROM_PRESET
-    expert_mlp: int = FROM_PRESET
-    max_text_tokens: int = FROM_PRESET
-    """Prompt tokens after the image tokens (``<bos>`` + prompt + ``"\\n"``, right-padded; π0: 48)."""
-    rope_theta_vlm: float = 10_000.0
+    # --- backbone: PromptFlowConfig's mixture of transformers (vlm + action expert), with Gemma 1's RoPE θ and no
+    # logit soft-cap
     rope_theta_expert: float = 10_000.0
     attn_logit_softcap: float | None = None
-    rms_norm_eps: float = 1e-6
-
-    # --- action / state (FAAS)
-    action_dim: int = 82
-    state_dim: int = 82
-    chunk_size: int = 30
-    n_obs_steps: int = 1
 
     # --- π0 flow matching
-    num_inference_steps: int = 10
     time_beta_alpha: float = 1.5
     time_beta_beta: float = 1.0
     time_scale: float = 0.999
@@ -121,10 +103,7 @@ class Pi0Config(RecipeConfig):
     time_min_period: float = 4e-3
     time_max_period: float = 4.0
 
-    # --- weights and tokenizer: local paths only (nothing is downloaded)
-    tokenizer_path: str | None = None
-    """PaliGemma's sentencepiece ``tokenizer.model`` (or a folder holding one); ``None`` = the tiny tokenizer
-    shipped with UniDex-VLA (1024 pieces, so only for vocab_size 1024)."""
+    # --- weights: local paths only (nothing is downloaded)
     pi0_checkpoint: str | None = None
     """π0 weights as lerobot stores them (``lerobot/pi0_base``: a folder with ``model.safetensors``, or the file)."""
 
@@ -133,7 +112,7 @@ class Pi0Config(RecipeConfig):
 
     def checks(self) -> list[tuple[bool, str]]:
         return [
-            (self.n_heads % self.n_kv_heads == 0, "n_heads must be a multiple of n_kv_heads"),
+            *super().checks(),
             (self.image_size % self.patch_size == 0, f"image_size {self.image_size} must be a multiple of "
                                                      f"patch_size {self.patch_size}"),
             (self.expert_width % 2 == 0, "expert_width must be even (sine-cosine time embedding)"),
@@ -170,11 +149,8 @@ def param_counts(c: Pi0Config) -> dict[str, int]:
     vision = (3 * p * p * w_v + w_v + c.num_image_tokens * w_v + c.vision_layers * _siglip_layer(w_v, c.vision_mlp)
               + 2 * w_v)
     projector = _linear(w_v, c.vlm_width)
-    vlm = c.vocab_size * c.vlm_width + c.n_layers * _gemma_layer(c.vlm_width, c.vlm_mlp, c)
-    expert = c.n_layers * _gemma_layer(c.expert_width, c.expert_mlp, c) + c.expert_width
-    w = c.expert_width
-    heads = (_linear(c.state_dim, w) + _linear(c.action_dim, w) + _linear(2 * w, w) + _linear(w, w)
-             + _linear(w, c.action_dim))
+    shared = prompt_flow_params(c)
+    vlm, expert, heads = shared["vlm"], shared["expert"], shared["heads"]
     out = {"vision": vision, "projector": projector, "vlm": vlm, "action_expert": expert, "heads": heads}
     out["total"] = vision + projector + vlm + expert + heads
     return out

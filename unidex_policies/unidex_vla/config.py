@@ -21,11 +21,12 @@ works). The official dimensions (``paper``) are those of ../shared/docs/research
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar
 
 from unidex_core.policy.config import FROM_PRESET, RecipeConfig
 
-__all__ = ["UniDexVLAConfig", "PRESETS", "PC_VARIANTS", "RECIPES", "param_counts"]
+__all__ = ["PromptFlowConfig", "UniDexVLAConfig", "PRESETS", "PC_VARIANTS", "RECIPES", "param_counts",
+           "gemma_layer_params", "prompt_flow_params"]
 
 # Uni3D's point-encoder widths by name, from timm's EVA-02 / EVA configs the official code instantiates
 # (``eva02_{tiny,small}_patch14_224``, ``eva02_{base,large}_patch14_448``, ``eva_giant_patch14_560``).
@@ -85,9 +86,58 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 @dataclass
-class UniDexVLAConfig(RecipeConfig):
+class PromptFlowConfig(RecipeConfig):
+    """What UniDex-VLA's and π0's configs share (the configs of a
+    :class:`~unidex_policies.unidex_vla.policy.PromptFlowPolicy`): the mixture of transformers (:mod:`.mot`: the
+    ``vlm`` over ``[observation tokens | text tokens]`` and the action expert(s)), the FAAS action and state, the
+    flow-matching steps and the prompt tokenizer. The subclass adds its observation encoder and the rest of its flow
+    matching, and may change a default (``rope_theta_expert``, ``attn_logit_softcap``, ``time_max_period``)."""
+
+    # --- backbone: mixture of transformers
+    vlm_width: int = FROM_PRESET
+    vlm_mlp: int = FROM_PRESET
+    vocab_size: int = FROM_PRESET
+    n_layers: int = FROM_PRESET
+    n_heads: int = FROM_PRESET
+    n_kv_heads: int = FROM_PRESET
+    head_dim: int = FROM_PRESET
+    expert_width: int = FROM_PRESET
+    expert_mlp: int = FROM_PRESET
+    max_text_tokens: int = FROM_PRESET
+    """Text tokens after the observation tokens (``<bos>`` + prompt + ``"\\n"``, right-padded; UniDex-VLA official
+    540 - 512 = 28, π0 48)."""
+    rope_theta_vlm: float = 10_000.0
+    rope_theta_expert: float = 100.0
+    attn_logit_softcap: float | None = 50.0
+    """Tanh soft-cap of the attention logits (``None``: none, as Gemma 1 and π0)."""
+    rms_norm_eps: float = 1e-6
+
+    # --- action / state (FAAS)
+    action_dim: int = 82
+    state_dim: int = 82
+    chunk_size: int = 30
+    n_obs_steps: int = 1
+
+    # --- flow matching
+    num_inference_steps: int = 10
+    """Forward-Euler steps of the sampler."""
+    time_max_period: float = 100.0
+    """Longest period of the sine-cosine time embedding."""
+
+    # --- tokenizer: a local path only (nothing is downloaded)
+    tokenizer_path: str | None = None
+    """A sentencepiece ``tokenizer.model`` (PaliGemma's, or a folder holding one); ``None`` = the tiny tokenizer
+    shipped with UniDex-VLA (1024 pieces)."""
+
+    def checks(self) -> list[tuple[bool, str]]:
+        return [(self.n_heads % self.n_kv_heads == 0, "n_heads must be a multiple of n_kv_heads")]
+
+
+@dataclass
+class UniDexVLAConfig(PromptFlowConfig):
     """All UniDex-VLA settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and
-    data fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
+    data fields are :class:`~unidex_core.policy.config.RecipeConfig`'s, the backbone's, action's, state's and
+    tokenizer's :class:`PromptFlowConfig`'s."""
 
     policy_name: ClassVar[str] = "unidex-vla"
     lerobot_type: ClassVar[str] = "unidex_vla"
@@ -115,40 +165,14 @@ class UniDexVLAConfig(RecipeConfig):
     pc_drop_last_group: bool = False
     """Reproduce the official encoder's accidental drop of the last group token (official: True)."""
 
-    # --- backbone: mixture of transformers
-    vlm_width: int = FROM_PRESET
-    vlm_mlp: int = FROM_PRESET
-    vocab_size: int = FROM_PRESET
     image_token_id: int = FROM_PRESET
     """Token id of the point-cloud placeholder (PaliGemma's ``<image>``, 257152)."""
-    n_layers: int = FROM_PRESET
-    n_heads: int = FROM_PRESET
-    n_kv_heads: int = FROM_PRESET
-    head_dim: int = FROM_PRESET
-    expert_width: int = FROM_PRESET
-    expert_mlp: int = FROM_PRESET
-    max_text_tokens: int = FROM_PRESET
-    """Text tokens after the point tokens (``<bos>`` + prompt + ``"\\n"``, right-padded; official 540 - 512 = 28)."""
-    rope_theta_vlm: float = 10_000.0
-    rope_theta_expert: float = 100.0
-    attn_logit_softcap: float = 50.0
-    rms_norm_eps: float = 1e-6
-
-    # --- action / state
-    action_dim: int = 82
-    state_dim: int = 82
-    chunk_size: int = 30
-    n_obs_steps: int = 1
 
     # --- flow matching
     flow_sigma_min: float = 1e-3
-    num_inference_steps: int = 10
-    time_max_period: float = 100.0
     final_action_clip: float = 100.0
 
-    # --- weights and tokenizer: local paths only (nothing is downloaded)
-    tokenizer_path: str | None = None
-    """A sentencepiece ``tokenizer.model`` (or a folder holding one); ``None`` = the tiny one shipped here."""
+    # --- weights: local paths only (nothing is downloaded)
     uni3d_checkpoint: str | None = None
     """A Uni3D checkpoint with ``point_encoder.*`` (or already stripped) keys, e.g. ``model-l.pt``."""
     paligemma_path: str | None = None
@@ -162,9 +186,6 @@ class UniDexVLAConfig(RecipeConfig):
         elif variant not in (None, "custom"):
             raise ValueError(f"unidex-vla: unknown pc_variant '{variant}'; valid: {', '.join(PC_VARIANTS)}, custom")
         return values
-
-    def checks(self) -> list[tuple[bool, str]]:
-        return [(self.n_heads % self.n_kv_heads == 0, "n_heads must be a multiple of n_kv_heads")]
 
     @property
     def num_point_tokens(self) -> int:
@@ -181,19 +202,25 @@ def _linear(i: int, o: int, bias: bool = True) -> int:
     return i * o + (o if bias else 0)
 
 
-class GemmaSizes(Protocol):
-    """The attention sizes of a Gemma layer (UniDex-VLA's and pi0's configs have them)."""
-
-    n_heads: int
-    n_kv_heads: int
-    head_dim: int
-
-
-def _gemma_layer(d: int, mlp: int, c: GemmaSizes) -> int:
+def gemma_layer_params(d: int, mlp: int, c: PromptFlowConfig) -> int:
+    """A Gemma layer of width ``d`` and MLP ``mlp`` with ``c``'s attention sizes."""
     q = d * c.n_heads * c.head_dim
     kv = 2 * d * c.n_kv_heads * c.head_dim
     o = c.n_heads * c.head_dim * d
     return q + kv + o + 3 * d * mlp + 2 * d  # q, k, v, o (no biases), gate/up/down, two RMSNorms
+
+
+def prompt_flow_params(c: PromptFlowConfig) -> dict[str, int]:
+    """Parameters of the parts UniDex-VLA and π0 share: ``vlm`` = token embedding + ``n_layers`` Gemma layers (no
+    final norm: its outputs are never read); ``expert`` (each expert) = ``n_layers`` Gemma layers + a final RMSNorm;
+    ``heads`` = the state projection, the action input projection, the time MLP (``2w -> w``, ``w -> w``: π0's
+    ``action_time_mlp_in``/``_out``) and the action output projection."""
+    vlm = c.vocab_size * c.vlm_width + c.n_layers * gemma_layer_params(c.vlm_width, c.vlm_mlp, c)
+    expert = c.n_layers * gemma_layer_params(c.expert_width, c.expert_mlp, c) + c.expert_width
+    w = c.expert_width
+    heads = (_linear(c.state_dim, w) + _linear(c.action_dim, w) + _linear(2 * w, w) + _linear(w, w)
+             + _linear(w, c.action_dim))
+    return {"vlm": vlm, "expert": expert, "heads": heads}
 
 
 def _eva_block(c: UniDexVLAConfig) -> int:
@@ -222,11 +249,8 @@ def param_counts(c: UniDexVLAConfig) -> dict[str, int]:
     uni3d = (patch + _linear(e, c.pc_width) + 2 * c.pc_width + _linear(3, 128) + _linear(128, c.pc_width)
              + c.pc_depth * _eva_block(c))
     projector = _linear(c.pc_width, c.vlm_width)
-    vlm = c.vocab_size * c.vlm_width + c.n_layers * _gemma_layer(c.vlm_width, c.vlm_mlp, c)
-    expert = c.n_layers * _gemma_layer(c.expert_width, c.expert_mlp, c) + c.expert_width
-    w = c.expert_width
-    heads = (_linear(c.state_dim, w) + _linear(c.action_dim, w) + _linear(2 * w, w) + _linear(w, w)
-             + _linear(w, c.action_dim))
+    shared = prompt_flow_params(c)
+    vlm, expert, heads = shared["vlm"], shared["expert"], shared["heads"]
     out = {"uni3d": uni3d, "projector": projector, "vlm": vlm, "proprio_expert": expert, "action_expert": expert,
            "heads": heads}
     out["backbone"] = vlm + 2 * expert
