@@ -56,53 +56,9 @@ def _listing(rows: list[dict], as_json: bool, empty: str, columns, cols: list[st
     _table(rows, cols)
 
 
-@click.command("list-hands")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def list_hands(as_json: bool) -> None:
-    """List the installed robot hands (sorted by name)."""
-    reg = _registry()
-    rows = [hand_summary(reg.hands.get(n)) for n in reg.hands.names()]
-
-    def columns(r):
-        r["sides_"] = ",".join(r["sides"])
-        r["dof"] = f"{r['joints']} ({r['active_dof']} active)"
-        r["fingers_"] = len(r["fingers"])
-
-    _listing(rows, as_json, "No hands installed. Install one, e.g.: pip install unidex-hands-inspire", columns,
-             ["name", "display_name", "vendor", "sides_", "fingers_", "dof", "distribution"])
-
-
-@click.command("list-sources")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def list_sources(as_json: bool) -> None:
-    """List the installed human-data sources."""
-    reg = _registry()
-    rows = [
-        {"name": s.name, "display_name": s.display_name, "modalities": list(s.modalities),
-         "distribution": s.distribution, "description": s.description}
-        for s in (reg.sources.get(n) for n in reg.sources.names())
-    ]
-
-    def columns(r):
-        r["modalities_"] = ",".join(r["modalities"])
-
-    _listing(rows, as_json, "No sources installed. Install one, e.g.: pip install unidex-sources-hot3d", columns,
-             ["name", "display_name", "modalities_", "distribution"])
-
-
-@click.command("list-policies")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def list_policies(as_json: bool) -> None:
-    """List the installed policy families."""
-    reg = _registry()
-    rows = [policy_summary(reg.policies.get(n)) for n in reg.policies.names()]
-
-    def columns(r):
-        r["inputs_"] = ",".join(r["inputs"])
-        r["presets_"] = ", ".join(f"{p['name']} ({_human(p['parameters'])})" for p in r["presets"])
-
-    _listing(rows, as_json, "No policies installed.", columns,
-             ["name", "display_name", "inputs_", "action_space", "lerobot_type", "presets_", "distribution"])
+def source_summary(spec) -> dict:
+    return {"name": spec.name, "display_name": spec.display_name, "modalities": list(spec.modalities),
+            "distribution": spec.distribution, "description": spec.description}
 
 
 def policy_summary(spec) -> dict:
@@ -111,6 +67,48 @@ def policy_summary(spec) -> dict:
             "presets": [{"name": p.name, "parameters": p.parameters, "recipe": p.recipe,
                          "description": p.description} for p in spec.presets],
             "distribution": spec.distribution}
+
+
+def _list_command(name: str, doc: str, table: str, summary, columns, empty: str, cols: list[str]) -> click.Command:
+    """The ``list-*`` command ``name`` (help ``doc``): one ``summary(spec)`` row per spec of the registry's
+    ``table`` (``hands``, ``sources`` or ``policies``), sorted by name, printed by :func:`_listing`."""
+
+    @click.command(name, help=doc)
+    @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+    def command(as_json: bool) -> None:
+        specs = getattr(_registry(), table)
+        _listing([summary(specs.get(n)) for n in specs.names()], as_json, empty, columns, cols)
+
+    return command
+
+
+def _hand_columns(r: dict) -> None:
+    r["sides_"] = ",".join(r["sides"])
+    r["dof"] = f"{r['joints']} ({r['active_dof']} active)"
+    r["fingers_"] = len(r["fingers"])
+
+
+def _source_columns(r: dict) -> None:
+    r["modalities_"] = ",".join(r["modalities"])
+
+
+def _policy_columns(r: dict) -> None:
+    r["inputs_"] = ",".join(r["inputs"])
+    r["presets_"] = ", ".join(f"{p['name']} ({_human(p['parameters'])})" for p in r["presets"])
+
+
+list_hands = _list_command(
+    "list-hands", "List the installed robot hands (sorted by name).", "hands", hand_summary, _hand_columns,
+    "No hands installed. Install one, e.g.: pip install unidex-hands-inspire",
+    ["name", "display_name", "vendor", "sides_", "fingers_", "dof", "distribution"])
+list_sources = _list_command(
+    "list-sources", "List the installed human-data sources.", "sources", source_summary, _source_columns,
+    "No sources installed. Install one, e.g.: pip install unidex-sources-hot3d",
+    ["name", "display_name", "modalities_", "distribution"])
+list_policies = _list_command(
+    "list-policies", "List the installed policy families.", "policies", policy_summary, _policy_columns,
+    "No policies installed.",
+    ["name", "display_name", "inputs_", "action_space", "lerobot_type", "presets_", "distribution"])
 
 
 def _human(n: int) -> str:
