@@ -13,6 +13,7 @@ import importlib
 import math
 import re
 import sys
+from collections.abc import Callable
 from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal, NamedTuple
@@ -21,6 +22,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 
 from unidex_core.errors import SpecError
 from unidex_core.faas import EXTRA_SLOTS, FINGERS, RESERVED_SLOTS, SIDE_ORDER, SLOTS_PER_HAND, finger_of_slot
+from unidex_core.hookspecs import RegisterSource, hookimpl
 from unidex_core.urdf_info import UrdfInfo, read_urdf_info
 
 if sys.version_info >= (3, 11):
@@ -44,6 +46,7 @@ __all__ = [
     "merge_shared_side_fields",
     "format_validation_error",
     "import_object",
+    "source_plugin_hooks",
 ]
 
 Side = Literal["left", "right"]
@@ -352,6 +355,33 @@ class SourceSpec(_PluginSpec):
 
     def load(self) -> Any:
         return import_object(self.reader, f"source '{self.name}'")
+
+
+def source_plugin_hooks(spec: SourceSpec, detect: str | None = None) -> tuple[
+        Callable[[RegisterSource], None], Callable[[Path], str | None]]:
+    """The ``register_sources`` and ``detect_source`` hooks of a plugin that provides the one source ``spec``.
+
+    ``register_sources`` registers ``spec``. ``detect_source(path)`` answers ``spec.name`` when the folder holds
+    this source, else ``None``: ``detect`` (``"module:attr"`` of a ``path -> bool`` function) decides, or, without
+    it, ``can_read`` of the reader made without options. Either is imported on the first detection, not before.
+    In the plugin's module (pluggy finds hooks by these names)::
+
+        register_sources, detect_source = source_plugin_hooks(SPEC)
+    """
+
+    @hookimpl
+    def register_sources(register: RegisterSource) -> None:
+        register(spec)
+
+    @hookimpl
+    def detect_source(path: Path) -> str | None:
+        if detect is None:
+            found = spec.load()().can_read(Path(path))
+        else:
+            found = import_object(detect, f"detection of source '{spec.name}'")(Path(path))
+        return spec.name if found else None
+
+    return register_sources, detect_source
 
 
 POLICY_INPUTS = ("pointcloud", "image", "state", "language")

@@ -6,11 +6,7 @@ The reader itself (:mod:`unidex_sources.h2o.reader`) is imported only when the s
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterSource
-from unidex_core.specs import SourceSpec
+from unidex_core.specs import SourceSpec, source_plugin_hooks
 
 SPEC = SourceSpec(
     name="h2o",
@@ -27,13 +23,4 @@ SPEC = SourceSpec(
 )
 
 
-@hookimpl
-def register_sources(register: RegisterSource) -> None:
-    register(SPEC)
-
-
-@hookimpl
-def detect_source(path: Path) -> str | None:
-    from unidex_sources.h2o.reader import H2OReader
-
-    return SPEC.name if H2OReader().can_read(Path(path)) else None
+register_sources, detect_source = source_plugin_hooks(SPEC)

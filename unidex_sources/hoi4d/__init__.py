@@ -5,11 +5,7 @@ The reader is imported only when the source is used (``SourceSpec.reader``).
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterSource
-from unidex_core.specs import SourceSpec
+from unidex_core.specs import SourceSpec, source_plugin_hooks
 
 SPEC = SourceSpec(
     name="hoi4d",
@@ -26,13 +22,4 @@ SPEC = SourceSpec(
 )
 
 
-@hookimpl
-def register_sources(register: RegisterSource) -> None:
-    register(SPEC)
-
-
-@hookimpl
-def detect_source(path: Path):
-    from unidex_sources.hoi4d.reader import looks_like_hoi4d
-
-    return SPEC.name if looks_like_hoi4d(path) else None
+register_sources, detect_source = source_plugin_hooks(SPEC, detect="unidex_sources.hoi4d.reader:looks_like_hoi4d")

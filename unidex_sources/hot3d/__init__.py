@@ -6,11 +6,7 @@ The reader itself (:mod:`unidex_sources.hot3d.reader`) is imported only when the
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterSource
-from unidex_core.specs import SourceSpec
+from unidex_core.specs import SourceSpec, source_plugin_hooks
 
 SPEC = SourceSpec(
     name="hot3d",
@@ -23,13 +19,4 @@ SPEC = SourceSpec(
 )
 
 
-@hookimpl
-def register_sources(register: RegisterSource) -> None:
-    register(SPEC)
-
-
-@hookimpl
-def detect_source(path: Path) -> str | None:
-    from unidex_sources.hot3d.reader import Hot3DReader
-
-    return SPEC.name if Hot3DReader().can_read(Path(path)) else None
+register_sources, detect_source = source_plugin_hooks(SPEC)

@@ -10,11 +10,8 @@ heavy is imported until a command or the reader runs. See docs/unidex-cap.md.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterSource
-from unidex_core.specs import SourceSpec
+from unidex_core.specs import SourceSpec, source_plugin_hooks
 
 SPEC = SourceSpec(
     name="unidex-cap",
@@ -29,16 +26,7 @@ SPEC = SourceSpec(
 )
 
 
-@hookimpl
-def register_sources(register: RegisterSource) -> None:
-    register(SPEC)
-
-
-@hookimpl
-def detect_source(path: Path) -> str | None:
-    from unidex_sources.unidex_cap.reader import UnidexCapReader
-
-    return SPEC.name if UnidexCapReader().can_read(Path(path)) else None
+register_sources, detect_source = source_plugin_hooks(SPEC)
 
 
 @hookimpl
