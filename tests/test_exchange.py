@@ -114,6 +114,70 @@ def test_feature_spec_errors():
         lerobot_features([FeatureSpec("task", "int64", (1,))])
 
 
+def test_arrow_builders_equal_pyarrow_conversion(tmp_path):
+    """The buffer-built arrays (no pandas import) are the arrays pyarrow's own conversion makes."""
+    import pyarrow as pa
+
+    from unidex_core.exchange._arrow import arrow_flat, arrow_row, arrow_values
+
+    rng = np.random.default_rng(0)
+    f32 = rng.standard_normal((3, 5)).astype(np.float32)
+    f32[1, 2] = np.nan
+    for a in (f32, rng.random(13) > 0.5, np.arange(7, dtype=np.int64)[::2], np.arange(9, dtype=np.int32),
+              np.zeros(0, bool)):
+        got, want = arrow_flat(a), pa.array(np.ascontiguousarray(a).reshape(-1))
+        assert got.type == want.type and got.null_count == 0 == want.null_count, a.dtype
+        np.testing.assert_array_equal(got.to_numpy(zero_copy_only=False), want.to_numpy(zero_copy_only=False))
+    cases = [(pa.list_(pa.string()), [["pick the mug"], [], ["", "é ☕"]]),
+             (pa.list_(pa.bool_()), [[True, False, True] * 3, []]),
+             (pa.list_(pa.list_(pa.list_(pa.float64()))), [[[[0.5]], [[1.0]], [[float("nan")]]]]),
+             (pa.int64(), [3, -1]), (pa.float64(), [0.25]), (pa.string(), ["a", "bc"])]
+    for typ, vals in cases:
+        got, want = arrow_values(typ, vals), pa.array(vals, typ)
+        assert got.type == want.type and repr(got.to_pylist()) == repr(want.to_pylist()), typ
+    w = DatasetWriter(tmp_path / "ds", fps=30, features=faas_features(pointcloud_points=POINTS))
+    schema = w._ep_schema  # the episodes table: ints, floats, lists of bool/int/float, a list of strings
+    w.close()
+    row = {f.name: _example_value(f.type, rng) for f in schema}
+    assert arrow_row(row, schema).equals(pa.Table.from_pylist([row], schema=schema))
+
+
+def _example_value(typ, rng):
+    import pyarrow as pa
+
+    if pa.types.is_list(typ):
+        return [_example_value(typ.value_type, rng) for _ in range(int(rng.integers(0, 4)))]
+    if pa.types.is_string(typ):
+        return "task"
+    if pa.types.is_boolean(typ):
+        return bool(rng.random() > 0.5)
+    if pa.types.is_integer(typ):
+        return int(rng.integers(-5, 5))
+    return float(rng.standard_normal())
+
+
+def test_writing_a_dataset_does_not_import_pandas(tmp_path):
+    """pyarrow's conversions import pandas on first use (0.5 s a process): spools and commits avoid them."""
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        from unidex_core.exchange import DatasetWriter, faas_features
+        w = DatasetWriter(sys.argv[1], fps=30, features=faas_features(pointcloud_points=4))
+        for e, n in enumerate((5, 3)):
+            with w.begin_episode(f"clip{e}") as rec:
+                rec.add_frames({f.name: np.zeros((n, *f.shape), f.dtype) for f in faas_features(pointcloud_points=4)})
+                rec.commit("pick" if e else "pour")
+        w.finalize()
+        print("pandas" in sys.modules)
+    """)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "ds")], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "False"
+    assert load_dataset(tmp_path / "ds").validate() == []
+
+
 # --- round trip -------------------------------------------------------------------------------------
 def test_round_trip_values_shapes_and_metadata(tmp_path):
     episodes = [make_episode(s, n) for s, n in ((1, 5), (2, 7), (3, 4))]

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.exchange._arrow import arrow_flat
 from unidex_core.exchange._stats import RunningStats
 from unidex_core.exchange.features import DEFAULT_KEYS, FeatureSpec, arrow_schema, feature_specs, lerobot_features
 from unidex_core.exchange.video import VideoStreamWriter, encoder_from_info, video_stats_sample
@@ -82,7 +83,7 @@ def _to_arrow(spec: FeatureSpec, arr: np.ndarray):
     import pyarrow as pa
 
     t = arr.shape[0]
-    flat = pa.array(np.ascontiguousarray(arr).reshape(-1))
+    flat = arrow_flat(arr)
     if spec.is_scalar:
         return flat
     if len(spec.shape) == 1:
@@ -91,7 +92,7 @@ def _to_arrow(spec: FeatureSpec, arr: np.ndarray):
     n = t * spec.size
     for dim in reversed(spec.shape):
         n //= dim
-        out = pa.ListArray.from_arrays(pa.array(np.arange(0, n * dim + 1, dim, dtype=np.int32)), out)
+        out = pa.ListArray.from_arrays(arrow_flat(np.arange(0, n * dim + 1, dim, dtype=np.int32)), out)
     return out
 
 

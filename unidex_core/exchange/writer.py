@@ -64,6 +64,7 @@ from unidex_core import atomic as _io
 from unidex_core._version import __version__
 from unidex_core.errors import InputError
 from unidex_core.exchange import recovery
+from unidex_core.exchange._arrow import arrow_flat, arrow_row, arrow_values
 from unidex_core.exchange._stats import (
     STAT_KEYS,
     StatsAggregate,
@@ -514,11 +515,11 @@ class DatasetWriter:
                     fi = np.arange(done, done + t, dtype=np.int64)
                     cols = [c.storage if isinstance(c.type, pa.ExtensionType) else c for c in batch.columns]
                     cols += [
-                        pa.array((fi / self.fps).astype(np.float32)),
-                        pa.array(fi),
-                        pa.array(np.full(t, i, dtype=np.int64)),
-                        pa.array(fi + start),
-                        pa.array(np.full(t, task_index, dtype=np.int64)),
+                        arrow_flat((fi / self.fps).astype(np.float32)),
+                        arrow_flat(fi),
+                        arrow_flat(np.full(t, i, dtype=np.int64)),
+                        arrow_flat(fi + start),
+                        arrow_flat(np.full(t, task_index, dtype=np.int64)),
                     ]
                     out.write_batch(pa.RecordBatch.from_arrays(cols, schema=self._data_schema))
                     done += t
@@ -560,7 +561,7 @@ class DatasetWriter:
             **_stats_row(stats, self._all_specs),
             "meta/episodes/chunk_index": mchunk, "meta/episodes/file_index": mfile,
         }
-        new = pa.Table.from_pylist([row], schema=self._ep_schema)
+        new = arrow_row(row, self._ep_schema)
         rows = new if self._tail is None else pa.concat_tables([self._tail, new]).combine_chunks()
         mpath = self.root / EPISODES_PATH.format(chunk_index=mchunk, file_index=mfile)
         mpath.parent.mkdir(parents=True, exist_ok=True)
@@ -644,8 +645,9 @@ class DatasetWriter:
         }
         schema = pa.schema([pa.field("task_index", pa.int64()), pa.field("__index_level_0__", pa.string())],
                            metadata={b"pandas": json.dumps(pandas_meta).encode()})
-        table = pa.table([pa.array([self._tasks[t] for t in names], pa.int64()), pa.array(names, pa.string())],
-                         schema=schema)
+        table = pa.Table.from_arrays([arrow_values(pa.int64(), [self._tasks[t] for t in names]),
+                                      arrow_values(pa.string(), names)],
+                                     schema=schema)
         tmp = _io.tmp_path(path)
         pq.write_table(table, tmp)
         _io.replace_durably(tmp, path, self.durable)

@@ -1,0 +1,58 @@
+"""Numpy and Python values -> Arrow arrays, built from buffers.
+
+``pyarrow.array`` (and ``Table.from_pylist``, ``pa.scalar`` ...) check their input for pandas
+types and so import pandas on first use: 0.5 s of CPU once per process, for nothing a dataset
+needs. The writer and the spools build their arrays here instead; the arrays are the ones
+``pyarrow.array`` gives (no nulls; NaN stays a value).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["arrow_flat", "arrow_values", "arrow_row"]
+
+
+def arrow_flat(arr: np.ndarray):
+    """A numeric or bool numpy array -> the flat Arrow array of its values (``pyarrow.array(arr.reshape(-1))``)."""
+    import pyarrow as pa
+
+    a = np.ascontiguousarray(arr).reshape(-1)
+    if a.dtype == np.bool_:  # Arrow packs booleans into bits
+        return pa.Array.from_buffers(pa.bool_(), len(a), [None, pa.py_buffer(np.packbits(a, bitorder="little"))])
+    return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a), [None, pa.py_buffer(a)])
+
+
+def arrow_values(typ, values: list[Any]):
+    """Python values (no ``None``) of the Arrow type ``typ`` -> an Arrow array of that type.
+
+    Types: bool, integers, floats, string, and lists of these (nested to any depth).
+    """
+    import pyarrow as pa
+
+    if pa.types.is_list(typ):
+        offsets = np.zeros(len(values) + 1, dtype=np.int32)
+        np.cumsum([len(v) for v in values], out=offsets[1:])
+        flat = [x for v in values for x in v]
+        return pa.ListArray.from_arrays(arrow_flat(offsets), arrow_values(typ.value_type, flat), type=typ)
+    if pa.types.is_string(typ):
+        data = [str(v).encode("utf-8") for v in values]
+        offsets = np.zeros(len(data) + 1, dtype=np.int32)
+        np.cumsum([len(d) for d in data], out=offsets[1:])
+        buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
+        return pa.Array.from_buffers(pa.string(), len(data), buffers)
+    if pa.types.is_boolean(typ):
+        return arrow_flat(np.array(values, dtype=bool))
+    return arrow_flat(np.array(values, dtype=typ.to_pandas_dtype()))
+
+
+def arrow_row(row: dict[str, Any], schema):
+    """One row ``{column: Python value}`` -> a one-row Table of ``schema`` (``Table.from_pylist([row], schema)``)."""
+    import pyarrow as pa
+
+    missing = [f.name for f in schema if f.name not in row]
+    if missing:
+        raise KeyError(f"row lacks column(s) {missing}")
+    return pa.Table.from_arrays([arrow_values(f.type, [row[f.name]]) for f in schema], schema=schema)
