@@ -2,7 +2,8 @@
 
 A policy's config is a dataclass subclassing :class:`RecipeConfig`. The subclass names its presets and recipes
 (class attributes ``PRESETS`` and ``RECIPES``: name -> field values), lists the tuple-valued fields it adds
-(``TUPLE_FIELDS``) and its own consistency checks (:meth:`RecipeConfig.checks`). This base owns:
+(``TUPLE_FIELDS``; its bases' are gathered too) and its own consistency checks (:meth:`RecipeConfig.checks`). This
+base owns:
 
 - ``preset``: fields left ``None`` take the preset's value; a value given explicitly always wins;
 - the training recipe (``recipe`` names one of ``RECIPES``; explicit ``lr`` etc. override it);
@@ -43,8 +44,9 @@ class RecipeConfig:
     LeRobot config and LeRobot policy class give LeRobot; ``""``: none."""
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = {}
-    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ()
-    """Fields stored as tuples (JSON gives lists; ``to_dict`` writes lists)."""
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("betas",)
+    """Fields stored as tuples (JSON gives lists; ``to_dict`` writes lists): the ones this class adds
+    (:meth:`tuple_fields` gathers those of its bases)."""
 
     preset: str = "tiny"
 
@@ -97,7 +99,7 @@ class RecipeConfig:
         for k, v in self.RECIPES[self.recipe].items():
             if getattr(self, k) is None:
                 setattr(self, k, v)
-        for k in ("betas", *self.TUPLE_FIELDS):
+        for k in self.tuple_fields():
             if getattr(self, k) is not None:
                 setattr(self, k, tuple(getattr(self, k)))
         checks = [(self.chunk_frame in CHUNK_FRAMES,
@@ -112,10 +114,15 @@ class RecipeConfig:
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
-        for k in ("betas", *self.TUPLE_FIELDS):
+        for k in self.tuple_fields():
             if k in d:
                 d[k] = list(d[k]) if d[k] is not None else None
         return d
+
+    @classmethod
+    def tuple_fields(cls) -> tuple[str, ...]:
+        """The tuple-valued fields: the ``TUPLE_FIELDS`` of the class and of each of its bases."""
+        return tuple(dict.fromkeys(k for c in reversed(cls.__mro__) for k in vars(c).get("TUPLE_FIELDS", ())))
 
     @classmethod
     def own_field_names(cls) -> list[str]:
@@ -207,6 +214,8 @@ class NativeActionConfig(RecipeConfig):
     ``faas`` models the 82-D FAAS chunk. ``hand``/``sides`` name the dataset's hand; ``unidex train`` and
     ``lerobot-train`` fill them from the dataset's metadata (``meta/unidex.json``).
     """
+
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("sides",)
 
     action_space: str = "native"
     """``native``: per side the 9-D relative wrist + the hand's independent joints; ``faas``: the 82-D chunk."""

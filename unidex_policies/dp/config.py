@@ -38,8 +38,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM, NativeActionConfig
-from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
+from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM
+from unidex_core.policy.diffusion import DIFFUSION_RECIPES, UNetDiffusionConfig, linear_params
 
 __all__ = ["DPConfig", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "BACKBONES", "IMAGENET_MEAN", "IMAGENET_STD",
            "param_counts"]
@@ -70,15 +70,15 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
 @dataclass
-class DPConfig(NativeActionConfig):
+class DPConfig(UNetDiffusionConfig):
     """All DP settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
-    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
+    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s, the U-Net's and the noise scheduler's
+    :class:`~unidex_core.policy.diffusion.UNetDiffusionConfig`'s."""
 
     policy_name: ClassVar[str] = "dp"
     lerobot_type: ClassVar[str] = "unidex_dp"
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
-    RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
-    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras", "image_size", "down_dims", "sides")
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras", "image_size")
 
     # --- vision (LeRobot's DiffusionRgbEncoder, one per camera)
     cameras: tuple[str, ...] = ("ego",)
@@ -92,27 +92,12 @@ class DPConfig(NativeActionConfig):
     vision_backbone: str = "resnet18"
     use_group_norm: bool = True
     spatial_softmax_num_keypoints: int = 32
-    n_obs_steps: int = 1
-
-    # --- U-Net (LeRobot's DiffusionConditionalUnet1d)
-    down_dims: tuple[int, ...] = FROM_PRESET
-    kernel_size: int = 5
-    n_groups: int = 8
-    diffusion_step_embed_dim: int = FROM_PRESET
-    use_film_scale_modulation: bool = True
 
     # --- diffusion (LeRobot's noise scheduler: diffusers' DDPM/DDIM)
     noise_scheduler_type: str = "DDPM"
-    num_train_timesteps: int = 100
-    num_inference_steps: int | None = None
-    beta_schedule: str = "squaredcos_cap_v2"
-    beta_start: float = 1e-4
-    beta_end: float = 0.02
     prediction_type: str = FROM_PRESET
     """``epsilon`` (the paper's DP and LeRobot's default) or ``sample`` (``tiny``: learns within a few hundred
     steps)."""
-    clip_sample: bool = True
-    clip_sample_range: float = 1.0
 
     def apply_preset(self) -> None:
         super().apply_preset()
@@ -132,18 +117,10 @@ class DPConfig(NativeActionConfig):
             (0 < self.crop_ratio <= 1, f"crop_ratio {self.crop_ratio} must be in (0, 1]"),
             (self.noise_scheduler_type in ("DDPM", "DDIM"),
              f"noise_scheduler_type '{self.noise_scheduler_type}' is not one of: DDPM, DDIM"),
-            (self.prediction_type in ("epsilon", "sample"),
-             f"prediction_type '{self.prediction_type}' is not one of: epsilon, sample"),
-            (self.n_obs_steps == 1, "n_obs_steps must be 1: the framework's batch holds the current frame only "
-                                    "(docs/policies.md, DP)"),
             # LeRobot's DiffusionConfig asks for a multiple of 2^len(down_dims)
             (self.chunk_size % (2 ** levels) == 0,
              f"chunk_size {self.chunk_size} must be a multiple of 2^{levels} (LeRobot's DiffusionConfig with "
              f"{levels} U-Net levels)"),
-            (all(d % self.n_groups == 0 for d in self.down_dims), f"down_dims {self.down_dims} must be multiples of "
-                                                                   f"n_groups {self.n_groups}"),
-            (self.num_inference_steps is None or 1 <= self.num_inference_steps <= self.num_train_timesteps,
-             "need 1 <= num_inference_steps <= num_train_timesteps"),
         ]
 
 
@@ -178,8 +155,6 @@ def param_counts(c: DPConfig) -> dict[str, int]:
     """
     k = c.spatial_softmax_num_keypoints
     enc = _resnet_backbone(BACKBONES[c.vision_backbone]) + _linear(512, k) + _linear(2 * k, 2 * k)
-    a = c.action_dim
-    unet = unet1d_params(a, c.n_obs_steps * (a + len(c.cameras) * 2 * k), c.down_dims, c.kernel_size,
-                         c.diffusion_step_embed_dim, c.use_film_scale_modulation)
+    unet = c.unet_params(c.n_obs_steps * (c.action_dim + len(c.cameras) * 2 * k))
     rgb = len(c.cameras) * enc
     return {"rgb_encoder": rgb, "unet": unet, "total": rgb + unet}

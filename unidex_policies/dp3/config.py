@@ -32,8 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM, NativeActionConfig
-from unidex_core.policy.diffusion import DIFFUSION_RECIPES, linear_params, unet1d_params
+from unidex_core.policy.config import FROM_PRESET, REFERENCE_NATIVE_DIM
+from unidex_core.policy.diffusion import DIFFUSION_RECIPES, UNetDiffusionConfig, linear_params
 
 __all__ = ["DP3Config", "PRESETS", "RECIPES", "REFERENCE_NATIVE_DIM", "param_counts"]
 
@@ -53,15 +53,15 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 @dataclass
-class DP3Config(NativeActionConfig):
+class DP3Config(UNetDiffusionConfig):
     """All DP3 settings. ``None`` = the preset's value (see the module docstring); the preset, recipe and data
-    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s."""
+    fields are :class:`~unidex_core.policy.config.RecipeConfig`'s, the U-Net's and the noise scheduler's
+    :class:`~unidex_core.policy.diffusion.UNetDiffusionConfig`'s."""
 
     policy_name: ClassVar[str] = "dp3"
     lerobot_type: ClassVar[str] = "unidex_dp3"
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
-    RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
-    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_widths", "state_widths", "down_dims", "sides")
+    TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_widths", "state_widths")
 
     # --- point encoder
     pc_num_points: int = FROM_PRESET
@@ -76,40 +76,17 @@ class DP3Config(NativeActionConfig):
     # --- state
     state_widths: tuple[int, ...] = FROM_PRESET
     """MLP on the state (the native state, or the 82-D FAAS state), ReLU between layers."""
-    n_obs_steps: int = 1
 
-    # --- U-Net (lerobot's DiffusionConditionalUnet1d)
-    down_dims: tuple[int, ...] = FROM_PRESET
-    kernel_size: int = 5
-    n_groups: int = 8
-    diffusion_step_embed_dim: int = FROM_PRESET
-    use_film_scale_modulation: bool = True
-
-    # --- diffusion
-    num_train_timesteps: int = 100
+    # --- diffusion: DDIM sampling in 10 steps
     num_inference_steps: int = 10
-    beta_schedule: str = "squaredcos_cap_v2"
-    beta_start: float = 1e-4
-    beta_end: float = 0.02
-    prediction_type: str = "sample"
-    clip_sample: bool = True
-    clip_sample_range: float = 1.0
 
     def checks(self) -> list[tuple[bool, str]]:
         return [*super().checks(),
             (self.pc_sampling in ("fps", "random", "none"),
              f"pc_sampling '{self.pc_sampling}' is not one of: fps, random, none"),
-            (self.prediction_type in ("sample", "epsilon"),
-             f"prediction_type '{self.prediction_type}' is not one of: sample, epsilon"),
-            (self.n_obs_steps == 1, "n_obs_steps must be 1: the framework's batch holds the current frame only "
-                                    "(docs/policies.md, DP3)"),
             (self.chunk_size % (2 ** (len(self.down_dims) - 1)) == 0,
              f"chunk_size {self.chunk_size} must be a multiple of 2^{len(self.down_dims) - 1} (the U-Net halves it "
              f"{len(self.down_dims) - 1} times)"),
-            (all(d % self.n_groups == 0 for d in self.down_dims), f"down_dims {self.down_dims} must be multiples of "
-                                                                   f"n_groups {self.n_groups}"),
-            (1 <= self.num_inference_steps <= self.num_train_timesteps,
-             "need 1 <= num_inference_steps <= num_train_timesteps"),
         ]
 
 
@@ -135,7 +112,5 @@ def param_counts(c: DP3Config) -> dict[str, int]:
     for w in c.state_widths:
         st += _linear(w_prev, w)
         w_prev = w
-    cond = c.n_obs_steps * (c.pc_out_dim + c.state_widths[-1])
-    unet = unet1d_params(c.action_dim, cond, c.down_dims, c.kernel_size, c.diffusion_step_embed_dim,
-                         c.use_film_scale_modulation)
+    unet = c.unet_params(c.n_obs_steps * (c.pc_out_dim + c.state_widths[-1]))
     return {"point_encoder": enc, "state_mlp": st, "unet": unet, "total": enc + st + unet}
