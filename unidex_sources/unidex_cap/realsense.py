@@ -262,6 +262,24 @@ def _color_array(rs, frame) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+def _session_writer(rs, profile, output: str | Path) -> SessionWriter:
+    """A :class:`SessionWriter` for a started pipeline's ``profile``: its colour stream's intrinsics, its depth
+    sensor's scale."""
+    scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
+    K, size, model, coeffs = _intrinsics_of(profile.get_stream(rs.stream.color))
+    return SessionWriter(output, K, size, depth_scale=scale, model=model, coeffs=coeffs)
+
+
+def _aligned_pair(rs, align, frames) -> tuple[np.ndarray, np.ndarray] | None:
+    """One frameset's colour ``(H, W, 3)`` uint8 RGB and depth ``(H, W)`` uint16 registered to it (``align``: the
+    ``rs.align`` of depth onto colour), or ``None`` where the frameset lacks either."""
+    aligned = align.process(frames)
+    c, d = aligned.get_color_frame(), aligned.get_depth_frame()
+    if not c or not d:
+        return None
+    return _color_array(rs, c), np.asanyarray(d.get_data()).astype(np.uint16)
+
+
 def extract_bag(bag: str | Path, output: str | Path, max_frames: int | None = None, rs=None) -> Path:
     """Play a RealSense ``.bag`` (non-real-time), align depth to colour, and write the saved-frames layout.
 
@@ -285,22 +303,16 @@ def extract_bag(bag: str | Path, output: str | Path, max_frames: int | None = No
     profile = pipe.start(cfg)
     writer = None
     try:
-        dev = profile.get_device()
-        dev.as_playback().set_real_time(False)
-        scale = float(dev.first_depth_sensor().get_depth_scale())
-        K, size, model, coeffs = _intrinsics_of(profile.get_stream(rs.stream.color))
+        profile.get_device().as_playback().set_real_time(False)
+        writer = _session_writer(rs, profile, output)
         align = rs.align(rs.stream.color)
-        writer = SessionWriter(output, K, size, depth_scale=scale, model=model, coeffs=coeffs)
         while max_frames is None or len(writer.rows) < max_frames:
             ok, frames = pipe.try_wait_for_frames(1000)
             if not ok:
                 break
-            aligned = align.process(frames)
-            c, d = aligned.get_color_frame(), aligned.get_depth_frame()
-            if not c or not d:
-                continue
-            writer.add(_color_array(rs, c), np.asanyarray(d.get_data()).astype(np.uint16),
-                       float(frames.get_timestamp()) / 1000.0)
+            pair = _aligned_pair(rs, align, frames)
+            if pair is not None:
+                writer.add(*pair, float(frames.get_timestamp()) / 1000.0)
     finally:
         pipe.stop()
     if writer is None or not writer.rows:

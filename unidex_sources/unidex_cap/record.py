@@ -85,7 +85,7 @@ def record_session(output: str | Path, avp_ip: str, duration_s: float | None = N
     avp = avp or _import("avp_stream", "live Vision Pro recording", "pip install avp_stream")
     rs = rs or _import("pyrealsense2", "live RealSense recording",
                        "pip install pyrealsense2 (the L515 needs librealsense <= 2.54)")
-    from unidex_sources.unidex_cap.realsense import SessionWriter, _color_array, _intrinsics_of
+    from unidex_sources.unidex_cap.realsense import _aligned_pair, _session_writer
     from unidex_sources.unidex_cap.vision_pro import write_streamer_recording
 
     out = Path(output)
@@ -100,9 +100,7 @@ def record_session(output: str | Path, avp_ip: str, duration_s: float | None = N
     writer = None
     t0 = clock()
     try:
-        scale = float(profile.get_device().first_depth_sensor().get_depth_scale())
-        K, size, model, coeffs = _intrinsics_of(profile.get_stream(rs.stream.color))
-        writer = SessionWriter(out, K, size, depth_scale=scale, model=model, coeffs=coeffs)
+        writer = _session_writer(rs, profile, out)
         align = rs.align(rs.stream.color)
         poller.start()
         while True:
@@ -116,11 +114,9 @@ def record_session(output: str | Path, avp_ip: str, duration_s: float | None = N
             t = clock()
             if not ok:
                 continue
-            aligned = align.process(frames)
-            c, d = aligned.get_color_frame(), aligned.get_depth_frame()
-            if not c or not d:
-                continue
-            writer.add(_color_array(rs, c), np.asanyarray(d.get_data()).astype(np.uint16), t)
+            pair = _aligned_pair(rs, align, frames)
+            if pair is not None:
+                writer.add(*pair, t)
     except KeyboardInterrupt:
         pass
     finally:
