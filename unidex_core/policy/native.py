@@ -17,7 +17,8 @@ A policy config that uses this module has the fields ``action_space`` (``native`
 ``sides`` and ``native_dim``; :func:`hand_from_metadata` fills the last three from the datasets'
 ``meta/unidex.json``, :func:`build_native` makes the torch module (``None`` for ``faas``), and
 :func:`model_state` / :func:`model_targets` / :func:`model_chunk_to_faas` convert a prepared batch
-(:func:`unidex_core.policy.batch.prepare_batch`) to and from the modelled space.
+(:func:`unidex_core.policy.batch.prepare_batch`) to and from the modelled space, and :class:`NativePolicy` is the base
+of the policy modules.
 
 The layout and :func:`hand_from_metadata` are numpy-only; the torch parts exist when torch is installed.
 """
@@ -38,7 +39,7 @@ from unidex_core.policy.config import ConfigT, RecipeFamily
 
 __all__ = ["NativeLayout", "native_layout", "free_joints", "hand_from_metadata", "lerobot_dataset_unidex_meta",
            "NativeActions", "build_native", "model_state", "model_targets", "hold_chunk", "model_chunk_to_faas",
-           "NativeFamily"]
+           "NativePolicy", "NativeFamily"]
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,8 @@ def lerobot_dataset_unidex_meta(dataset_meta) -> dict:
 if importlib.util.find_spec("torch") is not None:
     import torch
 
+    from unidex_core.policy.batch import TorchNormalizer
+
     class NativeActions(torch.nn.Module):
         """:class:`NativeLayout` in torch (non-persistent buffers: derived from the config and the hand)."""
 
@@ -286,6 +289,26 @@ if importlib.util.find_spec("torch") is not None:
         if native is None:
             return x
         return native.to_faas(x, hold_chunk(batch, normalizer, x.shape[1]))
+
+    class NativePolicy(torch.nn.Module):
+        """What a native-action policy module (DP, DP3) holds before its network: ``config``, the FAAS
+        ``normalizer`` (:class:`~unidex_core.policy.batch.TorchNormalizer`), the native map ``native``
+        (:func:`build_native`, errors naming ``config.policy_name``; ``None`` for ``action_space=faas``) and
+        ``model_dim``, the width of the modelled action and state vectors (the native width, or 82). The subclass
+        builds its network and gives ``loss`` and ``predict_chunk``; ``forward`` is the loss (for DDP)."""
+
+        def __init__(self, config, normalizer: faas.Normalizer):
+            super().__init__()
+            self.config = config
+            self.normalizer = TorchNormalizer(normalizer)
+            self.native = build_native(config, normalizer, config.policy_name)
+            self.model_dim = self.native.dim if self.native is not None else faas.DIM
+
+        def loss(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
+            raise NotImplementedError
+
+        def forward(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
+            return self.loss(batch, generator)
 
 
 class NativeFamily(RecipeFamily[ConfigT]):

@@ -19,33 +19,30 @@ from typing import Any
 
 import torch
 
-from unidex_core import faas
 from unidex_core.faas import Normalizer
-from unidex_core.policy.batch import TorchNormalizer, masked_mean
+from unidex_core.policy.batch import masked_mean
 from unidex_core.policy.contract import refuse_unknown_options
-from unidex_core.policy.native import NativeFamily, build_native, model_chunk_to_faas, model_state, model_targets
+from unidex_core.policy.native import NativeFamily, NativePolicy, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp.config import DPConfig
 from unidex_policies.dp.model import diffusion_config, lerobot_observation
 
 __all__ = ["DPPolicy", "DPFamily", "FAMILY"]
 
 
-class DPPolicy(torch.nn.Module):
+class DPPolicy(NativePolicy):
     """The trainable policy: ``loss(batch)``, ``predict_chunk(batch)``; ``forward`` is the loss (for DDP).
 
     ``diffusion`` is LeRobot's ``DiffusionModel`` (its state dict loads into ``DiffusionPolicy.diffusion``);
     ``lerobot_config`` the ``DiffusionConfig`` it was built from.
     """
 
+    config: DPConfig
+
     def __init__(self, config: DPConfig, normalizer: Normalizer):
-        super().__init__()
+        super().__init__(config, normalizer)
         from lerobot.policies.diffusion.modeling_diffusion import DiffusionModel
 
-        self.config = config
-        self.normalizer = TorchNormalizer(normalizer)
-        self.native = build_native(config, normalizer, "dp")
-        dim = self.native.dim if self.native is not None else faas.DIM
-        self.lerobot_config = diffusion_config(config, dim)
+        self.lerobot_config = diffusion_config(config, self.model_dim)
         self.diffusion = DiffusionModel(self.lerobot_config)
 
     def global_condition(self, batch: dict[str, Any]) -> torch.Tensor:
@@ -63,9 +60,6 @@ class DPPolicy(torch.nn.Module):
         pred = self.diffusion.unet(sched.add_noise(actions, noise, t), t, global_cond=cond)
         target = noise if self.config.prediction_type == "epsilon" else actions
         return masked_mean((pred - target) ** 2, mask)
-
-    def forward(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
-        return self.loss(batch, generator)
 
     @torch.no_grad()
     def predict_chunk(self, batch: dict[str, Any], generator: torch.Generator | None = None,

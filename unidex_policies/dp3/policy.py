@@ -14,27 +14,23 @@ from typing import Any
 
 import torch
 
-from unidex_core import faas
 from unidex_core.faas import Normalizer
-from unidex_core.policy.batch import TorchNormalizer
 from unidex_core.policy.contract import refuse_unknown_options
-from unidex_core.policy.native import NativeFamily, build_native, model_chunk_to_faas, model_state, model_targets
+from unidex_core.policy.native import NativeFamily, NativePolicy, model_chunk_to_faas, model_state, model_targets
 from unidex_policies.dp3.config import DP3Config
 from unidex_policies.dp3.model import DP3Net
 
 __all__ = ["DP3Policy", "DP3Family", "FAMILY"]
 
 
-class DP3Policy(torch.nn.Module):
+class DP3Policy(NativePolicy):
     """The trainable policy: ``loss(batch)``, ``predict_chunk(batch)``; ``forward`` is the loss (for DDP)."""
 
+    config: DP3Config
+
     def __init__(self, config: DP3Config, normalizer: Normalizer):
-        super().__init__()
-        self.config = config
-        self.normalizer = TorchNormalizer(normalizer)
-        self.native = build_native(config, normalizer, "dp3")
-        dim = self.native.dim if self.native is not None else faas.DIM
-        self.net = DP3Net(config, action_dim=dim, state_dim=dim)
+        super().__init__(config, normalizer)
+        self.net = DP3Net(config, action_dim=self.model_dim, state_dim=self.model_dim)
 
     # --- observation -> condition
     def _condition(self, batch: dict[str, Any], generator: torch.Generator | None) -> torch.Tensor:
@@ -46,9 +42,6 @@ class DP3Policy(torch.nn.Module):
     def loss(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
         actions, mask = model_targets(batch, self.native)
         return self.net.loss(self._condition(batch, generator), actions, mask, generator)
-
-    def forward(self, batch: dict[str, Any], generator: torch.Generator | None = None) -> torch.Tensor:
-        return self.loss(batch, generator)
 
     @torch.no_grad()
     def predict_chunk(self, batch: dict[str, Any], generator: torch.Generator | None = None,
