@@ -10,8 +10,9 @@ import pytest
 
 pytest.importorskip("unidex_sources.hoi4d", reason="the unidex-sources-hoi4d plugin is not importable")
 
+from source_support import fixture_frames, frames_by_seq, hand_matches  # noqa: E402
 from unidex_core.errors import InputError  # noqa: E402
-from unidex_core.sources import SourceReader, open_reader  # noqa: E402
+from unidex_core.sources import open_reader  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL, ManoNotFoundError  # noqa: E402
 from unidex_sources.hoi4d.reader import Hoi4dReader  # noqa: E402
 from unidex_sources.hoi4d.synthetic import SIZE, K, write_hoi4d  # noqa: E402
@@ -24,37 +25,14 @@ def fx(tmp_path):
     return write_hoi4d(tmp_path / "hoi4d")
 
 
-def frames_by_seq(reader, root):
-    out = {}
-    for clip in reader.clips(root):
-        out.setdefault(clip.sequence.id, []).extend(clip.frames())
-    return out
-
-
 def test_keypoints_come_back_in_unified_order_and_world_frame(fx):
-    reader = Hoi4dReader(mano_dir=fx.mano_dir)
-    assert isinstance(reader, SourceReader)
-    seqs = reader.sequences(fx.root)
-    assert [s.id for s in seqs] == sorted(fx.sequences)
-    assert all(s.num_frames == 3 and s.fps == pytest.approx(15.0) for s in seqs)
-    assert reader.problems(fx.root) == []
-    got = frames_by_seq(reader, fx.root)
-    assert set(got) == set(fx.sequences)
+    got = fixture_frames(Hoi4dReader(mano_dir=fx.mano_dir), fx, 15.0, K, SIZE, camera_atol=1e-12)
     for sid, frames in got.items():
-        assert [f.index for f in frames] == [0, 1, 2]
         for f in frames:
-            np.testing.assert_allclose(f.T_world_camera, fx.T_world_camera[sid][f.index], atol=1e-12)
-            np.testing.assert_allclose(f.K, K)
-            assert f.image_size == SIZE
-            assert f.timestamp_s == pytest.approx(f.index / 15.0)
             for side in ("left", "right"):
-                exp = fx.keypoints[sid][side][f.index]
                 hand = f.hands[side]
-                if np.isnan(exp).all():
-                    assert not hand.valid and np.isnan(hand.keypoints).all()
+                if not hand_matches(hand, fx.keypoints[sid][side][f.index], TOL):
                     continue
-                assert hand.valid
-                assert np.abs(hand.keypoints - exp).max() < TOL
                 assert np.abs(hand.T_world_hand - fx.T_world_hand[sid][side][f.index]).max() < TOL
                 # the wrist pose sits on the wrist keypoint
                 assert np.abs(hand.T_world_hand[:3, 3] - hand.keypoints[0]).max() < TOL

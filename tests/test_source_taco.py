@@ -12,7 +12,8 @@ from unidex_sources.taco.reader import taco_wrist_frame
 
 pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugin is not importable")
 
-from unidex_core.sources import SourceReader, open_reader  # noqa: E402
+from source_support import fixture_frames, frames_by_seq, hand_matches  # noqa: E402
+from unidex_core.sources import open_reader  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL, ManoNotFoundError  # noqa: E402
 from unidex_core.sources.mp4 import write_mp4_header  # noqa: E402
 from unidex_sources.taco.reader import TacoReader, instruction, parse_triplet  # noqa: E402
@@ -26,35 +27,16 @@ def fx(tmp_path):
     return write_taco(tmp_path / "taco")
 
 
-def frames_by_seq(reader, root):
-    out = {}
-    for clip in reader.clips(root):
-        out.setdefault(clip.sequence.id, []).extend(clip.frames())
-    return out
-
-
 def test_keypoints_come_back_in_unified_order_and_world_frame(fx):
     reader = TacoReader(mano_dir=fx.mano_dir)
-    assert isinstance(reader, SourceReader)
-    seqs = reader.sequences(fx.root)
-    assert [s.id for s in seqs] == sorted(fx.sequences)
-    assert all(s.num_frames == 3 and s.fps == pytest.approx(FPS) for s in seqs)
-    assert reader.problems(fx.root) == []
-    for sid, frames in frames_by_seq(reader, fx.root).items():
-        assert [f.index for f in frames] == [0, 1, 2]
+    for sid, frames in fixture_frames(reader, fx, FPS, K, SIZE, camera_atol=1e-9).items():
         hand_dir = fx.folder(sid, "Hand_Poses")
         for f in frames:
-            np.testing.assert_allclose(f.T_world_camera, fx.T_world_camera[sid][f.index], atol=1e-9)
-            np.testing.assert_allclose(f.K, K)
-            assert f.image_size == SIZE and f.timestamp_s == pytest.approx(f.index / FPS)
             for side in ("left", "right"):
                 exp = fx.keypoints[sid][side][f.index]
                 hand = f.hands[side]
-                if np.isnan(exp).all():
-                    assert not hand.valid
+                if not hand_matches(hand, exp, TOL):
                     continue
-                assert hand.valid
-                assert np.abs(hand.keypoints - exp).max() < TOL
                 # the official UniDex TACO wrist convention, built from the keypoints (origin = MANO wrist)
                 T_exp = taco_wrist_frame(exp)
                 assert np.abs(hand.T_world_hand - T_exp).max() < TOL
