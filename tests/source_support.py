@@ -51,3 +51,19 @@ def fixture_frames(reader, fx, fps: float, K, size, camera_atol: float) -> dict:
             np.testing.assert_allclose(f.K, K)
             assert f.image_size == size and f.timestamp_s == pytest.approx(f.index / fps)
     return got
+
+
+def source_cli(unidex_registry, *plugins):
+    """``invoke(*args)``: the ``unidex`` command line (click's CliRunner, exceptions not caught, arguments as
+    strings) on a registry of only ``plugins`` (``unidex_registry`` is conftest's fixture)."""
+    from click.testing import CliRunner
+
+    from unidex_core.cli import cli
+
+    unidex_registry(*plugins)
+    runner = CliRunner()
+
+    def invoke(*args):
+        return runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+    return invoke

@@ -6,12 +6,11 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 pytest.importorskip("unidex_sources.h2o", reason="the unidex-sources-h2o plugin is not importable")
 pytest.importorskip("unidex_sources.hot3d", reason="the unidex-sources-hot3d plugin is not importable")
 
-from unidex_core.cli import cli  # noqa: E402
+from source_support import source_cli  # noqa: E402
 from unidex_core.sources.inspect import EXPORT_KEYS  # noqa: E402
 from unidex_sources.h2o.synthetic import write_h2o  # noqa: E402
 from unidex_sources.hot3d.synthetic import SEQUENCE, write_hot3d  # noqa: E402
@@ -22,13 +21,7 @@ def run(unidex_registry):
     import unidex_sources.h2o
     import unidex_sources.hot3d
 
-    unidex_registry(unidex_sources.h2o, unidex_sources.hot3d)
-    runner = CliRunner()
-
-    def invoke(*args):
-        return runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
-
-    return invoke
+    return source_cli(unidex_registry, unidex_sources.h2o, unidex_sources.hot3d)
 
 
 def test_inspect_json_reports_sequences_clips_and_problems(run, tmp_path):

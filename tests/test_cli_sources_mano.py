@@ -11,6 +11,7 @@ from click.testing import CliRunner
 pytest.importorskip("unidex_sources.hoi4d", reason="the unidex-sources-hoi4d plugin is not importable")
 pytest.importorskip("unidex_sources.taco", reason="the unidex-sources-taco plugin is not importable")
 
+from source_support import source_cli  # noqa: E402
 from unidex_core.cli import cli  # noqa: E402
 from unidex_core.sources.mano import ENV_MANO_DIR, MANO_URL  # noqa: E402
 from unidex_sources.hoi4d.synthetic import write_hoi4d  # noqa: E402
@@ -23,13 +24,7 @@ def run(unidex_registry, monkeypatch):
     import unidex_sources.taco
 
     monkeypatch.delenv(ENV_MANO_DIR, raising=False)
-    unidex_registry(unidex_sources.hoi4d, unidex_sources.taco)
-    runner = CliRunner()
-
-    def invoke(*args):
-        return runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
-
-    return invoke
+    return source_cli(unidex_registry, unidex_sources.hoi4d, unidex_sources.taco)
 
 
 def test_inspect_hoi4d_json_and_export(run, tmp_path):
