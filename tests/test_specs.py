@@ -16,6 +16,18 @@ def _spec_error(path) -> str:
     return str(info.value)
 
 
+def _toy_error(tmp_path, *edits: tuple[str, str], extra: bool = True) -> str:
+    """The load error of the one-side toy hand after replacing, in its manifest, each ``old`` (which must be there)
+    by ``new`` (first occurrence)."""
+    path = write_toy_hand(tmp_path, sides=("right",), extra=extra)
+    text = path.read_text()
+    for old, new in edits:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path.write_text(text)
+    return _spec_error(path)
+
+
 def test_example_hand_loads_with_facts_from_its_urdf(example_spec):
     assert example_spec.name == "example"
     assert example_spec.fingers == ("thumb", "index", "middle")
@@ -47,9 +59,7 @@ def test_fingertips_and_faas_must_agree_on_the_fingers(tmp_path):
 
 
 def test_fingertip_count_must_match_fingers(tmp_path):
-    path = write_toy_hand(tmp_path, sides=("right",))
-    path.write_text(path.read_text().replace('"little_tip"]', "]").replace(', ]', "]"))
-    msg = _spec_error(path)
+    msg = _toy_error(tmp_path, ('"little_tip"]', "]"), (', ]', "]"))
     assert "sides.right.fingertip_links has 4 entries but fingers lists 5" in msg
 
 
@@ -80,17 +90,11 @@ def test_fingertip_count_must_match_fingers(tmp_path):
     ],
 )
 def test_field_errors_name_field_value_and_expectation(tmp_path, old, new, expected):
-    path = write_toy_hand(tmp_path, sides=("right",))
-    text = path.read_text()
-    assert old in text, old
-    path.write_text(text.replace(old, new, 1))
-    assert expected in _spec_error(path)
+    assert expected in _toy_error(tmp_path, (old, new))
 
 
 def test_all_problems_are_reported_at_once(tmp_path):
-    path = write_toy_hand(tmp_path, sides=("right",))
-    path.write_text(path.read_text().replace('vendor = "tests"\n', "").replace("slot = 7, ", "slot = 29, "))
-    msg = _spec_error(path)
+    msg = _toy_error(tmp_path, ('vendor = "tests"\n', ""), ("slot = 7, ", "slot = 29, "))
     assert "vendor: Field required" in msg and "slot 29 is reserved" in msg
 
 
@@ -102,19 +106,13 @@ def test_bad_toml_and_missing_file(tmp_path):
 
 
 def test_links_and_joints_are_checked_against_the_urdf(tmp_path):
-    path = write_toy_hand(tmp_path, sides=("right",))
-    path.write_text(path.read_text().replace('"index_tip"', '"index_tipp"').replace('wrist_link = "palm"',
-                                                                                  'wrist_link = "hand_base"'))
-    msg = _spec_error(path)
+    msg = _toy_error(tmp_path, ('"index_tip"', '"index_tipp"'), ('wrist_link = "palm"', 'wrist_link = "hand_base"'))
     assert "sides.right: link 'index_tipp' is not in right.urdf" in msg
     assert "sides.right: link 'hand_base' is not in right.urdf" in msg
 
 
 def test_faas_map_must_cover_exactly_the_actuated_joints(tmp_path):
-    path = write_toy_hand(tmp_path, sides=("right",))
-    text = path.read_text().replace("metacarpal = { slot = 25 }", "wrist_roll = { slot = 26 }")
-    path.write_text(text)
-    msg = _spec_error(path)
+    msg = _toy_error(tmp_path, ("metacarpal = { slot = 25 }", "wrist_roll = { slot = 26 }"))
     assert "sides.right.faas misses actuated joint(s) ['metacarpal'] of right.urdf" in msg
     assert "sides.right.faas names joint(s) ['wrist_roll'] that are not actuated in right.urdf" in msg
 
