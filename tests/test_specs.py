@@ -145,3 +145,30 @@ def test_model_validate_without_loader(example_spec):
     data["fingers"] = ["thumb", "index"]
     with pytest.raises(Exception, match="fingertip_links has 3 entries but fingers lists 2"):
         HandSpec.model_validate(data)
+
+
+class _DirReader:
+    """A reader factory for the test below: it can read exactly the folders that hold ``toy.marker``."""
+
+    def can_read(self, root) -> bool:
+        return (root / "toy.marker").is_file()
+
+
+@pytest.mark.parametrize("detect", [None, "os.path:isdir"])
+def test_source_plugin_hooks_register_the_spec_and_detect(tmp_path, unidex_registry, detect):
+    import types
+
+    from unidex_core.specs import SourceSpec, source_plugin_hooks
+
+    spec = SourceSpec(name="toy", display_name="Toy", reader=f"{__name__}:_DirReader")
+    plugin = types.ModuleType("toy_source")
+    plugin.register_sources, plugin.detect_source = source_plugin_hooks(spec, detect=detect)
+    reg = unidex_registry(plugin)
+    assert reg.sources.names() == ["toy"] and reg.sources.get("toy").reader == spec.reader
+    (tmp_path / "toy.marker").write_text("")
+    assert reg.detect_source(tmp_path) == "toy"
+    other = tmp_path / "other"
+    other.mkdir()
+    # the reader's can_read refuses a folder without the marker; os.path.isdir takes any folder
+    assert reg.detect_source(other) == (None if detect is None else "toy")
+    assert reg.detect_source(tmp_path / "missing") is None
