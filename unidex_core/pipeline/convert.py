@@ -233,13 +233,24 @@ def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
 _cache: dict = {}
 
 
+def _reader_key(cfg: ConvertConfig) -> tuple:
+    return cfg.source, cfg.input, json.dumps(cfg.reader_options, sort_keys=True, default=str)
+
+
+def _use_reader(cfg: ConvertConfig, reader) -> None:
+    """Make ``reader`` (open on ``cfg``'s source and options) this process's cached reader of ``cfg.input``.
+
+    The driving process runs the local executor's tasks with the reader that planned them, so the
+    sequences it parsed while checking and planning are not parsed again.
+    """
+    _cache.clear()
+    _cache.update(rkey=_reader_key(cfg), reader=reader, sequences={s.id: s for s in reader.sequences(cfg.input)})
+
+
 def _clip_for(cfg: ConvertConfig, task: Task):
     """``(clip, frames)`` of a task; the reader, its sequences and one sequence's clips are cached per process."""
-    rkey = (cfg.source, cfg.input, json.dumps(cfg.reader_options, sort_keys=True, default=str))
-    if _cache.get("rkey") != rkey:
-        _cache.clear()
-        reader = _open_reader(cfg.source, cfg.reader_options)
-        _cache.update(rkey=rkey, reader=reader, sequences={s.id: s for s in reader.sequences(cfg.input)})
+    if _cache.get("rkey") != _reader_key(cfg):
+        _use_reader(cfg, _open_reader(cfg.source, cfg.reader_options))
     if _cache.get("seq") != task.sequence:
         seq = _cache["sequences"].get(task.sequence)
         if seq is None:
@@ -606,6 +617,8 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         window = max(1, 2 * max(1, cfg.workers))
         residuals = {h: ResidualStats() for h in cfg.hands}
         n_done = frames_seen = 0
+        if executor == "local":
+            _use_reader(task_cfg, reader)
         stream = EXECUTORS[executor](task_cfg, plan_jobs(todo), window, writer.spool_args())
         with contextlib.closing(stream):  # closing it stops the workers before the writer lets go of the folder
             for task, res in stream:
