@@ -17,6 +17,7 @@ back with NaN joints and ``converged = False``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,10 +123,7 @@ class Retargeter:
         lo, hi = self.model.lower_ind, self.model.upper_ind
         seeds = [self.z_rest, lo + 0.5 * (hi - lo)]
         if n_starts > 2:
-            from scipy.stats import qmc
-
-            u = qmc.Halton(d=len(lo), scramble=True, seed=0).random(n_starts - 2)
-            seeds += list(lo + (0.05 + 0.9 * u) * (hi - lo))
+            seeds += list(lo + (0.05 + 0.9 * _halton(len(lo), n_starts - 2)) * (hi - lo))
         return np.stack(seeds[:n_starts])
 
     def solve_base(self, targets_base, q_init=None, q_prev=None, iters: int | None = None,
@@ -282,6 +280,17 @@ class Retargeter:
         out[:, torch.as_tensor(ch.zidx[fi, si], device=self.device)] = z[fi, :, si].T
         res = torch.linalg.vector_norm(r, dim=-1).T  # (B, m)
         return out, res, converged.all(dim=0)
+
+
+@functools.lru_cache(maxsize=64)
+def _halton(d: int, n: int) -> np.ndarray:
+    """``(n, d)`` the first ``n`` points of the fixed scrambled Halton sequence in ``[0, 1)^d`` (scipy, seed 0),
+    read-only; kept per ``(d, n)``: scipy takes about 1 ms to scramble them, at every cold solve otherwise."""
+    from scipy.stats import qmc
+
+    u = qmc.Halton(d=d, scramble=True, seed=0).random(n)
+    u.setflags(write=False)
+    return u
 
 
 def _lm_accept(torch, current, candidate, lam, converged, tol: float, rtol: float):
