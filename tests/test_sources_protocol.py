@@ -180,3 +180,22 @@ def test_open_reader_goes_through_the_registry(unidex_registry):
     assert isinstance(open_reader("toy"), _Toy)
     with pytest.raises(UnknownNameError, match="did you mean 'toy'"):
         open_reader("tyo")
+
+
+def test_frame_image_loaders_read_late_and_say_none_for_missing_files(tmp_path):
+    from unidex_core.sources.images import depth_loader, rgb_loader, write_png
+
+    assert rgb_loader(None) is None and depth_loader(None, 1000.0, (4, 2)) is None  # no file: no loader
+    mm = np.array([[0, 500], [1000, 2500]], dtype=np.uint16)  # 2x2 millimetres
+    dpath = write_png(tmp_path / "d.png", mm)
+    load = depth_loader(dpath, 1000.0, (4, 2))  # width 4, height 2: each column doubled
+    assert load is not None
+    np.testing.assert_array_equal(load(), np.array([[0, 0, 0.5, 0.5], [1, 1, 2.5, 2.5]], dtype=np.float32))
+    rgb = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3)
+    cpath = write_png(tmp_path / "c.png", rgb)
+    load_rgb = rgb_loader(cpath)
+    assert load_rgb is not None
+    np.testing.assert_array_equal(load_rgb(), rgb)
+    dpath.unlink()
+    cpath.unlink()
+    assert load() is None and load_rgb() is None  # gone by the time the frame's image is asked for

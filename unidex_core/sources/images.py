@@ -8,13 +8,15 @@ Decoding needs Pillow (imported inside the functions). Depth images are returned
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from unidex_core.errors import InputError, MissingDependencyError
 
-__all__ = ["image_size", "read_rgb", "read_depth", "read_gray", "write_png", "write_jpeg", "resize_nearest"]
+__all__ = ["image_size", "read_rgb", "read_depth", "read_gray", "write_png", "write_jpeg", "resize_nearest",
+           "rgb_loader", "depth_loader"]
 
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -106,6 +108,32 @@ def resize_nearest(a, size: tuple[int, int]) -> np.ndarray:
     ys = np.minimum(((np.arange(h) + 0.5) * a.shape[0] / h).astype(int), a.shape[0] - 1)
     xs = np.minimum(((np.arange(w) + 0.5) * a.shape[1] / w).astype(int), a.shape[1] - 1)
     return a[ys][:, xs]
+
+
+def rgb_loader(path: Path | None) -> Callable[[], np.ndarray | None] | None:
+    """A frame's colour loader: :func:`read_rgb` of ``path`` when called, ``None`` if the file is missing by then;
+    no loader (``None``) where there is no ``path``."""
+    if path is None:
+        return None
+
+    def load() -> np.ndarray | None:
+        return read_rgb(path) if path.exists() else None
+
+    return load
+
+
+def depth_loader(path: Path | None, units_per_metre: float,
+                 size: tuple[int, int]) -> Callable[[], np.ndarray | None] | None:
+    """A frame's depth loader: :func:`read_depth` of ``path`` (in ``units_per_metre``), nearest-resized to ``size``
+    (width, height, the colour image's), when called; ``None`` if the file is missing by then; no loader
+    (``None``) where there is no ``path``."""
+    if path is None:
+        return None
+
+    def load() -> np.ndarray | None:
+        return resize_nearest(read_depth(path, units_per_metre), size) if path.exists() else None
+
+    return load
 
 
 def write_png(path: str | Path, array) -> Path:

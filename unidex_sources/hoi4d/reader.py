@@ -44,6 +44,7 @@ from unidex_core.sources import (
     numbered_files,
     scale_intrinsics,
 )
+from unidex_core.sources.images import depth_loader, rgb_loader
 from unidex_core.sources.mano import (
     as_float_array,
     mano_hand_problems,
@@ -468,8 +469,8 @@ class Hoi4dReader(BaseSourceReader):
                 K=K,
                 image_size=size,
                 hands=obs,
-                rgb=_rgb_loader(files.rgb.get(i)),
-                depth=_depth_loader(files.depth.get(i), size),
+                rgb=rgb_loader(files.rgb.get(i)),
+                depth=depth_loader(files.depth.get(i), DEPTH_UNITS_PER_METRE, size),
                 mask=_mask_loader(files.mask.get(i), colours),
                 key=f"{i:05d}",
             )
@@ -512,32 +513,6 @@ def _load_log(path: str) -> np.ndarray:
     if poses.ndim != 3 or poses.shape[1:] != (4, 4):
         raise InputError(f"{path}: camera poses must be 4x4, got {poses.shape[1:]}")
     return poses
-
-
-def _rgb_loader(path: Path | None):
-    if path is None:
-        return None
-
-    def load():
-        from unidex_core.sources.images import read_rgb
-
-        return read_rgb(path) if path.exists() else None
-
-    return load
-
-
-def _depth_loader(path: Path | None, size: tuple[int, int]):
-    if path is None:
-        return None
-
-    def load():
-        from unidex_core.sources.images import read_depth, resize_nearest
-
-        if not path.exists():
-            return None
-        return resize_nearest(read_depth(path, DEPTH_UNITS_PER_METRE), size)
-
-    return load
 
 
 def _mask_loader(path: Path | None, colours: list[tuple[int, int, int]]):

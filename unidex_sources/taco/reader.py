@@ -45,6 +45,14 @@ from unidex_core.sources import (
     numbered_files,
     scale_intrinsics,
 )
+from unidex_core.sources.images import depth_loader, rgb_loader
+from unidex_core.sources.mano import (
+    as_float_array,
+    mano_hand_problems,
+    mano_layer,
+    read_param_pickle,
+    resolve_mano_dir,
+)
 from unidex_sources.taco import SPEC
 
 
@@ -61,14 +69,6 @@ def taco_wrist_frame(keypoints: np.ndarray) -> np.ndarray:
     return frame_from_directions(j0, kp[..., [8, 11, 14], :].mean(axis=-2) - j0, kp[..., 11, :] - kp[..., 8, :],
                                  axes="xy")
 
-
-from unidex_core.sources.mano import (  # noqa: E402
-    as_float_array,
-    mano_hand_problems,
-    mano_layer,
-    read_param_pickle,
-    resolve_mano_dir,
-)
 
 __all__ = ["TacoReader", "MANO_SETTINGS", "DEPTH_UNITS_PER_METRE", "DOCUMENTED_FPS", "looks_like_taco",
            "parse_triplet"]
@@ -410,27 +410,8 @@ class TacoReader(BaseSourceReader):
                 K=K,
                 image_size=size,
                 hands=obs,
-                rgb=_rgb_loader(files.rgb[i]) if use_rgb else None,
-                depth=_depth_loader(files.depth[i], size) if use_depth else None,
+                rgb=rgb_loader(files.rgb[i]) if use_rgb else None,
+                # resized to the colour image as UniDex's loader does
+                depth=depth_loader(files.depth[i], DEPTH_UNITS_PER_METRE, size) if use_depth else None,
                 key=f"{i:05d}",
             )
-
-
-def _rgb_loader(path: Path):
-    def load():
-        from unidex_core.sources.images import read_rgb
-
-        return read_rgb(path) if path.exists() else None
-
-    return load
-
-
-def _depth_loader(path: Path, size: tuple[int, int]):
-    def load():
-        from unidex_core.sources.images import read_depth, resize_nearest
-
-        if not path.exists():
-            return None
-        return resize_nearest(read_depth(path, DEPTH_UNITS_PER_METRE), size)  # as UniDex's loader does
-
-    return load
