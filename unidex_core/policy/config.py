@@ -14,14 +14,17 @@ base owns:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypeVar
+
+from unidex_core.hookspecs import RegisterPolicy, hookimpl
 
 if TYPE_CHECKING:
     from unidex_core.specs import PolicySpec
 
 __all__ = ["RecipeConfig", "NativeActionConfig", "CHUNK_FRAMES", "RECIPE_FIELDS", "REFERENCE_NATIVE_DIM",
-           "policy_presets", "family_spec", "RecipeFamily"]
+           "policy_presets", "family_spec", "policy_plugin_hook", "RecipeFamily"]
 
 CHUNK_FRAMES = ("camera", "official")
 RECIPE_FIELDS = ("lr", "betas", "eps", "weight_decay", "warmup_steps", "decay_steps", "decay_lr_ratio", "schedule")
@@ -42,6 +45,9 @@ class RecipeConfig:
     lerobot_type: ClassVar[str] = ""
     """The policy's LeRobot type (``lerobot-train --policy.type=...``): the one owner of the name its spec, family,
     LeRobot config and LeRobot policy class give LeRobot; ``""``: none."""
+    inputs: ClassVar[tuple[str, ...]] = ()
+    """The observation inputs the policy reads (from ``pointcloud``, ``image``, ``state``, ``language``): the one
+    owner of its spec's ``inputs`` and of the dataset features its LeRobot type asks for."""
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = {}
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = {}
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("betas",)
@@ -186,15 +192,35 @@ def policy_presets(config_class: type[RecipeConfig], param_counts, descriptions:
 
 def family_spec(config_class: type[RecipeConfig], param_counts, descriptions: dict[str, str], note: str = "",
                 **fields: Any) -> PolicySpec:
-    """A policy family's :class:`~unidex_core.specs.PolicySpec`: its ``fields`` (inputs, factory ...; ``name`` and
-    ``lerobot_type`` default to ``config_class.policy_name`` and ``config_class.lerobot_type``) and
-    one preset per ``config_class.PRESETS`` entry (:func:`policy_presets` with ``param_counts``, ``descriptions``
-    and ``note``). What a policy plugin's ``register_policies`` hook registers."""
+    """A policy family's :class:`~unidex_core.specs.PolicySpec`: its ``fields`` (display name, factory ...;
+    ``name``, ``lerobot_type`` and ``inputs`` default to ``config_class.policy_name``, ``.lerobot_type`` and
+    ``.inputs``, ``action_space`` to the default of the config's ``action_space`` field where it has one, a
+    :class:`NativeActionConfig`'s, else the spec's ``faas``) and one preset per ``config_class.PRESETS`` entry
+    (:func:`policy_presets` with ``param_counts``, ``descriptions`` and ``note``). What a policy plugin's
+    ``register_policies`` hook registers."""
     from unidex_core.specs import PolicySpec
 
     fields.setdefault("name", config_class.policy_name)
     fields.setdefault("lerobot_type", config_class.lerobot_type or None)
+    fields.setdefault("inputs", config_class.inputs)
+    space = {f.name: f for f in dataclasses.fields(config_class)}.get("action_space")
+    if space is not None:
+        fields.setdefault("action_space", space.default)
     return PolicySpec(presets=policy_presets(config_class, param_counts, descriptions, note), **fields)
+
+
+def policy_plugin_hook(policy_spec: Callable[[], PolicySpec]) -> Callable[[RegisterPolicy], None]:
+    """The ``register_policies`` hook of a plugin that provides the one policy family ``policy_spec()`` describes
+    (made when the registry calls the hook). In the plugin's module (pluggy finds the hook by its name)::
+
+        register_policies = policy_plugin_hook(policy_spec)
+    """
+
+    @hookimpl
+    def register_policies(register: RegisterPolicy) -> None:
+        register(policy_spec())
+
+    return register_policies
 
 
 REFERENCE_NATIVE_DIM = 30

@@ -160,14 +160,15 @@ class UniDexLeRobotConfigMixin:
     """The LeRobot ``PreTrainedConfig`` fields and methods every UniDex policy type shares (put it first in the
     bases: ``class XLeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, XConfig)``).
 
-    The subclass sets ``unidex_config_class`` (the policy's own config dataclass, whose fields it inherits),
-    ``requires_points`` and ``requires_images`` (at least one ``observation.images.<camera>`` video feature, and
-    one per name in the config's ``cameras`` when it has that field), and its own ``n_action_steps``.
+    ``unidex_config_class`` is the policy's own config dataclass, the subclass's base that is a
+    :class:`~unidex_core.policy.config.RecipeConfig` (whose fields it inherits); the subclass sets its own
+    ``n_action_steps`` (actions of a chunk that ``select_action`` executes before the next prediction). The
+    config's ``inputs`` name the dataset features it asks for: ``pointcloud`` an ``observation.pointcloud``,
+    ``image`` at least one ``observation.images.<camera>`` video feature, and one per name in the config's
+    ``cameras`` when it has that field.
     """
 
     unidex_config_class: ClassVar[type[RecipeConfig]]
-    requires_points: ClassVar[bool] = True
-    requires_images: ClassVar[bool] = False
 
     frame_stride: int = 1
     """Frames between chunk steps (LeRobot does not know the dataset's fps when it builds windows)."""
@@ -175,6 +176,12 @@ class UniDexLeRobotConfigMixin:
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=_identity_normalization)
     """Identity in LeRobot's processors: a UniDex policy normalises the state and actions with the FAAS
     normaliser, and its images, itself."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        own = [b for b in cls.__bases__ if issubclass(b, RecipeConfig) and not issubclass(b, PreTrainedConfig)]
+        if own:  # else a subclass of a UniDex LeRobot config: its parent's
+            cls.unidex_config_class = own[0]
 
     def __post_init__(self) -> None:
         PreTrainedConfig.__post_init__(self)
@@ -200,17 +207,17 @@ class UniDexLeRobotConfigMixin:
 
     def validate_features(self) -> None:
         feats = dict(getattr(self, "input_features", None) or {})
-        need = (*REQUIRED_FEATURES, *(("observation.pointcloud",) if self.requires_points else ()))
+        points, images = ("pointcloud" in self.unidex_config_class.inputs, "image" in self.unidex_config_class.inputs)
+        need = (*REQUIRED_FEATURES, *(("observation.pointcloud",) if points else ()))
         missing = [k for k in need if k not in feats]
         kind = getattr(self, "type", type(self).__name__)
-        if self.requires_images and not any(k.startswith("observation.images.") for k in feats):
+        if images and not any(k.startswith("observation.images.") for k in feats):
             missing.append("observation.images.<camera>")
         if missing:
-            extra = [w for w, need_it in ((" with point clouds", self.requires_points),
-                                          (" with --images", self.requires_images)) if need_it]
+            extra = [w for w, need_it in ((" with point clouds", points), (" with --images", images)) if need_it]
             raise ValueError(f"{kind} needs the dataset features {missing} (a UniDex dataset from "
                              "`unidex convert`" + " and".join(extra) + " has them)")
-        cameras = tuple(getattr(self, "cameras", None) or ()) if self.requires_images else ()
+        cameras = tuple(getattr(self, "cameras", None) or ()) if images else ()
         absent = [f"observation.images.{c}" for c in cameras if f"observation.images.{c}" not in feats]
         if absent:
             have = sorted(k for k in feats if k.startswith("observation.images."))

@@ -5,9 +5,7 @@ native action space to and from FAAS. Registration is cheap (no torch import): p
 from :mod:`.config`.
 """
 
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import family_spec
+from unidex_core.policy.config import family_spec, policy_plugin_hook
 from unidex_core.specs import PolicySpec
 from unidex_policies.dp.config import REFERENCE_NATIVE_DIM, DPConfig, param_counts
 
@@ -24,12 +22,8 @@ def policy_spec() -> PolicySpec:
         display_name="DP",
         description="Diffusion Policy (LeRobot's DiffusionModel): ResNet + spatial-softmax image encoder and state, "
                     "conditional 1D U-Net, DDPM (the hand's native joints and wrist; FAAS as an option)",
-        inputs=("image", "state"),
-        action_space="native",
         factory="unidex_policies.dp.policy:FAMILY",
     )
 
 
-@hookimpl
-def register_policies(register: RegisterPolicy) -> None:
-    register(policy_spec())
+register_policies = policy_plugin_hook(policy_spec)

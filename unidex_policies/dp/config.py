@@ -77,6 +77,7 @@ class DPConfig(UNetDiffusionConfig):
 
     policy_name: ClassVar[str] = "dp"
     lerobot_type: ClassVar[str] = "unidex_dp"
+    inputs: ClassVar[tuple[str, ...]] = ("image", "state")
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras", "image_size")
 

@@ -23,8 +23,4 @@ __all__ = ["DPLeRobotConfig"]
 @PreTrainedConfig.register_subclass(DPConfig.lerobot_type)
 @dataclass
 class DPLeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, DPConfig):
-    unidex_config_class = DPConfig
-    requires_points = False
-    requires_images = True
-    n_action_steps: int = 16
-    """Actions of a chunk executed by ``select_action`` before the next prediction."""
+    n_action_steps: int = 16  # actions executed per prediction (UniDexLeRobotConfigMixin)

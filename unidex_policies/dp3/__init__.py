@@ -3,9 +3,7 @@
 Registration is cheap (no torch import): presets and parameter counts come from :mod:`.config`.
 """
 
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import family_spec
+from unidex_core.policy.config import family_spec, policy_plugin_hook
 from unidex_core.specs import PolicySpec
 from unidex_policies.dp3.config import REFERENCE_NATIVE_DIM, DP3Config, param_counts
 
@@ -21,12 +19,8 @@ def policy_spec() -> PolicySpec:
         display_name="DP3",
         description="3D Diffusion Policy: compact point encoder + state MLP, conditional 1D U-Net, DDPM/DDIM "
                     "(the hand's native joints and wrist; FAAS as an option)",
-        inputs=("pointcloud", "state"),
-        action_space="native",
         factory="unidex_policies.dp3.policy:FAMILY",
     )
 
 
-@hookimpl
-def register_policies(register: RegisterPolicy) -> None:
-    register(policy_spec())
+register_policies = policy_plugin_hook(policy_spec)

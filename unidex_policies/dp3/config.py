@@ -60,6 +60,7 @@ class DP3Config(UNetDiffusionConfig):
 
     policy_name: ClassVar[str] = "dp3"
     lerobot_type: ClassVar[str] = "unidex_dp3"
+    inputs: ClassVar[tuple[str, ...]] = ("pointcloud", "state")
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_widths", "state_widths")
 

@@ -20,6 +20,4 @@ __all__ = ["DP3LeRobotConfig"]
 @PreTrainedConfig.register_subclass(DP3Config.lerobot_type)
 @dataclass
 class DP3LeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, DP3Config):
-    unidex_config_class = DP3Config
-    n_action_steps: int = 16
-    """Actions of a chunk executed by ``select_action`` before the next prediction."""
+    n_action_steps: int = 16  # actions executed per prediction (UniDexLeRobotConfigMixin)

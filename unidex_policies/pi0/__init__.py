@@ -4,9 +4,7 @@ UniDex-VLA's mixture of transformers with a SigLIP image encoder in place of the
 Registration is cheap (no torch import): presets and parameter counts come from :mod:`.config`.
 """
 
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import family_spec
+from unidex_core.policy.config import family_spec, policy_plugin_hook
 from unidex_core.specs import PolicySpec
 from unidex_policies.pi0.config import Pi0Config, param_counts
 
@@ -23,12 +21,8 @@ def policy_spec() -> PolicySpec:
         display_name="π0",
         description="SigLIP image tokens + PaliGemma mixture of transformers (vlm + action expert), pi0 flow "
                     "matching (Beta time sampling), FAAS chunks; imports lerobot's pi0 weights",
-        inputs=("image", "state", "language"),
-        action_space="faas",
         factory="unidex_policies.pi0.policy:FAMILY",
     )
 
 
-@hookimpl
-def register_policies(register: RegisterPolicy) -> None:
-    register(policy_spec())
+register_policies = policy_plugin_hook(policy_spec)

@@ -72,6 +72,7 @@ class Pi0Config(PromptFlowConfig):
 
     policy_name: ClassVar[str] = "pi0"  # also names the policy in the shared tokenizer's messages
     lerobot_type: ClassVar[str] = "unidex_pi0"
+    inputs: ClassVar[tuple[str, ...]] = ("image", "state", "language")
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("cameras",)

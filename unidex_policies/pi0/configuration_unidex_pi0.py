@@ -20,8 +20,4 @@ __all__ = ["Pi0LeRobotConfig"]
 @PreTrainedConfig.register_subclass(Pi0Config.lerobot_type)
 @dataclass
 class Pi0LeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, Pi0Config):
-    unidex_config_class = Pi0Config
-    requires_points = False
-    requires_images = True
-    n_action_steps: int = 30
-    """Actions of a chunk executed by ``select_action`` before the next prediction."""
+    n_action_steps: int = 30  # actions executed per prediction (UniDexLeRobotConfigMixin)

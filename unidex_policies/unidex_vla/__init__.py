@@ -3,9 +3,7 @@
 Registration is cheap (no torch import): presets and parameter counts come from :mod:`.config`.
 """
 
-from unidex_core import hookimpl
-from unidex_core.hookspecs import RegisterPolicy
-from unidex_core.policy.config import family_spec
+from unidex_core.policy.config import family_spec, policy_plugin_hook
 from unidex_core.specs import PolicySpec
 from unidex_policies.unidex_vla.config import UniDexVLAConfig, param_counts
 
@@ -21,12 +19,8 @@ def policy_spec() -> PolicySpec:
         UniDexVLAConfig, param_counts, _DESCRIPTIONS,
         display_name="UniDex-VLA",
         description="Uni3D point-cloud encoder + PaliGemma mixture of transformers, flow matching (FAAS chunks)",
-        inputs=("pointcloud", "state", "language"),
-        action_space="faas",
         factory="unidex_policies.unidex_vla.policy:FAMILY",
     )
 
 
-@hookimpl
-def register_policies(register: RegisterPolicy) -> None:
-    register(policy_spec())
+register_policies = policy_plugin_hook(policy_spec)

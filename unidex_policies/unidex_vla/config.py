@@ -141,6 +141,7 @@ class UniDexVLAConfig(PromptFlowConfig):
 
     policy_name: ClassVar[str] = "unidex-vla"
     lerobot_type: ClassVar[str] = "unidex_vla"
+    inputs: ClassVar[tuple[str, ...]] = ("pointcloud", "state", "language")
     PRESETS: ClassVar[dict[str, dict[str, Any]]] = PRESETS
     RECIPES: ClassVar[dict[str, dict[str, Any]]] = RECIPES
     TUPLE_FIELDS: ClassVar[tuple[str, ...]] = ("pc_patch_widths",)

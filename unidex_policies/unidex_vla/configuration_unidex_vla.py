@@ -19,6 +19,4 @@ __all__ = ["UniDexVLALeRobotConfig"]
 @PreTrainedConfig.register_subclass(UniDexVLAConfig.lerobot_type)
 @dataclass
 class UniDexVLALeRobotConfig(UniDexLeRobotConfigMixin, PreTrainedConfig, UniDexVLAConfig):
-    unidex_config_class = UniDexVLAConfig
-    n_action_steps: int = 30
-    """Actions of a chunk executed by ``select_action`` before the next prediction."""
+    n_action_steps: int = 30  # actions executed per prediction (UniDexLeRobotConfigMixin)
