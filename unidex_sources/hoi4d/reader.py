@@ -47,8 +47,8 @@ from unidex_core.sources import (
 from unidex_core.sources.images import depth_loader, rgb_loader
 from unidex_core.sources.mano import (
     as_float_array,
+    mano_frames,
     mano_hand_problems,
-    mano_layer,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -424,16 +424,7 @@ class Hoi4dReader(BaseSourceReader):
     def _hands_camera(self, files: _SeqFiles, side: str):
         """``(keypoints (n,21,3), T_camera_hand (n,4,4), valid (n,))`` in the camera frame."""
         params, _ = self._hand_params(files, side)
-        n = files.num_frames
-        kp, T = np.full((n, 21, 3), np.nan), np.full((n, 4, 4), np.nan)
-        valid = np.array([p is not None for p in params], dtype=bool)
-        if valid.any():
-            layer = mano_layer(side, self.mano_dir, **MANO_SETTINGS)
-            idx = np.flatnonzero(valid)
-            pose = np.stack([params[i][0] for i in idx])
-            out = layer(pose, betas=np.stack([params[i][1] for i in idx]), trans=np.stack([params[i][2] for i in idx]))
-            kp[idx], T[idx] = out.keypoints, out.T_params_wrist
-        return kp, T, valid
+        return mano_frames(side, self.mano_dir, MANO_SETTINGS, params)
 
     # -- frames -------------------------------------------------------------------------------------
     def _frames(self, seq: Sequence, files: _SeqFiles, start: int, end: int) -> Iterator[Frame]:

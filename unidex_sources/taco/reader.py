@@ -48,8 +48,8 @@ from unidex_core.sources import (
 from unidex_core.sources.images import depth_loader, rgb_loader
 from unidex_core.sources.mano import (
     as_float_array,
+    mano_frames,
     mano_hand_problems,
-    mano_layer,
     read_param_pickle,
     resolve_mano_dir,
 )
@@ -369,15 +369,9 @@ class TacoReader(BaseSourceReader):
 
     def _hands_world(self, files: _SeqFiles, side: str, n: int):
         (params, betas), _ = self._hand_params(files, side, n)
-        kp, T = np.full((n, 21, 3), np.nan), np.full((n, 4, 4), np.nan)
-        valid = np.array([p is not None for p in params], dtype=bool)
-        if valid.any():
-            layer = mano_layer(side, self.mano_dir, **MANO_SETTINGS)
-            idx = np.flatnonzero(valid)
-            out = layer(np.stack([params[i][0] for i in idx]), betas=betas,
-                        trans=np.stack([params[i][1] for i in idx]))
-            kp[idx] = out.keypoints
-            T[idx] = taco_wrist_frame(out.keypoints)
+        kp, T, valid = mano_frames(side, self.mano_dir, MANO_SETTINGS,
+                                   [None if p is None else (p[0], betas, p[1]) for p in params])
+        T[valid] = taco_wrist_frame(kp[valid])  # TACO's wrist convention, not MANO's global orient
         return kp, T, valid
 
     # -- frames -------------------------------------------------------------------------------------

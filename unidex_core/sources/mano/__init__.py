@@ -37,6 +37,7 @@ from unidex_core.sources.mano.layer import (
     ManoLayer,
     ManoOutput,
     axis_angle_to_matrix,
+    mano_frames,
     mano_layer,
 )
 from unidex_core.sources.mano.model import (
@@ -66,6 +67,7 @@ __all__ = [
     "mano_hand_problems",
     "mano_side_problems",
     "mano_layer",
+    "mano_frames",
     "axis_angle_to_matrix",
     "read_param_pickle",
     "as_float_array",

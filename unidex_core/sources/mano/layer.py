@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,7 +14,8 @@ from unidex_core.geometry import rotation_from_axis_angle
 from unidex_core.sources.keypoints import reorder_keypoints
 from unidex_core.sources.mano.model import ManoModel, load_mano_model
 
-__all__ = ["MANO_TO_UNIFIED", "TIP_VERTICES", "ManoOutput", "ManoLayer", "mano_layer", "axis_angle_to_matrix"]
+__all__ = ["MANO_TO_UNIFIED", "TIP_VERTICES", "ManoOutput", "ManoLayer", "mano_layer", "mano_frames",
+           "axis_angle_to_matrix"]
 
 #: MANO native joints (0 wrist, 1-3 index, 4-6 middle, 7-9 little, 10-12 ring, 13-15 thumb) followed by
 #: the tips (16 thumb, 17 index, 18 middle, 19 ring, 20 little) -> the library's 21-keypoint order.
@@ -169,3 +171,28 @@ class ManoLayer:
 def mano_layer(side: str, mano_dir: str | os.PathLike | None = None, **settings: Any) -> ManoLayer:
     """:class:`ManoLayer` for ``side`` from the MANO folder (``--mano-dir`` / ``$UNIDEX_MANO_DIR``)."""
     return ManoLayer(load_mano_model(side, mano_dir), **settings)
+
+
+def mano_frames(side: str, mano_dir: str | os.PathLike | None, settings: dict[str, Any],
+                params: Sequence[tuple[Any, Any, Any] | None]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One hand over ``n`` frames through the MANO layer, in one batched call over the frames that have parameters.
+
+    Args:
+        side: ``"left"`` or ``"right"``.
+        mano_dir: the MANO folder (see :func:`mano_layer`); read only when some frame has parameters.
+        settings: the dataset's layer settings (:class:`ManoLayer` keywords).
+        params: per frame ``(pose (48,), betas (10,), trans (3,))``, or ``None`` where the hand is absent.
+
+    Returns:
+        ``keypoints (n, 21, 3)``, ``T_params_wrist (n, 4, 4)`` (in the parameters' frame; NaN where absent) and
+        ``valid (n,)`` bool.
+    """
+    n = len(params)
+    kp, T = np.full((n, 21, 3), np.nan), np.full((n, 4, 4), np.nan)
+    valid = np.array([p is not None for p in params], dtype=bool)
+    present = [p for p in params if p is not None]
+    if present:
+        pose, betas, trans = (np.stack([np.asarray(p[k], dtype=np.float64) for p in present]) for k in range(3))
+        out = mano_layer(side, mano_dir, **settings)(pose, betas=betas, trans=trans)
+        kp[valid], T[valid] = out.keypoints, out.T_params_wrist
+    return kp, T, valid
