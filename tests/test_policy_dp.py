@@ -6,6 +6,7 @@ weights, noise and diffusion steps, the slot mask, overfitting one batch, ``unid
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import subprocess
@@ -21,15 +22,13 @@ pytest.importorskip("lerobot")
 pytest.importorskip("av")
 
 from policy_support import (  # noqa: E402
-    hands_normalizer,
-    installed_registry,
-    lerobot_train,
-    load_lerobot_policy,
-    use_registry,
+    lerobot_train_and_load,
+    policy_fixtures,
+    train_losses,
+    unidex_train_and_eval,
     write_policy_dataset,
 )
 
-BIN = Path(sys.executable).parent
 HAND = "inspire"  # mimic joints: 12 URDF joints, 6 degrees of freedom per side
 IMAGE = (48, 48)  # the test dataset's frames
 FAST = dict(image_size=(32, 32), num_inference_steps=4)  # model settings that keep the tests quick on the CPU
@@ -37,19 +36,7 @@ FAST = dict(image_size=(32, 32), num_inference_steps=4)  # model settings that k
 MEAN, STD = (0.485, 0.456, 0.406), (0.229, 0.224, 0.225)
 
 
-@pytest.fixture(scope="module")
-def reg():
-    return installed_registry("dp", HAND)
-
-
-@pytest.fixture
-def use_reg(reg):
-    return use_registry(reg)
-
-
-@pytest.fixture(scope="module")
-def norm(reg):
-    return hands_normalizer(reg)
+reg, use_reg, norm = policy_fixtures("dp", HAND)
 
 
 @pytest.fixture(scope="module")
@@ -92,10 +79,7 @@ def test_param_counts_match_built_models(use_reg, norm, preset, space, cameras):
     from unidex_policies.dp.policy import FAMILY
 
     cfg = _cfg(preset, action_space=space, cameras=cameras)
-    if preset == "paper":
-        with torch.device("meta"):  # 261 M parameters: no memory
-            model = FAMILY.build(cfg, norm)
-    else:
+    with torch.device("meta") if preset == "paper" else contextlib.nullcontext():  # paper: 261 M parameters
         model = FAMILY.build(cfg, norm)
     want = param_counts(cfg)
     assert sum(p.numel() for p in model.diffusion.rgb_encoder.parameters()) == want["rgb_encoder"]
@@ -244,37 +228,15 @@ def test_tiny_overfits_one_batch(use_reg, norm, ds):
     torch.manual_seed(0)
     model = FAMILY.build(_cfg(**FAST), norm)
     batch = _batch(ds, norm, model.config.chunk_size)
-    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
-    losses = []
     g = torch.Generator().manual_seed(0)  # fresh noise and diffusion steps every step
-    for _ in range(40):
-        loss = model.loss(batch, generator=g)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+    losses = train_losses(model, lambda: model.loss(batch, generator=g), 40)
     first, last = np.mean(losses[:5]), np.mean(losses[-5:])
     assert first / last > 3, (first, last)
 
 
 def test_unidex_train_and_eval(use_reg, ds, tmp_path):
-    from click.testing import CliRunner
-
-    from unidex_core.cli import cli
-
-    run = tmp_path / "run"
-    res = CliRunner().invoke(cli, ["train", "--policy", "dp", "--preset", "tiny", "--dataset", str(ds), "--steps", "3",
-                                   "--batch-size", "2", "--out", str(run), "--no-progress",
-                                   "--set", "num_inference_steps=4"], catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    cfg = json.loads((run / "run.json").read_text())["config"]
+    cfg, _ = unidex_train_and_eval("dp", HAND, ds, tmp_path, "--set", "num_inference_steps=4")
     assert (cfg["hand"], cfg["sides"], cfg["native_dim"], cfg["action_space"]) == (HAND, ["right"], 15, "native")
-    res = CliRunner().invoke(cli, ["eval", "--run", str(run), "--dataset", str(ds), "--json", "--max-windows", "4"],
-                             catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.output)
-    assert out["policy"] == "dp" and out["windows"] == 4
-    assert np.isfinite(out["fingertip_error_mm"]) and out["fingertip_error_mm_by_hand"].keys() == {HAND}
 
 
 def test_unidex_train_needs_images(use_reg, reg, tmp_path):
@@ -291,10 +253,7 @@ def test_unidex_train_needs_images(use_reg, reg, tmp_path):
 @pytest.mark.integration
 @pytest.mark.lerobot
 def test_lerobot_train(ds, tmp_path, reg):
-    pretrained = lerobot_train("unidex_dp", ds, tmp_path)
-    saved = json.loads((pretrained / "config.json").read_text())
-    assert saved["type"] == "unidex_dp" and saved["hand"] == HAND and saved["native_dim"] == 15
-
-    policy = load_lerobot_policy("unidex_dp", pretrained, reg)
+    saved, policy = lerobot_train_and_load("unidex_dp", ds, tmp_path, reg)
+    assert saved["hand"] == HAND and saved["native_dim"] == 15
     assert policy.config.hand == HAND and tuple(policy.config.sides) == ("right",)
     assert tuple(policy.config.cameras) == ("ego",)

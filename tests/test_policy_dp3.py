@@ -4,6 +4,7 @@ mimic joints, overfitting one batch, ``unidex train``/``unidex eval`` and ``lero
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -17,31 +18,17 @@ pytest.importorskip("diffusers")
 pytest.importorskip("lerobot")
 
 from policy_support import (  # noqa: E402
-    hands_normalizer,
-    installed_registry,
-    lerobot_train,
-    load_lerobot_policy,
-    use_registry,
+    lerobot_train_and_load,
+    policy_fixtures,
+    train_losses,
+    unidex_train_and_eval,
     write_policy_dataset,
 )
 
-BIN = Path(sys.executable).parent
 HAND = "inspire"  # mimic joints: 12 URDF joints, 6 degrees of freedom per side
 
 
-@pytest.fixture(scope="module")
-def reg():
-    return installed_registry("dp3", HAND)
-
-
-@pytest.fixture
-def use_reg(reg):
-    return use_registry(reg)
-
-
-@pytest.fixture(scope="module")
-def norm(reg):
-    return hands_normalizer(reg)
+reg, use_reg, norm = policy_fixtures("dp3", HAND)
 
 
 @pytest.fixture(scope="module")
@@ -72,10 +59,7 @@ def test_param_counts_match_built_models(use_reg, norm, preset, space):
     from unidex_policies.dp3.policy import FAMILY
 
     cfg = _cfg(preset, action_space=space)
-    if preset == "paper":
-        with torch.device("meta"):  # 252 M parameters: no memory
-            model = FAMILY.build(cfg, norm)
-    else:
+    with torch.device("meta") if preset == "paper" else contextlib.nullcontext():  # paper: 252 M parameters
         model = FAMILY.build(cfg, norm)
     want = param_counts(cfg)
     for part in ("point_encoder", "state_mlp", "unet"):
@@ -253,44 +237,20 @@ def test_tiny_overfits_one_batch(use_reg, norm, ds):
     spec = ChunkSpec(cfg.chunk_size)
     wins = WindowDataset(DatasetView(ds), spec)
     batch = prepare_batch(collate([wins[i] for i in (0, 11, 33, 50)]), TorchNormalizer(norm), spec)
-    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
-    losses = []
     g = torch.Generator().manual_seed(0)  # fresh noise and diffusion steps every step
-    for _ in range(100):
-        loss = model.loss(batch, generator=g)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+    losses = train_losses(model, lambda: model.loss(batch, generator=g), 100)
     first, last = np.mean(losses[:5]), np.mean(losses[-10:])
     assert first / last > 5, (first, last)
 
 
 def test_unidex_train_and_eval(use_reg, ds, tmp_path):
-    from click.testing import CliRunner
-
-    from unidex_core.cli import cli
-
-    run = tmp_path / "run"
-    res = CliRunner().invoke(cli, ["train", "--policy", "dp3", "--preset", "tiny", "--dataset", str(ds), "--steps", "3",
-                                   "--batch-size", "2", "--out", str(run), "--no-progress"], catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    cfg = json.loads((run / "run.json").read_text())["config"]
+    cfg, _ = unidex_train_and_eval("dp3", HAND, ds, tmp_path)
     assert (cfg["hand"], cfg["sides"], cfg["native_dim"], cfg["action_space"]) == (HAND, ["right"], 15, "native")
-    res = CliRunner().invoke(cli, ["eval", "--run", str(run), "--dataset", str(ds), "--json", "--max-windows", "4"],
-                             catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.output)
-    assert out["policy"] == "dp3" and out["windows"] == 4
-    assert np.isfinite(out["fingertip_error_mm"]) and out["fingertip_error_mm_by_hand"].keys() == {HAND}
 
 
 @pytest.mark.integration
 @pytest.mark.lerobot
 def test_lerobot_train(ds, tmp_path, reg):
-    pretrained = lerobot_train("unidex_dp3", ds, tmp_path)
-    saved = json.loads((pretrained / "config.json").read_text())
-    assert saved["type"] == "unidex_dp3" and saved["hand"] == HAND and saved["native_dim"] == 15
-
-    policy = load_lerobot_policy("unidex_dp3", pretrained, reg)
+    saved, policy = lerobot_train_and_load("unidex_dp3", ds, tmp_path, reg)
+    assert saved["hand"] == HAND and saved["native_dim"] == 15
     assert policy.config.hand == HAND and tuple(policy.config.sides) == ("right",)

@@ -8,7 +8,6 @@ embedding and the resize against lerobot's functions, parameter counts, ``unidex
 from __future__ import annotations
 
 import contextlib
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -21,31 +20,17 @@ pytest.importorskip("transformers")
 pytest.importorskip("lerobot")
 
 from policy_support import (  # noqa: E402
-    hands_normalizer,
-    installed_registry,
-    lerobot_train,
-    load_lerobot_policy,
-    use_registry,
+    lerobot_train_and_load,
+    policy_fixtures,
+    train_losses,
+    unidex_train_and_eval,
     write_policy_dataset,
 )
 
-BIN = Path(sys.executable).parent
 HAND = "inspire"
 
 
-@pytest.fixture(scope="module")
-def reg():
-    return installed_registry("pi0", HAND)
-
-
-@pytest.fixture
-def use_reg(reg):
-    return use_registry(reg)
-
-
-@pytest.fixture(scope="module")
-def norm(reg):
-    return hands_normalizer(reg)
+reg, use_reg, norm = policy_fixtures("pi0", HAND)
 
 
 @pytest.fixture(scope="module")
@@ -357,14 +342,8 @@ def test_tiny_overfits_one_batch(use_reg, norm, ds):
     wins = WindowDataset(DatasetView(ds), spec, with_points=False, with_images=True)
     batch = prepare_batch(collate([wins[i] for i in (0, 11, 33, 50)]), TorchNormalizer(norm), spec)
     assert batch["images"]["ego"].shape == (4, 3, 64, 64)
-    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
-    losses = []
-    for _ in range(60):  # the same noise and times every step (a fixed regression target)
-        loss = model.loss(batch, generator=torch.Generator().manual_seed(0))
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+    # the same noise and times every step (a fixed regression target)
+    losses = train_losses(model, lambda: model.loss(batch, generator=torch.Generator().manual_seed(0)), 60)
     assert losses[-1] < losses[0] / 10, (losses[0], losses[-1])
     out = model.predict_chunk(batch, generator=torch.Generator().manual_seed(0), num_steps=4)
     assert out.shape == (4, cfg.chunk_size, 82) and torch.isfinite(out).all()
@@ -373,30 +352,13 @@ def test_tiny_overfits_one_batch(use_reg, norm, ds):
 
 
 def test_unidex_train_and_eval(use_reg, ds, tmp_path):
-    from click.testing import CliRunner
-
-    from unidex_core.cli import cli
-
-    run = tmp_path / "run"
-    res = CliRunner().invoke(cli, ["train", "--policy", "pi0", "--preset", "tiny", "--dataset", str(ds), "--steps", "3",
-                                   "--batch-size", "2", "--out", str(run), "--no-progress"], catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    cfg = json.loads((run / "run.json").read_text())["config"]
+    cfg, _ = unidex_train_and_eval("pi0", HAND, ds, tmp_path)
     assert (cfg["preset"], cfg["action_dim"], cfg["num_inference_steps"], cfg["cameras"]) == ("tiny", 82, 10, ["ego"])
-    res = CliRunner().invoke(cli, ["eval", "--run", str(run), "--dataset", str(ds), "--json", "--max-windows", "4"],
-                             catch_exceptions=False)
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.output)
-    assert out["policy"] == "pi0" and out["windows"] == 4
-    assert np.isfinite(out["fingertip_error_mm"]) and out["fingertip_error_mm_by_hand"].keys() == {HAND}
 
 
 @pytest.mark.integration
 @pytest.mark.lerobot
 def test_lerobot_train(ds, tmp_path, reg):
-    pretrained = lerobot_train("unidex_pi0", ds, tmp_path)
-    saved = json.loads((pretrained / "config.json").read_text())
-    assert saved["type"] == "unidex_pi0" and saved["cameras"] == ["ego"] and saved["num_inference_steps"] == 10
-
-    policy = load_lerobot_policy("unidex_pi0", pretrained, reg)
+    saved, policy = lerobot_train_and_load("unidex_pi0", ds, tmp_path, reg)
+    assert saved["cameras"] == ["ego"] and saved["num_inference_steps"] == 10
     assert policy.config.preset == "tiny" and tuple(policy.config.cameras) == ("ego",)

@@ -7,6 +7,7 @@ import json
 import pytest
 import torch
 
+from policy_support import train_losses
 from unidex_policies.unidex_vla.checkpoints import CheckpointError
 from unidex_policies.unidex_vla.config import UniDexVLAConfig, param_counts
 from unidex_policies.unidex_vla.model import UniDexVLAModel
@@ -250,14 +251,9 @@ def test_tiny_overfits_one_batch():
     t = torch.tensor([0.2, 0.6])
     lm = torch.ones_like(actions, dtype=torch.bool)
     lm[:, :, 12:] = False  # e.g. unused slots
-    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=1e-3)
-    losses = []
-    for _ in range(50):  # > 10x by ~25 steps at lr 1e-3 (measured: ~70x at 30)
-        loss = model.loss(pts, ids, mask, state, actions, lm, noise=noise, time=t)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(loss.item())
+    # > 10x by ~25 steps at lr 1e-3 (measured: ~70x at 30)
+    losses = train_losses(model, lambda: model.loss(pts, ids, mask, state, actions, lm, noise=noise, time=t), 50,
+                          lr=1e-3, optimizer=torch.optim.Adam)
     assert losses[-1] < losses[0] / 10, (losses[0], losses[-1])
 
 
