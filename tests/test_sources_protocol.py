@@ -199,3 +199,16 @@ def test_frame_image_loaders_read_late_and_say_none_for_missing_files(tmp_path):
     dpath.unlink()
     cpath.unlink()
     assert load() is None and load_rgb() is None  # gone by the time the frame's image is asked for
+
+
+def test_subdirs_lists_sorted_folders_matching_a_pattern(tmp_path):
+    import re
+
+    from unidex_core.sources import subdirs
+
+    for name in ("T2", "T10", "x", ".hidden"):
+        (tmp_path / name).mkdir()
+    (tmp_path / "T3").write_text("a file, not a folder")
+    assert [p.name for p in subdirs(tmp_path)] == [".hidden", "T10", "T2", "x"]  # name order, hidden kept
+    assert [p.name for p in subdirs(tmp_path, re.compile(r"^T\d+$"))] == ["T10", "T2"]
+    assert subdirs(tmp_path / "missing") == [] and subdirs(tmp_path / "T3") == []

@@ -24,7 +24,7 @@ from unidex_core.sources.camera import (
     points_gl_to_cv,
     scale_intrinsics,
 )
-from unidex_core.sources.files import numbered_files, read_json_file, read_text_file, walk_dirs
+from unidex_core.sources.files import numbered_files, read_json_file, read_text_file, subdirs, walk_dirs
 from unidex_core.sources.keypoints import (
     BONES,
     FINGER_KEYPOINTS,
@@ -85,6 +85,7 @@ __all__ = [
     "reorder_keypoints",
     "scale_intrinsics",
     "walk_dirs",
+    "subdirs",
     "wrist_frame_from_keypoints",
 ]
 

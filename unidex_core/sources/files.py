@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from unidex_core.errors import InputError
 
-__all__ = ["read_text_file", "read_json_file", "walk_dirs", "numbered_files"]
+__all__ = ["read_text_file", "read_json_file", "walk_dirs", "subdirs", "numbered_files"]
 
 def read_text_file(path: str | Path, missing: str = "") -> str:
     """The UTF-8 text of a source file.
@@ -57,6 +58,16 @@ def walk_dirs(root: str | Path, max_depth: int) -> Iterator[Path]:
         except OSError:
             continue
         stack.extend((Path(e.path), depth + 1) for e in subs)
+
+
+def subdirs(folder: str | Path, pattern: re.Pattern[str] | None = None) -> list[Path]:
+    """The folders directly in ``folder`` (whose names ``pattern`` matches, when given), sorted; ``[]`` for a
+    missing or unreadable folder. Symlinked folders count; hidden ones are not skipped."""
+    try:
+        with os.scandir(folder) as it:
+            return sorted(Path(e.path) for e in it if e.is_dir() and (pattern is None or pattern.match(e.name)))
+    except OSError:
+        return []
 
 
 def numbered_files(folder: str | Path | None, exts: str | tuple[str, ...]) -> dict[int, Path]:

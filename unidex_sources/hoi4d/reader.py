@@ -21,7 +21,6 @@ the 3Dseg reconstruction's (``output.log``); without it the world is the camera 
 from __future__ import annotations
 
 import json
-import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -43,6 +42,7 @@ from unidex_core.sources import (
     Sequence,
     numbered_files,
     scale_intrinsics,
+    subdirs,
 )
 from unidex_core.sources.images import depth_loader, rgb_loader
 from unidex_core.sources.mano import (
@@ -75,16 +75,8 @@ _HAND_TREE = re.compile(r"hand.?pose", re.IGNORECASE)
 CLIP_MODES = ("task", "events")
 
 
-def _subdirs(p: Path, pattern: re.Pattern | None = None) -> list[Path]:
-    try:
-        with os.scandir(p) as it:
-            return sorted(Path(e.path) for e in it if e.is_dir() and (pattern is None or pattern.match(e.name)))
-    except OSError:
-        return []
-
-
 def _has_camera_dirs(p: Path) -> bool:
-    return bool(_subdirs(p, _LEVELS[0]))
+    return bool(subdirs(p, _LEVELS[0]))
 
 
 def looks_like_hoi4d(root: str | Path) -> bool:
@@ -92,10 +84,10 @@ def looks_like_hoi4d(root: str | Path) -> bool:
     p = Path(root)
     if not p.is_dir():
         return False
-    cands = [p, *_subdirs(p)]
+    cands = [p, *subdirs(p)]
     for c in cands:
-        for zy in _subdirs(c, _LEVELS[0])[:2]:
-            if _subdirs(zy, _LEVELS[1]):
+        for zy in subdirs(c, _LEVELS[0])[:2]:
+            if subdirs(zy, _LEVELS[1]):
                 return True
         if _HAND_TREE.search(c.name) and (c / "handpose_right_hand").is_dir():
             return True
@@ -114,9 +106,9 @@ class _Layout:
         """Data trees are ``root`` or its children holding ``ZY*`` folders; ``handpose_<side>_hand`` and
         ``camera`` folders are looked for in ``root``, its children and, when ``root`` is itself a data
         tree (e.g. ``HOI4D_release/``), next to it."""
-        near = [root, *_subdirs(root)]
+        near = [root, *subdirs(root)]
         if _has_camera_dirs(root):
-            near += [root.parent, *(c for c in _subdirs(root.parent) if c != root)]
+            near += [root.parent, *(c for c in subdirs(root.parent) if c != root)]
         data: list[Path] = []
         hands: dict[str, list[Path]] = {"left": [], "right": []}
         cams: list[Path] = []
@@ -125,7 +117,7 @@ class _Layout:
                 if (c / f"handpose_{side}_hand").is_dir():
                     hands[side].append(c / f"handpose_{side}_hand")
             if "camera" in c.name.lower():
-                if any((z / "intrin.npy").is_file() for z in _subdirs(c, _LEVELS[0])):
+                if any((z / "intrin.npy").is_file() for z in subdirs(c, _LEVELS[0])):
                     cams.append(c)
             elif not _HAND_TREE.search(c.name) and (c == root or c.parent == root) and _has_camera_dirs(c):
                 data.append(c)
@@ -136,7 +128,7 @@ def _walk_keys(tree: Path) -> list[tuple[str, ...]]:
     keys: list[tuple[str, ...]] = []
     level: list[tuple[Path, tuple[str, ...]]] = [(tree, ())]
     for pat in _LEVELS:
-        level = [(d, key + (d.name,)) for p, key in level for d in _subdirs(p, pat)]
+        level = [(d, key + (d.name,)) for p, key in level for d in subdirs(p, pat)]
     keys.extend(k for _, k in level)
     return keys
 

@@ -24,7 +24,6 @@ calibrated against, rather than MANO's global orient.
 
 from __future__ import annotations
 
-import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -44,6 +43,7 @@ from unidex_core.sources import (
     Sequence,
     numbered_files,
     scale_intrinsics,
+    subdirs,
 )
 from unidex_core.sources.images import depth_loader, rgb_loader
 from unidex_core.sources.mano import (
@@ -86,14 +86,6 @@ TREES = {
     "camera": "Egocentric_Camera_Parameters",
     "hands": "Hand_Poses",
 }
-
-
-def _subdirs(p: Path) -> list[Path]:
-    try:
-        with os.scandir(p) as it:
-            return sorted(Path(e.path) for e in it if e.is_dir())
-    except OSError:
-        return []
 
 
 def looks_like_taco(root: str | Path) -> bool:
@@ -152,8 +144,8 @@ class TacoReader(BaseSourceReader):
     def find_sequences(self, root: Path) -> list[Sequence]:
         keys: dict[tuple[str, str], dict[str, Path]] = {}
         for tree, folder in TREES.items():
-            for trip_dir in _subdirs(root / folder):
-                for seq_dir in _subdirs(trip_dir):
+            for trip_dir in subdirs(root / folder):
+                for seq_dir in subdirs(trip_dir):
                     keys.setdefault((trip_dir.name, seq_dir.name), {})[tree] = seq_dir
         out = []
         for (trip, name), dirs in keys.items():
