@@ -116,6 +116,32 @@ def test_truncated_pose_file(fx):
     assert fr[0].hands["right"].valid and not fr[1].hands["right"].valid and not fr[1].hands["left"].valid
 
 
+def test_malformed_and_missing_text_files_are_reported(fx):
+    """Each text file read per frame: a bad number, a missing or unreadable file and a bad label become problems
+    naming the file or frame; the frames without them carry no hands (camera pose) or background (label)."""
+    (fx.cam4 / "cam_pose" / "000001.txt").unlink()
+    (fx.cam4 / "hand_pose" / "000002.txt").write_text("1.0 0.5 oops\n")
+    (fx.cam4 / "action_label" / "000001.txt").write_text("pour\n")
+    (fx.cam4 / "action_label" / "000002.txt").unlink()
+    (fx.cam4 / "action_label" / "000002.txt").mkdir()  # unreadable as a file
+    reader = H2OReader()
+    msgs = [p.message for p in reader.problems(fx.root)]
+    assert any("cam_pose/ is missing or malformed for frame(s) 000001" in m for m in msgs), msgs
+    assert any("000002.txt: not a list of numbers" in m and "oops" in m for m in msgs), msgs
+    assert any("action_label/ file(s) 000001, 000002 do not hold one integer" in m for m in msgs), msgs
+    (fx.cam4 / "action_label" / "000002.txt").rmdir()
+    (fx.cam4 / "action_label" / "000001.txt").write_text(" 23 \n")  # whitespace around the number is fine
+    msgs = [p.message for p in H2OReader().problems(fx.root)]
+    assert any("action_label/ lacks frame(s) 000002: taken as background" in m for m in msgs), msgs
+    (fx.cam4 / "cam_pose" / "000001.txt").mkdir()
+    msgs = [p.message for p in H2OReader().problems(fx.root)]
+    assert any("cam_pose/ is missing or malformed for frame(s) 000001" in m for m in msgs), msgs
+    (clip,) = list(H2OReader().clips(fx.root))
+    assert (clip.start, clip.end, clip.language) == (1, 2, "pour milk")
+    (f,) = list(clip.frames())
+    assert not f.hands["right"].valid and not f.hands["left"].valid  # no camera pose: no hands
+
+
 def test_wrong_units_are_reported(fx):
     # depth written in metres (values 0..1) instead of millimetres
     write_png(fx.cam4 / "depth" / "000000.png", np.ones((SIZE[1], SIZE[0]), np.uint16))

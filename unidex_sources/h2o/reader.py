@@ -22,6 +22,7 @@ without language. Frame rate 30 fps (the capture rate; H2O stores no timestamps)
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -96,25 +97,52 @@ _SEQ_RE = re.compile(r"^(subject\d+)(?:_ego|_pose)?/([a-z]\d+)/(\d+)$")
 class _Loaded:
     keys: list[str]  # 6-digit frame stems, sorted
     T_world_camera: np.ndarray  # (N, 4, 4)
-    hands: dict[str, tuple[np.ndarray, np.ndarray]]  # side -> (valid (N,), keypoints world (N, 21, 3))
+    hands: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
+    """side -> (valid (N,), keypoints world (N, 21, 3), T_world_hand (N, 4, 4))"""
     K: np.ndarray
     image_size: tuple[int, int]
     labels: np.ndarray | None  # (N,) int, -1 where the label file is missing
     problems: list[Problem] = field(default_factory=list)
+    files: dict[str, set[str]] = field(default_factory=dict)
+    """image folder (rgb, depth, mask) -> the names of the files in it"""
 
 
-def _floats(path: Path) -> np.ndarray:
-    text = read_text_file(path)
+def _read_bytes(path: str | Path) -> bytes:
+    """A source file's bytes (plain ``open``: a frame's files are read by the hundred); a missing or unreadable
+    file raises :func:`~unidex_core.sources.read_text_file`'s error."""
     try:
-        return np.array([float(x) for x in text.split()], dtype=np.float64)
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError:
+        read_text_file(path)  # raises the source kit's InputError naming the file
+        raise
+
+
+def _floats(path: str | Path) -> np.ndarray:
+    data = _read_bytes(path)
+    try:
+        return np.array(data.split(), dtype=np.float64)
     except ValueError as err:
         raise InputError(f"{path}: not a list of numbers ({err})") from None
 
 
-def _stems(d: Path, suffix: str) -> set[str]:
-    if not d.is_dir():
+def _file_names(d: Path) -> set[str]:
+    """Names of the files in folder ``d`` (empty when it is not a folder)."""
+    try:
+        with os.scandir(d) as it:
+            return {e.name for e in it if e.is_file()}
+    except (FileNotFoundError, NotADirectoryError):
         return set()
-    return {p.stem for p in d.iterdir() if p.suffix.lower() == suffix and p.stem.isdigit()}
+
+
+def _stems(names: set[str], suffix: str) -> set[str]:
+    """The numbered frame stems among file ``names`` with ``suffix`` (any case)."""
+    out = set()
+    for name in names:
+        stem, ext = os.path.splitext(name)
+        if ext.lower() == suffix and stem.isdigit():
+            out.add(stem)
+    return out
 
 
 def _few(names) -> str:
@@ -166,7 +194,7 @@ class H2OReader(BaseSourceReader):
         pose_dir = cam / "hand_pose"
         if not pose_dir.is_dir():
             raise InputError(f"{pose_dir} is missing (the 21x3 hand keypoints per frame)")
-        keys = sorted(_stems(pose_dir, ".txt"))
+        keys = sorted(_stems(_file_names(pose_dir), ".txt"))
         if not keys:
             raise InputError(f"{pose_dir} holds no NNNNNN.txt pose file")
         n = len(keys)
@@ -174,9 +202,10 @@ class H2OReader(BaseSourceReader):
         K, size = self._intrinsics(cam, keys, problem)
         T_world_camera = np.full((n, 4, 4), np.nan)
         bad_cam: list[str] = []
+        cam_pose_dir, pose_dir_s = os.path.join(cam, "cam_pose"), str(pose_dir)
         for i, k in enumerate(keys):
             try:
-                v = _floats(cam / "cam_pose" / f"{k}.txt")
+                v = _floats(os.path.join(cam_pose_dir, f"{k}.txt"))
                 if v.size != 16:
                     raise InputError(f"has {v.size} numbers, expected 16")
                 T_world_camera[i] = v.reshape(4, 4)
@@ -191,7 +220,7 @@ class H2OReader(BaseSourceReader):
         truncated, far = [], []
         for i, k in enumerate(keys):
             try:
-                v = _floats(pose_dir / f"{k}.txt")
+                v = _floats(os.path.join(pose_dir_s, f"{k}.txt"))
             except InputError as err:
                 problem("error", str(err))
                 continue
@@ -215,9 +244,12 @@ class H2OReader(BaseSourceReader):
         if far:
             problem("error", f"hand_pose/ keypoints more than {MAX_CAMERA_DISTANCE_M:g} m from the camera in "
                              f"{_few(far)}: expected metres (millimetres?); those hands are marked invalid")
+        # the wrist frames, all frames at once (NaN where a hand is not valid)
+        T_world_hand = {s: h2o_wrist_frame(kp[s]) for s in kp}
         # other modalities: report gaps
+        files = {sub: _file_names(cam / sub) for sub in ("rgb", "depth", "mask")}
         for sub, suffix in (("rgb", ".png"), ("depth", ".png")):
-            have = _stems(cam / sub, suffix)
+            have = _stems(files[sub], suffix)
             if not have:
                 problem("warning", f"{CAMERA}/{sub}/ is missing or empty: frames carry no {sub}")
                 continue
@@ -229,7 +261,8 @@ class H2OReader(BaseSourceReader):
             if extra:
                 problem("warning", f"{sub}/ has {len(extra)} frame(s) without a hand pose: {_few(extra)}")
         labels = self._labels(cam, keys, problem)
-        return _Loaded(keys, T_world_camera, {s: (valid[s], kp[s]) for s in valid}, K, size, labels, problems)
+        return _Loaded(keys, T_world_camera, {s: (valid[s], kp[s], T_world_hand[s]) for s in valid}, K, size, labels,
+                       problems, files)
 
     @staticmethod
     def _intrinsics(cam: Path, keys: list[str], problem) -> tuple[np.ndarray, tuple[int, int]]:
@@ -259,10 +292,11 @@ class H2OReader(BaseSourceReader):
             return None
         out = np.full(len(keys), -1, dtype=int)
         missing, bad = [], []
+        folder = str(d)
         for i, k in enumerate(keys):
-            p = d / f"{k}.txt"
             try:
-                out[i] = int(p.read_text(encoding="utf-8").strip())
+                with open(os.path.join(folder, f"{k}.txt"), "rb") as fh:
+                    out[i] = int(fh.read())  # int() of bytes strips the whitespace around the number
             except FileNotFoundError:
                 missing.append(k)
             except (OSError, ValueError):
@@ -283,12 +317,14 @@ class H2OReader(BaseSourceReader):
         cam = Path(seq.path) / CAMERA
         k = loaded.keys[i]
         hands = {}
-        for side, (valid, kp) in loaded.hands.items():
+        for side, (valid, kp, T_world_hand) in loaded.hands.items():
             if valid[i]:
-                hands[side] = HandObs(kp[i], h2o_wrist_frame(kp[i]), True)
+                hands[side] = HandObs(kp[i], T_world_hand[i], True)
             else:
                 hands[side] = HandObs.missing()
-        rgb_p, depth_p, mask_p = cam / "rgb" / f"{k}.png", cam / "depth" / f"{k}.png", cam / "mask" / f"{k}.png"
+        name = f"{k}.png"
+        rgb_p, depth_p, mask_p = ((cam / sub / name) if name in loaded.files[sub] else None
+                                  for sub in ("rgb", "depth", "mask"))
         return Frame(
             index=i,
             timestamp_s=int(k) / FPS,
@@ -296,9 +332,9 @@ class H2OReader(BaseSourceReader):
             K=loaded.K,
             image_size=loaded.image_size,
             hands=hands,
-            rgb=partial(read_rgb, rgb_p) if rgb_p.is_file() else None,
-            depth=partial(read_depth, depth_p, DEPTH_UNITS_PER_METRE) if depth_p.is_file() else None,
-            mask=partial(_hand_mask, read_gray, mask_p) if mask_p.is_file() else None,
+            rgb=partial(read_rgb, rgb_p) if rgb_p is not None else None,
+            depth=partial(read_depth, depth_p, DEPTH_UNITS_PER_METRE) if depth_p is not None else None,
+            mask=partial(_hand_mask, read_gray, mask_p) if mask_p is not None else None,
             key=k,
         )
 
