@@ -64,6 +64,14 @@ Id = Annotated[str, AfterValidator(_check_id)]
 """A registry name: lower-case letters, digits, '-' and '_', starting with a letter."""
 
 
+def _all_known(values: tuple[str, ...], valid: tuple[str, ...], noun: str) -> tuple[str, ...]:
+    """``values``, or ``ValueError("unknown <noun>(s) [...]; valid: ...")`` naming those not in ``valid``."""
+    bad = [x for x in values if x not in valid]
+    if bad:
+        raise ValueError(f"unknown {noun}(s) {bad}; valid: {', '.join(valid)}")
+    return values
+
+
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -225,9 +233,7 @@ class HandSpec(_PluginSpec):
     @field_validator("fingers")
     @classmethod
     def _fingers(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        bad = [f for f in v if f not in FINGERS]
-        if bad:
-            raise ValueError(f"unknown finger(s) {bad}; valid: {', '.join(FINGERS)}")
+        _all_known(v, FINGERS, "finger")
         if list(v) != [f for f in FINGERS if f in v]:
             raise ValueError(f"must be in the order {', '.join(FINGERS)}; got {list(v)}")
         return v
@@ -415,10 +421,7 @@ class PolicySpec(_PluginSpec):
     @field_validator("inputs")
     @classmethod
     def _inputs(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        bad = [x for x in v if x not in POLICY_INPUTS]
-        if bad:
-            raise ValueError(f"unknown input(s) {bad}; valid inputs: {', '.join(POLICY_INPUTS)}")
-        return v
+        return _all_known(v, POLICY_INPUTS, "input")
 
     @field_validator("action_space")
     @classmethod
