@@ -172,3 +172,14 @@ def test_source_plugin_hooks_register_the_spec_and_detect(tmp_path, unidex_regis
     # the reader's can_read refuses a folder without the marker; os.path.isdir takes any folder
     assert reg.detect_source(other) == (None if detect is None else "toy")
     assert reg.detect_source(tmp_path / "missing") is None
+
+
+def test_policy_inputs_must_be_known():
+    from pydantic import ValidationError
+
+    from unidex_core.specs import PolicySpec
+
+    with pytest.raises(ValidationError, match=r"unknown input\(s\) \['lidar'\]; valid: pointcloud, image, state, "
+                                              r"language"):
+        PolicySpec(name="p", display_name="P", factory="json:loads", inputs=("pointcloud", "lidar"))
+    assert PolicySpec(name="p", display_name="P", factory="json:loads", inputs=("state",)).inputs == ("state",)
