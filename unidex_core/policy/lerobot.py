@@ -21,7 +21,8 @@ from unidex_core.policy.chunks import absolute_chunk
 from unidex_core.policy.config import RecipeConfig
 from unidex_core.policy.schedule import lr_multiplier, resolve_steps
 
-__all__ = ["UniDexRecipeSchedulerConfig", "optimizer_preset", "scheduler_preset", "own_fields", "chunk_spec",
+__all__ = ["UniDexRecipeSchedulerConfig", "optimizer_preset", "scheduler_preset", "make_unidex_pre_post_processors",
+           "own_fields", "chunk_spec",
            "UniDexLeRobotConfigMixin",
            "UniDexLeRobotMixin", "REQUIRED_FEATURES"]
 
@@ -66,6 +67,19 @@ def optimizer_preset(cfg) -> AdamWConfig:
 def scheduler_preset(cfg):
     return UniDexRecipeSchedulerConfig(num_warmup_steps=cfg.warmup_steps, num_decay_steps=cfg.decay_steps,
                                        decay_lr_ratio=cfg.decay_lr_ratio, schedule=cfg.schedule)
+
+
+def make_unidex_pre_post_processors(config, dataset_stats=None):
+    """The pre/post processors of every UniDex LeRobot policy type: batching and device only, ``dataset_stats``
+    unused. Normalisation is not done here: a UniDex policy normalises the state and actions with the FAAS
+    normaliser of the registered hands' joint limits (identical for every dataset, stored in the checkpoint) after
+    re-expressing the action chunk in the current camera frame (:mod:`unidex_core.policy.batch`), and its images,
+    itself. Each type's ``processor_<type>`` module names it ``make_<type>_pre_post_processors`` (LeRobot's
+    factory finds it by that name)."""
+    from lerobot.processor import make_default_policy_processor_steps, make_policy_processor_pipelines
+
+    s = make_default_policy_processor_steps(config, None, normalizer_device=config.device)
+    return make_policy_processor_pipelines(input_steps=[s.add_batch_dim, s.to_device], output_steps=[s.to_cpu])
 
 
 def own_fields(lerobot_cfg, own_class) -> Any:

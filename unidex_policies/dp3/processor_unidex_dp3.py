@@ -1,17 +1,13 @@
-"""Pre/post processors of ``unidex_dp3``: batching and device only.
-
-Normalisation is not done here: UniDex policies normalise with the FAAS normaliser of the registered hands'
-joint limits (stored in the checkpoint) after re-expressing the action chunk in the current camera frame, inside
-the policy (unidex_core.policy.batch); DP3 then maps it to the hand's native vector itself (.native).
+"""Pre/post processors of ``unidex_dp3``: batching and device only, as every UniDex LeRobot policy type's
+(:func:`unidex_core.policy.lerobot.make_unidex_pre_post_processors`: the policy normalises itself).
+DP3 also maps the chunk to the hand's native vector itself
+(unidex_core.policy.native).
 """
 
 from __future__ import annotations
 
-from lerobot.processor import make_default_policy_processor_steps, make_policy_processor_pipelines
+from unidex_core.policy.lerobot import make_unidex_pre_post_processors
 
 __all__ = ["make_unidex_dp3_pre_post_processors"]
 
-
-def make_unidex_dp3_pre_post_processors(config, dataset_stats=None):
-    s = make_default_policy_processor_steps(config, None, normalizer_device=config.device)
-    return make_policy_processor_pipelines(input_steps=[s.add_batch_dim, s.to_device], output_steps=[s.to_cpu])
+make_unidex_dp3_pre_post_processors = make_unidex_pre_post_processors

@@ -1,12 +1,12 @@
-"""Pre/post processors of ``unidex_pi0``: batching and device only (the policy normalises state and actions
-with the FAAS normaliser, resizes the images and maps them to [-1, 1] itself; see ``processor_unidex_vla``)."""
+"""Pre/post processors of ``unidex_pi0``: batching and device only, as every UniDex LeRobot policy type's
+(:func:`unidex_core.policy.lerobot.make_unidex_pre_post_processors`: the policy normalises itself).
+π0 also resizes the images and maps them to [-1, 1] itself.
+"""
 
 from __future__ import annotations
 
-from unidex_policies.unidex_vla.processor_unidex_vla import make_unidex_vla_pre_post_processors
+from unidex_core.policy.lerobot import make_unidex_pre_post_processors
 
 __all__ = ["make_unidex_pi0_pre_post_processors"]
 
-
-def make_unidex_pi0_pre_post_processors(config, dataset_stats=None):
-    return make_unidex_vla_pre_post_processors(config, dataset_stats)
+make_unidex_pi0_pre_post_processors = make_unidex_pre_post_processors

@@ -1,17 +1,11 @@
-"""Pre/post processors of ``unidex_vla``: batching and device only.
-
-Normalisation is not done here: UniDex policies normalise with the FAAS normaliser of the registered
-hands' joint limits (identical for every dataset, stored in the checkpoint) after re-expressing the
-action chunk in the current camera frame, inside the policy (unidex_core.policy.batch).
+"""Pre/post processors of ``unidex_vla``: batching and device only, as every UniDex LeRobot policy type's
+(:func:`unidex_core.policy.lerobot.make_unidex_pre_post_processors`: the policy normalises itself).
 """
 
 from __future__ import annotations
 
-from lerobot.processor import make_default_policy_processor_steps, make_policy_processor_pipelines
+from unidex_core.policy.lerobot import make_unidex_pre_post_processors
 
 __all__ = ["make_unidex_vla_pre_post_processors"]
 
-
-def make_unidex_vla_pre_post_processors(config, dataset_stats=None):
-    s = make_default_policy_processor_steps(config, None, normalizer_device=config.device)
-    return make_policy_processor_pipelines(input_steps=[s.add_batch_dim, s.to_device], output_steps=[s.to_cpu])
+make_unidex_vla_pre_post_processors = make_unidex_pre_post_processors
