@@ -54,6 +54,32 @@ def test_h2o_fixture(tmp_path, installed):
     assert meta["faas_reference_frame"] == meta["pointcloud"]["frame"] == "source camera (OpenCV)"
 
 
+def test_problems_of_many_sequences_and_each_parsed_once_to_plan(tmp_path, installed, monkeypatch):
+    """The summary lists the reader's problems of the input (in sequence order); checking and planning a
+    sequence parse it once, running its clips once more (6 sequences, more than the parse cache keeps)."""
+    import shutil
+
+    from unidex_sources.h2o.reader import H2OReader
+    from unidex_sources.h2o.synthetic import write_h2o
+
+    fx = write_h2o(tmp_path / "fx")
+    root = tmp_path / "h2o"
+    for i in range(6):
+        shutil.copytree(fx.cam4.parent, root / "subject1" / "h1" / str(i))
+    (root / "subject1/h1/1/cam4/depth/000001.png").unlink()
+    pose = root / "subject1/h1/4/cam4/hand_pose/000002.txt"
+    pose.write_text(" ".join(pose.read_text().split()[:70]))
+    want = [str(p) for p in H2OReader().problems(root)]
+    assert len(want) == 2 and H2OReader.parse_cache_size < 6
+    parsed = []
+    parse = H2OReader._parse
+    monkeypatch.setattr(H2OReader, "_parse", lambda self, seq: parsed.append(seq.id) or parse(self, seq))
+    s = _convert("h2o", ["shadow"], root, tmp_path / "out", points=0)
+    assert s.problems == want and s.episodes == 6
+    ids = [f"subject1/h1/{i}" for i in range(6)]
+    assert parsed == ids + ids  # planning (problems and clips), then running
+
+
 def test_reference_frame_names_what_the_reader_gives(tmp_path, installed):
     """HOT3D without camera extrinsics places the headset (T_world_device), not a camera: say so."""
     from unidex_sources.hot3d.reader import HEADSET_FRAME

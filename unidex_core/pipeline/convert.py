@@ -200,16 +200,29 @@ class _Plan:
         return "per sequence (sequences.<id>.reference_frame)" if names else CAMERA_FRAME
 
 
-def plan_tasks(reader, root: str, hands: Iterable[str]) -> _Plan:
+def plan_tasks(reader, root: str, hands: Iterable[str], problems: list | None = None) -> _Plan:
     """All (clip, hand) tasks under ``root`` in a deterministic order (sequence id, clip order, hand order).
 
     No clip is kept: a task is re-resolved by :func:`run_task` from (sequence id, clip id).
+    ``problems``: when given, ``reader.problems(root)`` is added to it; a
+    :class:`~unidex_core.sources.BaseSourceReader` checks each sequence right before its clips are
+    listed, so a sequence is parsed once for both (its parse cache keeps only the last few).
     """
+    from unidex_core.sources import BaseSourceReader
     from unidex_core.sources.records import reference_frame
 
     hands = list(hands)
     plan = _Plan([])
-    for seq in reader.sequences(root):
+    found: list = [] if problems is None else problems
+    per_sequence = problems is not None and isinstance(reader, BaseSourceReader)
+    if problems is not None and not per_sequence:
+        found.extend(reader.problems(root))
+    sequences = reader.sequences(root)
+    if per_sequence and not sequences:
+        found.extend(reader.problems(root))  # what the reader says of a root without sequences
+    for seq in sequences:
+        if per_sequence:
+            found.extend(reader.problems(seq))
         for clip in reader.clips(seq):
             meta = clip.sequence.meta or seq.meta  # a clip's sequence carries what reading it found out
             plan.reference_frames[seq.id] = reference_frame(reader, clip)
@@ -552,8 +565,9 @@ def convert(cfg: ConvertConfig, progress: Callable[[dict], None] | None = None) 
         raise UnknownNameError("executor", executor, EXECUTORS)
     reader = _open_reader(cfg.source, cfg.reader_options)
     summary = ConvertSummary(output=cfg.output)
-    summary.problems = [str(p) for p in reader.problems(root)]
-    plan = plan_tasks(reader, cfg.input, cfg.hands)
+    problems: list = []
+    plan = plan_tasks(reader, cfg.input, cfg.hands, problems)
+    summary.problems = [str(p) for p in problems]
     tasks = plan.tasks
     if not tasks:
         raise InputError(f"--input {cfg.input}: the {cfg.source} reader found no clips"
