@@ -140,6 +140,13 @@ def test_arrow_builders_equal_pyarrow_conversion(tmp_path):
     w.close()
     row = {f.name: _example_value(f.type, rng) for f in schema}
     assert arrow_row(row, schema).equals(pa.Table.from_pylist([row], schema=schema))
+    # list values given as numpy arrays (the stats rows): the same arrays
+    as_np = {k: np.asarray(v) if isinstance(v, list) and v and not isinstance(v[0], str) else v
+             for k, v in row.items()}
+    assert arrow_row(as_np, schema).equals(pa.Table.from_pylist([row], schema=schema))
+    nested = np.arange(6, dtype=np.float32).reshape(2, 3, 1)  # two lists of three one-item lists
+    got = arrow_values(pa.list_(pa.list_(pa.float64())), nested)
+    assert got.type == pa.list_(pa.list_(pa.float64())) and got.to_pylist() == nested.tolist()
 
 
 def _example_value(typ, rng):

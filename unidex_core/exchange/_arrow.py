@@ -25,17 +25,27 @@ def arrow_flat(arr: np.ndarray):
     return pa.Array.from_buffers(pa.from_numpy_dtype(a.dtype), len(a), [None, pa.py_buffer(a)])
 
 
-def arrow_values(typ, values: list[Any]):
-    """Python values (no ``None``) of the Arrow type ``typ`` -> an Arrow array of that type.
+def arrow_values(typ, values: list[Any] | np.ndarray):
+    """Values (no ``None``) of the Arrow type ``typ`` -> an Arrow array of that type.
 
-    Types: bool, integers, floats, string, and lists of these (nested to any depth).
+    Types: bool, integers, floats, string, and lists of these (nested to any depth). A list value may be
+    a numpy array (its first axis the list's items), and ``values`` an array of equally long lists
+    ``(n, items, ...)``: numbers go to Arrow without passing through Python objects.
     """
     import pyarrow as pa
 
     if pa.types.is_list(typ):
-        offsets = np.zeros(len(values) + 1, dtype=np.int32)
-        np.cumsum([len(v) for v in values], out=offsets[1:])
-        flat = [x for v in values for x in v]
+        if isinstance(values, np.ndarray) and values.ndim >= 2:  # n lists of values.shape[1] items each
+            n, k = values.shape[:2]
+            offsets = np.arange(0, n * k + 1, k, dtype=np.int32)
+            flat: Any = values.reshape(n * k, *values.shape[2:])
+        else:
+            offsets = np.zeros(len(values) + 1, dtype=np.int32)
+            np.cumsum([len(v) for v in values], out=offsets[1:])
+            if len(values) and all(isinstance(v, np.ndarray) and v.ndim for v in values):
+                flat = np.concatenate(values)
+            else:
+                flat = [x for v in values for x in v]
         return pa.ListArray.from_arrays(arrow_flat(offsets), arrow_values(typ.value_type, flat), type=typ)
     if pa.types.is_string(typ):
         data = [str(v).encode("utf-8") for v in values]

@@ -183,7 +183,7 @@ def _stats_row(ep_stats: Mapping[str, Mapping[str, np.ndarray]], specs: Mapping[
                 raise InputError(f"stats of '{name}': {k} is not finite")
             if spec.is_video and k != "count":
                 v = v.reshape(spec.stats_shape)
-            row[f"stats/{name}/{k}"] = v.tolist()
+            row[f"stats/{name}/{k}"] = v  # a list of numbers (arrow_row takes the array as it is)
     return row
 
 
