@@ -70,6 +70,11 @@ class Retargeter:
         self._lo = torch.as_tensor(lo, dtype=self.dtype, device=self.device)
         self._hi = torch.as_tensor(hi, dtype=self.dtype, device=self.device)
         self.z_rest = np.clip(0.0, lo, hi)
+        # the model's cached torch constants, built here, outside the solves' inference mode: tensors made in
+        # inference mode cannot take part in autograd later (the models are shared, lru-cached)
+        self.model._consts(self.dtype, self.device)
+        if self.model.finger_chains.decoupled:
+            self.model.finger_chains.consts(self.dtype, self.device)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -161,8 +166,9 @@ class Retargeter:
             z_prev, w_prev = z_rest, torch.zeros((S * B, 1), **td)
         n_iter = iters or cfg.max_iters
         solve = self._solve_fingers if self.model.finger_chains.decoupled else self._solve_coupled
-        z, res_t, converged = solve(y, z, z_rest, z_prev, w_prev, n_iter, S)
-        return self._result(z, res_t, converged, valid, n_iter)
+        with torch.inference_mode():  # no autograd bookkeeping: ~10-25 % of a small batch's solve
+            z, res_t, converged = solve(y, z, z_rest, z_prev, w_prev, n_iter, S)
+            return self._result(z, res_t, converged, valid, n_iter)
 
     def _solve_coupled(self, y, z, z_rest, z_prev, w_prev, n_iter, S):
         """Projected LM over all independent joints of a frame at once; ``S`` starts stacked start-major in the
