@@ -33,6 +33,7 @@ relative wrist chunks of SPEC §2 are built at training time.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -141,12 +142,19 @@ class EpisodeData:
 
 
 def wrist_link_in_base(spec: HandSpec, side: str) -> np.ndarray:
-    """``T_base_wrist`` (4, 4) of the wrist link (at the zero pose) times the canonical rotation."""
+    """``T_base_wrist`` (4, 4) of the wrist link (at the zero pose) times the canonical rotation (a new array)."""
+    return _wrist_link_in_base(spec, side).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _wrist_link_in_base(spec: HandSpec, side: str) -> np.ndarray:
+    """:func:`wrist_link_in_base`, computed once per hand side (the URDF's forward kinematics: ~3 ms)."""
     info = spec.urdf_info(side)  # type: ignore[arg-type]
     T = link_poses_numpy(info, {}, 1)[spec.wrist_link][0]
     R = np.asarray(spec.side(side).R_wrist_canonical, dtype=float)
     out = T.copy()
     out[:3, :3] = T[:3, :3] @ R
+    out.setflags(write=False)
     return out
 
 
