@@ -170,6 +170,8 @@ class SequenceRetargeter:
         if valid.any():
             model = self.retargeter.model
             qv = torch.as_tensor(q[valid], dtype=torch.float64)
-            p = model.tips_and_jacobian(qv, jacobian=False)[0].numpy()
+            model._consts(qv.dtype, qv.device)  # cached outside inference mode (see Retargeter.__init__)
+            with torch.inference_mode():  # as the solves
+                p = model.tips_and_jacobian(qv, jacobian=False)[0].numpy()
             res[valid] = np.linalg.norm(p - y[valid], axis=-1)
         return res
