@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.raster import rasterize
 
 if TYPE_CHECKING:
     from unidex_core.specs import HandSpec
@@ -181,55 +182,17 @@ def _zbuffer(tri: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
     """Rasterise triangles ``(F, 3, 3)`` (pixel x, pixel y, depth; larger depth = nearer) into an
     ``n x n`` image; returns the index of the visible face per pixel ``(n, n)`` (-1: background).
 
-    Row ``i`` is pixel-centre y = ``i + 0.5``. Only faces with ``keep`` are drawn. Vectorised over
-    triangles of similar bounding-box size; each pixel keeps the nearest candidate.
+    Row ``i`` is pixel-centre y = ``i + 0.5``. Only faces with ``keep`` are drawn. The depth is
+    affine in screen space (an orthographic view), so it is the key :func:`unidex_core.raster.rasterize`
+    keeps the largest of per pixel.
     """
-    depth = np.full(n * n, -np.inf)
-    face = np.full(n * n, -1, dtype=np.int64)
-    x, y, z = tri[..., 0], tri[..., 1], tri[..., 2]
-    area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
-    lo = np.floor(tri[..., :2].min(1) - 0.5).astype(np.int64) + 1  # first pixel centre inside the bbox
-    hi = np.floor(tri[..., :2].max(1) - 0.5).astype(np.int64)
-    lo, hi = np.clip(lo, 0, n - 1), np.clip(hi, -1, n - 1)
-    todo = keep & (np.abs(area) > 1e-12) & (hi >= lo).all(1)
-
-    def splat(f: np.ndarray, px: np.ndarray, py: np.ndarray, valid: np.ndarray) -> None:
-        """Candidates: faces ``f (T,)`` at pixel centres ``px``, ``py`` (broadcast to ``(T, a, b)``)."""
-        (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = ([v[f][:, k, None, None] for k in range(3)] for v in (x, y, z))
-        a = area[f][:, None, None]
-        w0 = ((x1 - px) * (y2 - py) - (x2 - px) * (y1 - py)) / a
-        w1 = ((x2 - px) * (y0 - py) - (x0 - px) * (y2 - py)) / a
-        w2 = 1.0 - w0 - w1
-        zz = w0 * z0 + w1 * z1 + w2 * z2
-        ok = valid & (w0 >= -1e-9) & (w1 >= -1e-9) & (w2 >= -1e-9)
-        pix = (np.floor(py).astype(np.int64) * n + np.floor(px).astype(np.int64))
-        pix, zz = np.broadcast_to(pix, ok.shape)[ok], zz[ok]
-        ff = np.broadcast_to(f[:, None, None], ok.shape)[ok]
-        order = np.lexsort((zz, pix))  # per pixel, nearest last
-        pix_s = pix[order]
-        last = order[np.r_[pix_s[1:] != pix_s[:-1], True]] if len(order) else order
-        win = zz[last] > depth[pix[last]]
-        depth[pix[last][win]] = zz[last][win]
-        face[pix[last][win]] = ff[last][win]
-
-    # group triangles by bounding-box size (powers of two) and rasterise each group at once
-    span = hi - lo + 1
-    bins = np.maximum(2, 2 ** np.ceil(np.log2(np.maximum(span, 1)))).astype(np.int64)
-    todo_idx = np.flatnonzero(todo)
-    groups: dict[tuple[int, int], list[int]] = {}
-    for f, (bw, bh) in zip(todo_idx, bins[todo_idx], strict=True):
-        groups.setdefault((int(bw), int(bh)), []).append(int(f))
-    for (bw, bh), members in groups.items():
-        members_arr = np.array(members)
-        chunk = max(1, 2_000_000 // (bw * bh))
-        gx, gy = np.arange(bw) + 0.5, np.arange(bh) + 0.5
-        for k in range(0, len(members_arr), chunk):
-            f = members_arr[k:k + chunk]
-            px = lo[f, 0][:, None, None] + gx[None, None, :]
-            py = lo[f, 1][:, None, None] + gy[None, :, None]
-            valid = (px < hi[f, 0][:, None, None] + 1) & (py < hi[f, 1][:, None, None] + 1)
-            splat(f, px, py, valid)
-    return face.reshape(n, n)
+    drawn = np.flatnonzero(keep)
+    if not len(drawn):
+        return np.full((n, n), -1, dtype=np.int64)
+    t = tri[drawn]
+    _, face = rasterize(t[..., 0] - 0.5, t[..., 1] - 0.5, t[..., 2], (n, n), with_faces=True)
+    assert face is not None
+    return np.where(face >= 0, drawn[np.maximum(face, 0)], -1)
 
 
 def _shaded_image(tri: np.ndarray, keep: np.ndarray, colour: np.ndarray, face_link: np.ndarray, half: float,

@@ -6,8 +6,9 @@ so the output is the same array (tests/test_pointcloud_kernels.py compares them)
 * :func:`backproject_crop`: :func:`.merge.backproject` then :func:`.merge.crop_box` in one pass over
   the pixels, without the ``(H W, 6)`` intermediate (float32 throughout; the box and the depth cut
   compared in float32, as numpy compares a float32 array with a Python float);
-* :func:`raster_spans`: the scanline fill of :func:`.render._raster_batch` (float64 edge functions,
-  the same tolerance and rounding), keeping the nearest ``1/z`` per pixel.
+* :func:`raster_spans`: the scanline fill of :func:`unidex_core.raster.rasterize` (float64 edge
+  functions, the same tolerance and rounding), keeping the largest key per pixel and, if asked, the
+  first triangle that gave it.
 
 Importing this module imports numba: callers check :func:`available` (in :mod:`unidex_core.pointcloud`)
 first and fall back to numpy otherwise. The kernels compile on first use and are cached on disk
@@ -51,7 +52,7 @@ def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use
     return n
 
 @numba.njit(cache=True, nogil=True)
-def _spans(izbuf, w, x0, y0, bw, bh, a, b, c, plane):
+def _spans(izbuf, w, x0, y0, bw, bh, a, b, c, plane, face, track):
     tol = 1e-9
     for t in range(len(bh)):
         for r in range(bh[t]):
@@ -83,8 +84,8 @@ def _spans(izbuf, w, x0, y0, bw, bh, a, b, c, plane):
                 iz = iz0 + p0 * k
                 if iz > izbuf[row + k]:
                     izbuf[row + k] = iz
-
-
+                    if track:
+                        face[row + k] = t
 
 
 def backproject_crop(depth: np.ndarray, rgb: np.ndarray | None, K: np.ndarray, max_depth: float | None,
@@ -111,12 +112,15 @@ def backproject_crop(depth: np.ndarray, rgb: np.ndarray | None, K: np.ndarray, m
     return (out[:n], pix[:n]) if return_pixels else out[:n]
 
 
-def raster_spans(izbuf: np.ndarray, w: int, x0, y0, bw, bh, a, b, c, plane) -> None:
-    """In place: ``izbuf`` ``(H W,) float64`` keeps the largest ``1/z`` of every covered pixel (see the module)."""
+def raster_spans(izbuf: np.ndarray, w: int, x0, y0, bw, bh, a, b, c, plane, face: np.ndarray | None = None) -> None:
+    """In place: ``izbuf`` ``(H W,) float64`` keeps the largest key of every covered pixel, and ``face``
+    ``(H W,) int64`` (if given) the first triangle that gave it (see the module)."""
+    track = face is not None
     _spans(izbuf, int(w), np.ascontiguousarray(x0, np.int64), np.ascontiguousarray(y0, np.int64),
-          np.ascontiguousarray(bw, np.int64), np.ascontiguousarray(bh, np.int64),
-          np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64),
-          np.ascontiguousarray(c, np.float64), np.ascontiguousarray(plane, np.float64))
+           np.ascontiguousarray(bw, np.int64), np.ascontiguousarray(bh, np.int64),
+           np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64),
+           np.ascontiguousarray(c, np.float64), np.ascontiguousarray(plane, np.float64),
+           face if face is not None else np.zeros(0, np.int64), track)
 
 
 @numba.njit(cache=True, nogil=True)
