@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.geometry import frame_from_directions
 from unidex_core.raster import rasterize
 
 if TYPE_CHECKING:
@@ -83,15 +84,14 @@ def _palm_view(R_canon: np.ndarray, wrist: np.ndarray, tips_open: np.ndarray, ti
     if not np.any(up):
         up = R_canon[:, 2]
     close = tips_half.mean(0) - tips_open.mean(0)
-    n = close - (close @ up) * up
-    if np.linalg.norm(n) < 1e-4:  # nothing closes: use canonical X (into the palm)
-        n = R_canon[:, 0] - (R_canon[:, 0] @ up) * up
-    n = _unit(n)
-    right = _unit(np.cross(up, n))
+    if np.linalg.norm(close - (close @ up) * up) < 1e-4:  # nothing closes: use canonical X (into the palm)
+        close = R_canon[:, 0]
+    # palm: Z up, X the palm side (close made orthogonal to up), Y = Z x X
+    palm = frame_from_directions(np.zeros(3), up, close, axes="zx")[:3, :3]
+    n, right = palm[:, 0], palm[:, 1]
     toward = np.cos(elevation) * (np.cos(azimuth) * n + np.sin(azimuth) * right) + np.sin(elevation) * up
-    right = _unit(np.cross(up, toward))
-    up2 = np.cross(toward, right)
-    return np.stack([right, up2, toward])
+    # the view: Z toward the viewer, Y (screen up) on up's side, X = Y x Z (screen right)
+    return frame_from_directions(np.zeros(3), toward, up, axes="zy")[:3, :3].T
 
 
 def _finger_of_links(info, fingers: Iterable[str], tips: Iterable[str]) -> dict[str, str]:

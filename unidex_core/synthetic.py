@@ -46,6 +46,8 @@ class SyntheticRecording:
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """``T_world_camera`` of an OpenCV camera at ``eye`` looking at ``target``."""
+    # geometry.frame_from_directions(eye, target - eye, -up, axes="zy") gives the same values, but flips the sign of
+    # exact zeros (its third axis is -c): the demo's first camera pose file and meta/stats.json would change
     eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
     z = target - eye
     z /= np.linalg.norm(z)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from unidex_core.errors import InputError
+from unidex_core.geometry import frame_from_directions
 
 __all__ = ["OBJECT_MASK", "TablePlane", "fit_plane_ransac", "table_plane", "object_mask"]
 
@@ -122,18 +123,15 @@ def table_plane(points_world: np.ndarray, camera_x_world: np.ndarray, camera_cen
                          f"{len(points_world)} points within {tolerance} m)")
     if normal @ camera_centre_world + offset < 0:
         normal, offset = -normal, -offset
-    x = np.asarray(camera_x_world, dtype=np.float64)
-    x = x - (x @ normal) * normal
-    if np.linalg.norm(x) < 1e-6:
+    camera_x = np.asarray(camera_x_world, dtype=np.float64)
+    if np.linalg.norm(np.cross(normal, camera_x)) < 1e-6:  # the length of its part along the table
         raise InputError(f"{where}: the camera's x-axis is perpendicular to the table; the table's X axis is "
                          f"undefined")
-    x /= np.linalg.norm(x)
-    y = np.cross(normal, x)
     q = points_world[inl]
     centre = q.mean(0)
     origin = centre - (centre @ normal + offset) * normal
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, normal, origin
+    T = frame_from_directions(origin, normal, camera_x, axes="zx")  # Z: the normal; X: the camera's x on the table
+    x, y = T[:3, 0], T[:3, 1]
     xy = (q - origin) @ np.stack([x, y], axis=1)
     extent = np.stack([np.percentile(xy, 1, axis=0), np.percentile(xy, 99, axis=0)])
     noise = float(np.sqrt(np.mean((q @ normal + offset) ** 2)))
