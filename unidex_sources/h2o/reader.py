@@ -214,9 +214,9 @@ class H2OReader(BaseSourceReader):
         if bad_cam:
             problem("error", f"cam_pose/ is missing or malformed for frame(s) {_few(bad_cam)}: those frames have "
                              "no camera pose and no hands")
-        # hands
-        valid = {s: np.zeros(n, bool) for s in ("left", "right")}
-        kp = {s: np.full((n, 21, 3), np.nan) for s in ("left", "right")}
+        # hands: the pose files read frame by frame, the checks and the move to the world all frames at once
+        poses = np.full((n, POSE_LEN), np.nan)
+        has_pose = np.zeros(n, bool)
         truncated, far = [], []
         for i, k in enumerate(keys):
             try:
@@ -227,17 +227,17 @@ class H2OReader(BaseSourceReader):
             if v.size != POSE_LEN:
                 truncated.append(f"{k}.txt ({v.size} numbers)")
                 continue
-            if not np.isfinite(T_world_camera[i]).all():
-                continue
-            for side, flag, sl in (("left", 0, slice(1, 64)), ("right", 64, slice(65, 128))):
-                if v[flag] != 1:
-                    continue
-                p_cam = v[sl].reshape(21, 3)
-                if np.linalg.norm(p_cam, axis=1).max() > MAX_CAMERA_DISTANCE_M:
-                    far.append(f"{k} {side}")
-                    continue
-                kp[side][i] = transform_points(T_world_camera[i], p_cam)
-                valid[side][i] = True
+            poses[i], has_pose[i] = v, True
+        has_pose &= np.isfinite(T_world_camera).all(axis=(1, 2))
+        valid, kp = {}, {}
+        for side, flag, sl in (("left", 0, slice(1, 64)), ("right", 64, slice(65, 128))):
+            p_cam = poses[:, sl].reshape(n, 21, 3)
+            present = has_pose & (poses[:, flag] == 1)
+            too_far = present & (np.linalg.norm(p_cam, axis=2).max(axis=1) > MAX_CAMERA_DISTANCE_M)
+            far += [f"{keys[i]} {side}" for i in np.flatnonzero(too_far)]
+            valid[side] = present & ~too_far
+            kp[side] = np.full((n, 21, 3), np.nan)
+            kp[side][valid[side]] = transform_points(T_world_camera[valid[side]], p_cam[valid[side]])
         if truncated:
             problem("error", f"hand_pose/ file(s) without the {POSE_LEN} numbers "
                              f"[left_valid, 63, right_valid, 63]: {_few(truncated)}; those frames have no hands")
