@@ -14,6 +14,7 @@ import numpy as np
 from unidex_core import faas
 from unidex_core.exchange import DatasetWriter, faas_features
 from unidex_core.geometry import invert_transform
+from unidex_core.kinematics.mimic import MimicMap
 
 
 def _rot(axis: str, a: float) -> np.ndarray:
@@ -40,9 +41,7 @@ def episode_arrays(spec, n: int, seed: int, points: int = 64, moving_camera: boo
     u = np.linspace(0, 1, n)[:, None]
     phase = rng.uniform(0, np.pi, size=lo.shape)
     q = lo + (hi - lo) * (0.5 + 0.4 * np.sin(2 * np.pi * u + phase))
-    names = list(spec.actuated_joints("right"))
-    for j, m in info.mimic.items():  # mimic joints follow their masters exactly
-        q[:, names.index(j)] = m.multiplier * q[:, names.index(m.master)] + m.offset
+    q = MimicMap.from_urdf_info(info).enforce(q)  # mimic joints follow their masters exactly
     T_world_wrist = np.stack([_T(_rot("z", 0.5 * k) @ _rot("x", 0.3 * k), [0.3 * k, 0.1 * np.sin(3 * k), 0.5])
                               for k in u[:, 0]])
     T_world_cam = np.stack([_T(_rot("y", 0.4 * k if moving_camera else 0.0), [0.05 * k if moving_camera else 0, 0, 0])

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from unidex_core.kinematics.mimic import MimicMap
+
 __all__ = ["ZarrFixture", "write_teleop_zarr", "write_retarget_zarr", "fixture_joints"]
 
 
@@ -47,9 +49,8 @@ def fixture_joints(spec, side: str, order, n: int, seed: int) -> np.ndarray:
     hi = np.array([lim[j][1] for j in order])
     u = np.linspace(0, 1, n)[:, None]
     q = lo + (hi - lo) * (0.5 + 0.4 * np.sin(2 * np.pi * u + rng.uniform(0, np.pi, size=lo.shape)))
-    order = list(order)
-    for j, m in info.mimic.items():
-        q[:, order.index(j)] = m.multiplier * q[:, order.index(m.master)] + m.offset
+    at = [list(order).index(j) for j in info.actuated_joints]  # mimic joints follow their masters
+    q[:, at] = MimicMap.from_urdf_info(info).enforce(q[:, at])
     return q
 
 

@@ -61,6 +61,7 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
     25 cm from the wrist toward the viewer (world -y), hovering with the hand (what a human's arm or a robot's
     arm leaves in a cloud).
     """
+    from unidex_core.kinematics.mimic import MimicMap
     from unidex_core.kinematics.numpy_fk import link_poses_numpy
     from unidex_core.pipeline.alignment import robot_meshes_in_camera
     from unidex_core.pipeline.episode import wrist_link_in_base
@@ -75,8 +76,7 @@ def scene_episode(spec, frames: int = 12, points: int = 1536, size: tuple[int, i
     names = list(info.actuated_joints)
     lim = info.limits()
     q = np.array([lim[j][0] + 0.25 * (lim[j][1] - lim[j][0]) for j in names])
-    for j, m in info.mimic.items():
-        q[names.index(j)] = m.multiplier * q[names.index(m.master)] + m.offset
+    q = MimicMap.from_urdf_info(info).enforce(q)  # mimic joints follow their masters
     box0 = np.array([rng.uniform(-0.02, 0.02), 0.25 + rng.uniform(-0.02, 0.02), BOX_SIZE[2] / 2])
     R = np.stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]], axis=1)  # canonical wrist X, Y, Z: palm down, fingers +x
     T_base_wrist = wrist_link_in_base(spec, "right")
