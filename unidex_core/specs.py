@@ -296,6 +296,14 @@ class HandSpec(_PluginSpec):
         entry = source if source is not None and source in hs.retarget else "default"
         return OffsetOrigin(hs.offset_for(source), f"hand '{self.name}'", entry)
 
+    def contributed_offsets(self, side: str) -> dict[str, SourceOffsets]:
+        """The offsets installed sources contribute for ``side``, by source id (from :attr:`source_offsets`)."""
+        return {k: c for k, c in self.source_offsets.items() if side in c.sides}
+
+    def offset_sources(self, side: str) -> list[str]:
+        """The source ids ``side`` has an offset for (its own ``retarget`` entries and the contributed ones), sorted."""
+        return sorted(set(self.side(side).retarget) | set(self.contributed_offsets(side)))
+
     def urdf_info(self, side: Side) -> UrdfInfo:
         return read_urdf_info(self.urdf_path(side))
 

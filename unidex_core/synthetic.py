@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from unidex_core.faas import SIDE_ORDER
 from unidex_core.geometry import make_transform, rotation_from_rpy, transform_points
 
 __all__ = ["SyntheticRecording", "make_recording", "human_hand_keypoints", "look_at"]
@@ -158,13 +159,13 @@ def make_recording(frames: int = 30, size: tuple[int, int] = (320, 240), fps: fl
     # a red cocoa box on the table (H2O's action classes have "grab cocoa", so the demo's label is exact)
     box_c = np.array([0.02, 0.25, 0.04]) + rng.normal(scale=0.005, size=3) * [1, 1, 0]
     box_s = np.array([0.07, 0.07, 0.08])
-    sides = ("right", "left") if two_hands else ("right",)
+    sides = SIDE_ORDER if two_hands else ("right",)
     rgb = np.zeros((frames, h, w, 3), np.uint8)
     depth = np.zeros((frames, h, w), np.float32)
     mask = np.zeros((frames, h, w), bool)
     T_world_camera = np.zeros((frames, 4, 4))
-    kps = {s: np.full((frames, 21, 3), np.nan) for s in ("right", "left")}
-    T_world_hand = {s: np.full((frames, 4, 4), np.nan) for s in ("right", "left")}
+    kps: dict[str, np.ndarray] = {s: np.full((frames, 21, 3), np.nan) for s in SIDE_ORDER}
+    T_world_hand: dict[str, np.ndarray] = {s: np.full((frames, 4, 4), np.nan) for s in SIDE_ORDER}
     for t in range(frames):
         a = t / max(1, frames - 1)
         eye = np.array([0.0, -0.25, 0.50]) + 0.01 * np.array([np.sin(3 * a), 0.0, np.cos(2 * a) - 1])

@@ -158,9 +158,9 @@ def calibrations(spec, side: str) -> dict[str, dict]:
     sources contribute; ``from`` says where the one in use comes from (``HandSpec.offset_origin``),
     ``overrides`` names a contributed one the hand's own entry wins over."""
     hs = spec.side(side)
-    contributed = {k: c for k, c in spec.source_offsets.items() if side in c.sides}
+    contributed = spec.contributed_offsets(side)
     out = {}
-    for key in sorted(set(hs.retarget) | set(contributed)):
+    for key in spec.offset_sources(side):
         origin = spec.offset_origin(side, key)
         row = {"xyz": list(origin.offset.xyz), "rpy": list(origin.offset.rpy), "from": origin.describe()}
         if key in hs.retarget and key in contributed:
@@ -178,7 +178,9 @@ def calibrations(spec, side: str) -> dict[str, dict]:
 def show_hand(name: str, side: str | None, as_json: bool, image: str | None) -> None:
     """Show a hand: joints, limits, mimic, fingertips, FAAS slots, calibrations."""
     spec = _registry().hands.get(name)
-    sides = [side] if side else [s for s in ("right", "left") if s in spec.sides]
+    from unidex_core.faas import SIDE_ORDER
+
+    sides = [side] if side else [s for s in SIDE_ORDER if s in spec.sides]
     if image:
         from unidex_core.pictures import hand_picture
 

@@ -37,8 +37,7 @@ def _num(x: float) -> str:
 def source_choices(spec: HandSpec, side: str, known_sources: Iterable[str] = ()) -> list[str]:
     """Sources ``export_urdf`` accepts for this side: those with an offset for it (the hand's own or one a
     source contributes), plus ``known_sources``."""
-    given = {s for s, c in spec.source_offsets.items() if side in c.sides}
-    return sorted(set(spec.side(side).retarget) | given | set(known_sources))
+    return sorted(set(spec.offset_sources(side)) | set(known_sources))
 
 
 def export_urdf(spec: HandSpec, side: str, source: str | None = None, known_sources: Iterable[str] = ()) -> str:

@@ -63,19 +63,6 @@ class NativeLayout:
         return len(self.src)
 
 
-def _root(j: int, mimic: dict[int, tuple[int, float, float]]) -> tuple[int, float, float]:
-    """``(root, a, b)`` with ``q_j = a q_root + b`` through (possibly chained) mimic relations."""
-    a, b, seen = 1.0, 0.0, set()
-    while j in mimic:
-        if j in seen:
-            raise ValueError("mimic joints form a cycle")
-        seen.add(j)
-        m, mult, off = mimic[j]
-        a, b = a * mult, a * off + b  # q_target = a (mult q_m + off) + b
-        j = m
-    return j, a, b
-
-
 def free_joints(spec, side: str) -> int:
     """Independent (non-mimic) joints of ``spec``'s ``side``: its native joint width."""
     fm = faas.faas_map(spec, side)
@@ -133,7 +120,7 @@ def native_layout(spec, sides, normalizer: faas.Normalizer) -> NativeLayout:
                 ea.append(0.0)
                 eb.append(0.0)
         for j in range(len(fm.joint_names)):
-            r, a, b = _root(j, mimic)
+            r, a, b = mimic.get(j, (j, 1.0, 0.0))  # q_j = a q_r + b; masters are never mimic joints (MimicMap)
             lo, hi = limits[fm.joint_names[r]]
             qmid, qhs = (lo + hi) / 2, (hi - lo) / 2
             s = j0 + int(fm.slots[j])
