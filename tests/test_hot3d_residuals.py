@@ -57,15 +57,8 @@ def tool():
 
 @pytest.fixture(scope="module")
 def sample(tool):
-    from unidex_core import registry as reg_mod
-
-    reg = tool.hand_registry(HANDS)
-    prev = reg_mod.set_registry(reg)
-    try:
-        clip, frames = tool.load_sample()
+    with tool.sample_with_hands(HANDS) as (reg, clip, frames):
         yield reg, clip, frames
-    finally:
-        reg_mod.set_registry(prev)
 
 
 @pytest.fixture(scope="module")

@@ -31,6 +31,7 @@ import argparse
 import json
 import re
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +67,21 @@ def load_sample(root: Path = SAMPLE):
     (seq,) = Hot3DReader().sequences(root)
     (clip,) = Hot3DReader().clips(seq)
     return clip, list(clip.frames())
+
+
+@contextmanager
+def sample_with_hands(hands, root: Path = SAMPLE):
+    """``(registry, clip, frames)``: the sample at ``root`` read with :func:`hand_registry` of ``hands`` as the
+    process registry, the previous registry back afterwards."""
+    from unidex_core import registry as reg_mod
+
+    reg = hand_registry(hands)
+    prev = reg_mod.set_registry(reg)
+    try:
+        clip, frames = load_sample(root)
+        yield reg, clip, frames
+    finally:
+        reg_mod.set_registry(prev)
 
 
 def split(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -183,12 +199,7 @@ def run(hands, root: Path = SAMPLE, refit_all: bool = False, rule: str = "map") 
     """One row per hand and side (see the module docstring). A side is refit (under ``rule``, :data:`RULES`) where
     the official offset's residual on the whole sample exceeds :data:`REFIT_ABOVE_MM` (every side with
     ``refit_all``)."""
-    from unidex_core import registry as reg_mod
-
-    reg = hand_registry(hands)
-    prev = reg_mod.set_registry(reg)
-    try:
-        clip, frames = load_sample(root)
+    with sample_with_hands(hands, root) as (reg, clip, frames):
         fit_idx, held = split(len(frames))
         rows = []
         for h in hands:
@@ -237,8 +248,6 @@ def run(hands, root: Path = SAMPLE, refit_all: bool = False, rule: str = "map") 
                 if "fit" in r:
                     print("    " + toml_entry(r).replace("\n", "\n    "), flush=True)
         return rows
-    finally:
-        reg_mod.set_registry(prev)
 
 
 def rotation_determined(r) -> bool:
@@ -282,15 +291,11 @@ def common_correction_residuals(rows, root: Path = SAMPLE) -> dict:
     of the wrist frame about its origin); (hand, side) -> mean fingertip residual (mm) on all frames."""
     from scipy.spatial.transform import Rotation
 
-    from unidex_core import registry as reg_mod
     from unidex_core.geometry import make_transform, rpy_from_rotation
     from unidex_core.specs import Offset
 
     hands = sorted({r["hand"] for r in rows})
-    reg = hand_registry(hands)
-    prev = reg_mod.set_registry(reg)
-    try:
-        clip, frames = load_sample(root)
+    with sample_with_hands(hands, root) as (reg, clip, frames):
         out = {}
         for side in SIDES:
             Cs = []
@@ -306,8 +311,6 @@ def common_correction_residuals(rows, root: Path = SAMPLE) -> dict:
                 off = Offset.from_vector(np.concatenate([T[:3, 3], rpy_from_rotation(T[:3, :3])]))
                 out[f"{h} {side}"] = float(np.nanmean(residuals(clip, frames, reg.hands.get(h), side, off)))
         return out
-    finally:
-        reg_mod.set_registry(prev)
 
 
 def markdown(rows) -> str:
@@ -376,12 +379,7 @@ def toml_entry(r) -> str:
 def compare_rules(hands, root: Path = SAMPLE) -> list[dict]:
     """Each refit side (official over :data:`REFIT_ABOVE_MM`) fitted on the first half under every rule of
     :data:`RULES`: residual on all frames and on the held-out half, the move, the held axes, the LM iterations."""
-    from unidex_core import registry as reg_mod
-
-    reg = hand_registry(hands)
-    prev = reg_mod.set_registry(reg)
-    try:
-        clip, frames = load_sample(root)
+    with sample_with_hands(hands, root) as (reg, clip, frames):
         fit_idx, held = split(len(frames))
         out = []
         for h in hands:
@@ -402,8 +400,6 @@ def compare_rules(hands, root: Path = SAMPLE) -> list[dict]:
                     f" it {row[k]['iterations']}" for k in RULES), flush=True)
                 out.append(row)
         return out
-    finally:
-        reg_mod.set_registry(prev)
 
 
 def rules_markdown(rows) -> str:
