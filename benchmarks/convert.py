@@ -14,8 +14,10 @@ The baseline is the path of before, measured in the same run: ``UNIDEX_NUMBA=0``
 fpsample FPS), ``--fps exact`` and one run per hand (each hand re-reads and re-decodes the clip).
 
 Printed: the per-step CPU of one hand (baseline, ``--fps exact``, ``--fps shared``); frames per CPU-second
-with and without clouds and the CPU of eight hands over one hand's, each against its target; the coverage
-of the shared sampling over exact FPS per hand; peak RSS for 1x and 10x the clips and 5x and 10x longer clips.
+with clouds (one clip) and without (ten clips: per-clip costs weigh there), and the CPU of eight hands over one
+hand's, each against its target; the coverage of the shared sampling over exact FPS per hand (sampled as
+``convert`` samples, the warm start carried through the clip); peak RSS for 1x and 10x the clips and 5x and 10x
+longer clips. Before the clock: imports (pyarrow too), the reader, the meshes, the retargeting models, the kernels.
 """
 
 from __future__ import annotations
@@ -157,6 +159,9 @@ def steps_child(args) -> None:
     with clock("pose robot meshes (batched FK)"):
         robots = rc.robots(0, rc.num_frames)
     shared = args.fps == "shared" and numba_available()
+    from unidex_core.pointcloud.shared import ContinuationHint
+
+    hint = ContinuationHint()  # as convert carries it through a clip's frames
     K, size = frames[0].K, frames[0].image_size
     for i in range(rc.num_frames):
         inp = FrameInputs(frames[int(rc.kept[i])])
@@ -173,8 +178,8 @@ def steps_child(args) -> None:
 
             with clock("scene: merge, back-project, crop, FPS (shared)"):
                 sc = inp.scene(box, args.points, opts.max_depth)
-            with clock("hand: hide, add robot, FPS continuation"):
-                hand_cloud(sc, rd)
+            with clock("hand: hide, add robot, FPS continuation (warm start)"):
+                hand_cloud(sc, rd, hint=hint)
         else:
             with clock("merge (z-buffer)"):
                 al = align_frame(depth, rgb, K, human_mask=mask, robot_depth=rd)
@@ -205,8 +210,12 @@ def child(args) -> None:
     if args.workers == 1:
         torch.set_num_threads(1)  # one core: the per-core figure is the single-process one
     _open_reader("h2o", {})  # plugin discovery, imports and mesh loading before the clock
+    import pyarrow  # noqa: F401  (the writer's imports)
+    import pyarrow.parquet  # noqa: F401
+
     import unidex_core.pointcloud  # noqa: F401
     import unidex_core.retarget  # noqa: F401
+    from unidex_core.kinematics import load_hand_model
     from unidex_core.kinematics.meshes import hand_geometry
     from unidex_core.registry import get_registry
 
@@ -214,6 +223,7 @@ def child(args) -> None:
         spec = get_registry().hands.get(h)
         for side in spec.sides:
             hand_geometry(spec, side)
+            _ = load_hand_model(spec, side).finger_chains  # the retargeting model, once a process
     _warm_kernels()
     cfg = ConvertConfig(source="h2o", hands=tuple(args.hand), input=args.input, output=args.output,
                         episode=EpisodeOptions(points=args.points, fps=args.fps), workers=args.workers)
@@ -253,9 +263,14 @@ TARGETS = {"clouds": 20.0, "no_clouds": 1000.0, "eight_hands": 3.0}
 (one hand, two-hand 640x480 recordings), and the CPU of eight hands in one run over one hand."""
 
 
-def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple[str, float, float]]:
+def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple[str, float, float, str]]:
     """Per hand, the worst ratio over ``frames`` frames of the shared cloud's coverage (largest distance from
-    any point of the hand's merged cloud to the sample, scipy's KD-tree) to exact FPS's coverage."""
+    any point of the hand's merged cloud to the sample, scipy's KD-tree) to exact FPS's coverage.
+
+    The shared clouds are sampled as ``convert`` samples them: every frame of the clip in order, with the
+    warm start (``ContinuationHint``) carried from frame to frame; the ratio is measured on ``frames`` of them.
+    Also returned: on how many frames the warm start was kept.
+    """
     import numpy as np
     from scipy.spatial import cKDTree
 
@@ -264,7 +279,7 @@ def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple
     from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip
     from unidex_core.pointcloud import _kernels, align_frame, points_from_aligned
     from unidex_core.pointcloud.pipeline import robot_depth_image
-    from unidex_core.pointcloud.shared import hand_cloud
+    from unidex_core.pointcloud.shared import ContinuationHint, hand_cloud
     from unidex_core.registry import get_registry
 
     reader = _open_reader("h2o", {})
@@ -279,19 +294,22 @@ def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple
         picks = np.linspace(0, rc.num_frames - 1, min(frames, rc.num_frames)).round().astype(int)
         robots = rc.robots(0, rc.num_frames)
         worst, cov_exact = 0.0, 0.0
-        for t in picks:
+        hint = ContinuationHint()
+        for t in range(int(picks[-1]) + 1):
             f = fr[int(rc.kept[t])]
             inp_f = FrameInputs(f)
             rd = robot_depth_image(robot_meshes_in_camera(spec, robots[t]), f.K, f.image_size)
+            shared = hand_cloud(inp_f.scene(box, points, opts.max_depth), rd, hint=hint)
+            if t not in picks:
+                continue
             al = align_frame(inp_f.depth, inp_f.rgb, f.K, human_mask=inp_f.mask, robot_depth=rd)
             merged = _kernels.backproject_crop(al["depth"], al["rgb"], f.K, opts.max_depth, 1, box)
             exact = points_from_aligned(al, f.K, box=box, n_points=points)
-            shared = hand_cloud(inp_f.scene(box, points, opts.max_depth), rd)
             ce = cKDTree(exact[:, :3]).query(merged[:, :3])[0].max()
             cs = cKDTree(shared[:, :3]).query(merged[:, :3])[0].max()
             if cs / ce > worst:
                 worst, cov_exact = cs / ce, ce
-        out.append((hand, worst, cov_exact))
+        out.append((hand, worst, cov_exact, f"warm start kept on {hint.kept} of {hint.tried} frames"))
     return out
 
 
@@ -359,10 +377,14 @@ def main(argv=None) -> None:
     print("\nthroughput (frames per CPU-second: user + system time of the process and its workers)")
     print(f"  {'run':<46} {'frames':>6} {'CPU s':>7} {'baseline':>9} {'new':>9} {'ratio':>6} {'target':>7}")
     res = {}
-    for name, pts, key in (("no point clouds, 1 hand", 0, "no_clouds"), (f"{args.points} points, 1 hand", args.points,
-                                                                         "clouds")):
-        old = run_child(through, work / "out", args.hand, pts, 1, baseline=True)
-        new = run_child(through, work / "out", args.hand, pts, 1, fps="auto")
+    # without clouds a frame costs well under a millisecond, so the per-clip costs weigh: measured on 10 clips
+    # (each its own sequence), as a dataset has many
+    n_many = 1 if args.quick else 10
+    many = make_input(work / "through_many", n_many, args.frames, size, cache)
+    for name, pts, key, inp in ((f"no point clouds, 1 hand, {n_many} clip(s)", 0, "no_clouds", many),
+                                (f"{args.points} points, 1 hand", args.points, "clouds", through)):
+        old = run_child(inp, work / "out", args.hand, pts, 1, baseline=True)
+        new = run_child(inp, work / "out", args.hand, pts, 1, fps="auto")
         res[key] = (old, new)
         print(f"  {name:<46} {new['frames']:>6} {new['cpu_s']:>7.2f} {per_core(old):>9.1f} {per_core(new):>9.1f} "
               f"{per_core(new) / per_core(old):>6.2f} {TARGETS[key]:>7.0f}  "
@@ -377,8 +399,8 @@ def main(argv=None) -> None:
 
     print("\ncoverage of the shared sampling (largest distance from any merged-cloud point to the sample), worst "
           "of 3 frames, over exact FPS (target <= 1.05):")
-    for hand, ratio, ce in coverage_check(through, ALL_HANDS, args.points):
-        print(f"  {hand:<9} {ratio:6.3f}  (exact {1e3 * ce:.2f} mm)")
+    for hand, ratio, ce, warm in coverage_check(through, ALL_HANDS, args.points):
+        print(f"  {hand:<9} {ratio:6.3f}  (exact {1e3 * ce:.2f} mm; {warm})")
 
     if not args.no_memory:
         print("\npeak RSS (driving process; with point clouds, 1 process)")

@@ -18,11 +18,12 @@ from scipy.spatial import cKDTree  # noqa: E402
 
 from unidex_core.pointcloud import _kernels, align_frame, points_from_aligned  # noqa: E402
 from unidex_core.pointcloud.render import render_depth  # noqa: E402
-from unidex_core.pointcloud.shared import hand_cloud, sample_scene  # noqa: E402
+from unidex_core.pointcloud.shared import HINT_BAND, ContinuationHint, hand_cloud, sample_scene  # noqa: E402
 
 
-def _frame(seed=0, w=320, h=240):
-    """A table plane, a box and a 'human hand' blob to remove; a robot box elsewhere in front of the table."""
+def _frame(seed=0, w=320, h=240, robot_shift=(0.0, 0.0), robot_scale=1.0):
+    """A table plane, a box and a 'human hand' blob to remove; a robot box elsewhere in front of the table
+    (moved by ``robot_shift`` metres in camera x and y, ``robot_scale`` times its size)."""
     rng = np.random.default_rng(seed)
     K = np.array([[280.0, 0, (w - 1) / 2], [0, 280.0, (h - 1) / 2], [0, 0, 1]])
     v, u = np.mgrid[0:h, 0:w]
@@ -35,8 +36,9 @@ def _frame(seed=0, w=320, h=240):
     depth[human] = 0.45
     rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
     # the robot: a small closed box (12 triangles) where the human hand was, a bit larger than it
-    c = np.array([(110 - K[0, 2]) / K[0, 0] * 0.47, (140 - K[1, 2]) / K[1, 1] * 0.47, 0.47])
-    s = np.array([0.07, 0.045, 0.03])
+    c = np.array([(110 - K[0, 2]) / K[0, 0] * 0.47 + robot_shift[0], (140 - K[1, 2]) / K[1, 1] * 0.47
+                  + robot_shift[1], 0.47])
+    s = np.array([0.07, 0.045, 0.03]) * robot_scale
     corners = c + s * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) / 2
     faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
                       [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
@@ -67,6 +69,36 @@ def test_shared_cloud_covers_like_exact_fps(seed):
     # no human pixel survives: every point lies on the merged (human-free) cloud, checked above; and the
     # robot's share matches exact FPS's within a few points per hundred
     assert abs(robot.sum() - (exact[:, 3:] == 0).all(1).sum()) <= 0.05 * n
+
+
+def test_a_warm_start_over_a_clip_covers_like_the_two_passes_and_exact_fps():
+    """The robot moves a little from frame to frame; with a ContinuationHint most frames take one continuation,
+    and every frame still covers its merged cloud within 5 % of exact FPS (and within 1 % of the two passes)."""
+    n, box = 4000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    hint = ContinuationHint()
+    for t in range(8):
+        depth, rgb, K, human, rd = _frame(3, robot_shift=(0.002 * t, -0.001 * t), robot_scale=2.0)
+        aligned = align_frame(depth, rgb, K, human_mask=human, robot_depth=rd)
+        merged = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, 1.15, 1, box)
+        scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
+        warm = hand_cloud(scene, rd, hint=hint)
+        cold = hand_cloud(scene, rd)
+        exact = points_from_aligned(aligned, K, box=box, n_points=n)
+        assert warm.shape == (n, 6) and len(np.unique(warm, axis=0)) == n
+        assert (cKDTree(merged[:, :3]).query(warm[:, :3])[0] < 1e-6).all()  # points of the merged cloud
+        assert _coverage(warm, merged) <= 1.05 * _coverage(exact, merged)
+        assert _coverage(warm, merged) <= 1.01 * _coverage(cold, merged)
+    assert hint.tried == 7  # every frame after the first tries the warm start
+    assert hint.kept >= 5, (hint.kept, HINT_BAND)
+
+
+def test_a_warm_start_far_off_falls_back_to_the_two_passes():
+    depth, rgb, K, human, rd = _frame(4)
+    n, box = 2000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
+    hint = ContinuationHint(picks=n // 2)  # far more than the robot needs
+    np.testing.assert_array_equal(hand_cloud(scene, rd, hint=hint), hand_cloud(scene, rd))
+    assert (hint.tried, hint.kept) == (1, 0) and 0 < hint.picks < n // 4
 
 
 def test_without_a_robot_the_shared_cloud_is_exact_fps():

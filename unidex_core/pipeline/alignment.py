@@ -132,7 +132,7 @@ exact (:func:`unidex_core.pipeline.convert.run_job` decides; a lone :func:`make_
 
 
 def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None, box=None,
-                  stride: int = 1, pointcloud: bool = True) -> Callable:
+                  stride: int = 1, pointcloud: bool = True, warm_start: bool = False) -> Callable:
     """``(frame, robot, inputs=None) -> {feature: array}``: the point cloud (``options.points > 0`` and
     ``pointcloud``) and the images (``options.image_size > 0``) of one frame, from one robot render.
 
@@ -143,6 +143,9 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
 
     ``inputs``: the frame's :class:`FrameInputs`, shared with the other hands of the frame (made here when
     omitted). The cloud follows ``options.fps`` (:data:`FPS_MODES`); ``stride`` > 1 takes the exact path.
+    ``warm_start``: the function is called on one clip's frames in order (as ``convert`` does), so the shared
+    sampling may start each frame from what the last one needed
+    (:class:`~unidex_core.pointcloud.shared.ContinuationHint`); off, every frame is sampled on its own.
     """
     from unidex_core.errors import UnknownNameError
     from unidex_core.pointcloud import align_frame, aligned_image, points_from_aligned, to_square
@@ -157,6 +160,11 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     if mode not in FPS_MODES:
         raise UnknownNameError("point-cloud sampling (--fps)", mode, FPS_MODES)
     shared = mode == "shared" and stride == 1 and numba_available()
+    hint = None
+    if shared and warm_start:
+        from unidex_core.pointcloud.shared import ContinuationHint
+
+        hint = ContinuationHint()
 
     def fn(frame, robot: dict, inputs: FrameInputs | None = None) -> dict:
         inp = inputs if inputs is not None else FrameInputs(frame, segmenter)
@@ -173,7 +181,8 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
         if cloud and shared:
             from unidex_core.pointcloud.shared import hand_cloud
 
-            out["observation.pointcloud"] = hand_cloud(inp.scene(box, options.points, options.max_depth), rd)
+            out["observation.pointcloud"] = hand_cloud(inp.scene(box, options.points, options.max_depth), rd,
+                                                       hint=hint)
         if (cloud and not shared) or img_key is not None:  # the z-merge of this hand
             scene_depth = depth if depth is not None else np.zeros((h, w), np.float32)
             aligned = align_frame(scene_depth, inp.rgb, frame.K, human_mask=inp.mask, robot_depth=rd)

@@ -324,7 +324,7 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
             if with_video or with_pc:  # point cloud and images from one robot render per frame
                 from unidex_core.pipeline.alignment import make_frame_fn
 
-                fn = make_frame_fn(spec, cfg.source, options, pointcloud=with_pc)
+                fn = make_frame_fn(spec, cfg.source, options, pointcloud=with_pc, warm_start=True)  # frames in order
             live.append((len(results) - 1, rc, fn))
         except (UnidexError, OSError) as err:
             results.append(TaskResult.failed(task.key, task.hand, err))

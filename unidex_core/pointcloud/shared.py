@@ -33,12 +33,39 @@ import numpy as np
 from unidex_core.errors import InputError
 from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, check_box, merge_depth
 
-__all__ = ["SceneSample", "sample_scene", "hand_cloud", "SCENE_EXTRA"]
+__all__ = ["SceneSample", "sample_scene", "hand_cloud", "ContinuationHint", "SCENE_EXTRA", "HINT_BAND"]
 
 SCENE_EXTRA = 0.0
 """Scene picks beyond N, as a fraction of N. None are needed: a hand keeps a prefix of the first N scene picks
 (the robot's points take the place of the rest), and the points of the dropped picks are found through
 ``SceneSample.owner``; 0.25 gave the same clouds at 1.25x the scene's sampling cost."""
+
+
+HINT_BAND = (0.95, 1.02)
+"""A warm start (:class:`ContinuationHint`) is kept when the continuation's last pick distance is within this band
+of the kept scene picks' covering radius (the two passes themselves land within 0.90-1.01 on the benchmark's clip),
+or when it keeps every kept scene pick and ends inside their covering radius (then it is the passes' cloud)."""
+
+
+@dataclass
+class ContinuationHint:
+    """How many picks the last frame's continuation took, carried to the next frame of the same hand and clip.
+
+    With a hint, :func:`hand_cloud` runs one continuation instead of two: it keeps that many fewer scene
+    picks and continues exactly that many, and it keeps the result when the continuation's last pick distance
+    lands within :data:`HINT_BAND` of the kept scene picks' covering radius, the balance the counting pass
+    aims at; otherwise it takes the two passes. Either way the hint is then updated for the next frame (on a
+    surface the picks grow as the inverse square of the distance they reach). Like the retargeter's previous
+    frame, it makes a frame's cloud depend on the frames before it in the clip; a clip is always sampled
+    from its first frame, so the result is the same whatever the executor or worker count.
+    """
+
+    picks: int | None = None
+    """The continuation picks to try next (``None``: no estimate yet)."""
+    all_scene: bool = False
+    """The last frame kept all its kept scene picks (the robot hid more scene picks than it needed): try that."""
+    tried: int = 0
+    kept: int = 0
 
 
 @dataclass(frozen=True)
@@ -131,14 +158,15 @@ def _ranges(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=ROBOT_COLOR, *,
-               return_count: bool = False):
+               return_count: bool = False, hint: ContinuationHint | None = None):
     """Step 2 of the module: the ``(N, 6) float32`` cloud of one hand (``robot_depth`` ``(H, W)``, inf = none).
 
     Only the scene near the robot is looked at: the robot's pixel box, grown by the image size of 5
     covering radii at the robot's nearest depth (every scene point farther out keeps its nearest pick).
 
     Returns the cloud, with ``return_count`` also how many of the N points are real (fewer real
-    points are padded by cyclic repetition, as :func:`.fps.farthest_point_sample` does).
+    points are padded by cyclic repetition, as :func:`.fps.farthest_point_sample` does). ``hint``: the
+    hand's :class:`ContinuationHint` for consecutive frames of one clip (updated in place).
     """
     from unidex_core.pointcloud import _kernels
 
@@ -199,24 +227,47 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
                 tail[:] = False
         return np.concatenate([l_pts[hidden_owner | tail], robot_pts])
 
-    # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
-    # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
-    n_scene = int(kept[:n].sum())
-    cand = open_points(n_scene)
-    if len(cand) and n_scene:
-        r_s = float(np.sqrt(kd[n_scene - 1]))
-        idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
-        n_scene = max(0, min(n_scene, n - len(idx)))
-    cand2 = open_points(n_scene) if n_scene != int(kept[:n].sum()) else cand
-    m = n - n_scene
-    prefix, pd = ks[:n_scene], kd[:n_scene]
-    if m > 0 and len(cand2):
+    def finish(n_scene: int, cand2: np.ndarray):
+        """The kept scene picks' prefix and exactly the rest continued over ``cand2``; and the balance (the
+        continuation's last pick distance over the prefix's covering radius; NaN when there is none)."""
+        m = n - n_scene
+        prefix, pd = ks[:n_scene], kd[:n_scene]
+        if m <= 0 or not len(cand2):
+            return prefix, float("nan")
         r_c = float(np.sqrt(pd[-1])) if n_scene else np.inf
         idx, d2 = _continue(cand2, prefix, min(m, len(cand2)), 0.0, r_c)
         allp, alld = np.concatenate([prefix, cand2[idx]]), np.concatenate([pd, d2])
-        out = allp[np.argsort(-alld, kind="stable")]  # FPS-like order: by pick distance
-    else:
-        out = prefix
+        balance = float(np.sqrt(d2[-1])) / r_c if len(d2) and np.isfinite(r_c) and r_c > 0 else float("nan")
+        return allp[np.argsort(-alld, kind="stable")], balance  # FPS-like order: by pick distance
+
+    n_full = int(kept[:n].sum())
+    out = None
+    if hint is not None and hint.picks is not None and 0 < hint.picks < n:
+        hint.tried += 1  # one pass: the continuation the last frame needed
+        n_scene = n_full if hint.all_scene else min(n_full, n - hint.picks)
+        out, balance = finish(n_scene, open_points(n_scene))
+        # all kept scene picks and a continuation that ends inside their covering radius: the passes would
+        # count fewer picks than this one continued and so keep the same prefix: this very cloud
+        same_as_passes = n_scene == n_full and balance < 1.0
+        if same_as_passes or HINT_BAND[0] <= balance <= HINT_BAND[1]:
+            hint.kept += 1
+        else:
+            out = None
+    out_hinted = out is not None and n_scene < n_full
+    if out is None:
+        # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
+        # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
+        n_scene = n_full
+        cand = open_points(n_scene)
+        if len(cand) and n_scene:
+            r_s = float(np.sqrt(kd[n_scene - 1]))
+            idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
+            n_scene = max(0, min(n_scene, n - len(idx)))
+        out, balance = finish(n_scene, open_points(n_scene) if n_scene != n_full else cand)
+    if hint is not None:  # after the passes, the count they chose; after a kept warm start, corrected by its balance
+        m = n - n_scene
+        hint.picks = None if m <= 0 else int(round(m * balance ** 2)) if out_hinted and np.isfinite(balance) else m
+        hint.all_scene = n_scene == n_full
     return _pad(out, n, return_count)
 
 
