@@ -191,17 +191,16 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     u0, u1 = max(ru0 - m_px, 0), min(ru1 - 1 + m_px, w - 1)
     # the robot's points (its pixel box only)
     win = wins[rv0:rv1, ru0:ru1]
-    col = np.empty((*win.shape, 3), np.uint8)
-    col[:] = np.asarray(robot_color, dtype=np.uint8)
     K_win = scene.K.copy()
     K_win[0, 2] -= ru0
     K_win[1, 2] -= rv0
-    robot_pts = _kernels.backproject_crop(np.where(win, rd[rv0:rv1, ru0:ru1], np.float32(0)), col, K_win,
+    robot_pts = _kernels.backproject_crop(np.where(win, rd[rv0:rv1, ru0:ru1], np.float32(0)), None, K_win,
                                           scene.max_depth, 1, scene.box)
+    robot_pts[:, 3:] = np.asarray(robot_color, dtype=np.uint8).astype(np.float32) / np.float32(255)  # as backproject
     # the scene points in the window (the cloud is in raster order)
     vs = np.arange(v0, v1 + 1, dtype=np.int64) * w
     local = _ranges(np.searchsorted(scene.cloud_pixels, vs + u0), np.searchsorted(scene.cloud_pixels, vs + u1 + 1))
-    l_pts = scene.cloud[local]
+    l_pts = np.take(scene.cloud, local, axis=0)  # (take: 4x faster than indexing rows)
     l_own = scene.owner[local]
     l_seen = ~wins.ravel()[scene.cloud_pixels[local]]
     kept_idx = np.flatnonzero(kept)
@@ -216,7 +215,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         chosen[kept_idx[:n_chosen]] = True
         tail = l_seen & ~chosen[l_own] & ~hidden_owner
         if tail.any():
-            ref = np.concatenate([l_pts[hidden_owner][:, :3], robot_pts[:, :3]])
+            ref = np.concatenate([np.compress(hidden_owner, l_pts[:, :3], axis=0), robot_pts[:, :3]])
             if len(ref) and n_chosen:
                 margin = 3.0 * float(np.sqrt(kd[n_chosen - 1]))
                 lo, hi = _kernels.bbox(ref)
@@ -225,7 +224,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
                     tail &= (l_pts[:, a] >= lo[a]) & (l_pts[:, a] <= hi[a])
             else:
                 tail[:] = False
-        return np.concatenate([l_pts[hidden_owner | tail], robot_pts])
+        return np.concatenate([np.compress(hidden_owner | tail, l_pts, axis=0), robot_pts])
 
     def finish(n_scene: int, cand2: np.ndarray):
         """The kept scene picks' prefix and exactly the rest continued over ``cand2``; and the balance (the
@@ -236,9 +235,9 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
             return prefix, float("nan")
         r_c = float(np.sqrt(pd[-1])) if n_scene else np.inf
         idx, d2 = _continue(cand2, prefix, min(m, len(cand2)), 0.0, r_c)
-        allp, alld = np.concatenate([prefix, cand2[idx]]), np.concatenate([pd, d2])
+        allp, alld = np.concatenate([prefix, np.take(cand2, idx, axis=0)]), np.concatenate([pd, d2])
         balance = float(np.sqrt(d2[-1])) / r_c if len(d2) and np.isfinite(r_c) and r_c > 0 else float("nan")
-        return allp[np.argsort(-alld, kind="stable")], balance  # FPS-like order: by pick distance
+        return np.take(allp, np.argsort(-alld, kind="stable"), axis=0), balance  # FPS-like order: by pick distance
 
     n_full = int(kept[:n].sum())
     out = None
