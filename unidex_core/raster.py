@@ -49,23 +49,34 @@ class _Setup(NamedTuple):
 
 def _triangle_setup(u: np.ndarray, v: np.ndarray, key: np.ndarray, w: int, h: int) -> _Setup | None:
     """Screen positions ``u``, ``v`` and keys ``(F, 3)`` -> the setup of the triangles that cover a pixel box."""
-    x0 = np.maximum(np.ceil(u.min(1)), 0).astype(np.int64)
-    x1 = np.minimum(np.floor(u.max(1)), w - 1).astype(np.int64)
-    y0 = np.maximum(np.ceil(v.min(1)), 0).astype(np.int64)
-    y1 = np.minimum(np.floor(v.max(1)), h - 1).astype(np.int64)
+    # per-triangle min / max / sums written over the three columns: numpy's axis-1 reductions of (F, 3)
+    # arrays walk the rows one by one (5x slower); the sums keep numpy's order ((x0 + x1) + x2)
+    def col_min(m):
+        return np.minimum(np.minimum(m[:, 0], m[:, 1]), m[:, 2])
+
+    def col_max(m):
+        return np.maximum(np.maximum(m[:, 0], m[:, 1]), m[:, 2])
+
+    def col_sum(m):
+        return m[:, 0] + m[:, 1] + m[:, 2]
+
+    x0 = np.maximum(np.ceil(col_min(u)), 0).astype(np.int64)
+    x1 = np.minimum(np.floor(col_max(u)), w - 1).astype(np.int64)
+    y0 = np.maximum(np.ceil(col_min(v)), 0).astype(np.int64)
+    y1 = np.minimum(np.floor(col_max(v)), h - 1).astype(np.int64)
     # edge functions: lambda_i(x, y) = a_i x + b_i y + c_i, for the edge opposite vertex i
     j, k = [1, 2, 0], [2, 0, 1]
     a = v[:, j] - v[:, k]
     b = u[:, k] - u[:, j]
     c = u[:, j] * v[:, k] - u[:, k] * v[:, j]
-    area = c.sum(axis=1)  # twice the signed area
+    area = col_sum(c)  # twice the signed area
     keep = (x1 >= x0) & (y1 >= y0) & (np.abs(area) > 1e-12)
     if not keep.any():
         return None
     inv = 1.0 / area[keep]
     a, b, c = a[keep] * inv[:, None], b[keep] * inv[:, None], c[keep] * inv[:, None]
     kk = key[keep]
-    plane = np.stack([(a * kk).sum(1), (b * kk).sum(1), (c * kk).sum(1)], axis=1)  # key = p0 x + p1 y + p2
+    plane = np.stack([col_sum(a * kk), col_sum(b * kk), col_sum(c * kk)], axis=1)  # key = p0 x + p1 y + p2
     return _Setup(x0[keep], y0[keep], (x1 - x0 + 1)[keep], (y1 - y0 + 1)[keep], a, b, c, plane,
                   np.flatnonzero(keep))
 
