@@ -7,6 +7,8 @@ sample); a conversion of one hand alone against the same hand converted beside o
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 
@@ -127,6 +129,21 @@ def test_a_hand_converted_beside_others_equals_it_converted_alone(tmp_path, inst
     a, b = both.episode_by_key(key), one.episode_by_key(key)
     for k in ("observation.pointcloud", "observation.state", "action"):
         np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]), err_msg=k)
+
+
+def test_a_hand_in_a_job_of_its_own_is_sampled_as_beside_the_others(tmp_path, installed, monkeypatch):
+    """--resume runs the hands of a clip that a kill left unconverted in a job of their own: with --fps auto
+    their clouds must still be sampled as in the uninterrupted run (the conversion's hands decide, not the job's)."""
+    from convert_support import assert_same_datasets, write_synthetic_h2o
+    from unidex_core.pipeline import ConvertConfig, EpisodeOptions, convert
+
+    convert_module = importlib.import_module("unidex_core.pipeline.convert")  # the module, not the function
+    src = write_synthetic_h2o(tmp_path / "in", sequences=1, frames=6, size=(128, 96), two_hands=True)
+    cfg = dict(source="h2o", hands=("inspire", "shadow"), input=str(src), episode=EpisodeOptions(points=512))
+    convert(ConvertConfig(**cfg, output=str(tmp_path / "together")))
+    monkeypatch.setattr(convert_module, "plan_jobs", lambda tasks: [[t] for t in tasks])
+    convert(ConvertConfig(**cfg, output=str(tmp_path / "apart")))
+    assert_same_datasets(tmp_path / "together", tmp_path / "apart")
 
 
 def test_auto_sampling_is_shared_for_several_hands_only():

@@ -306,7 +306,9 @@ def run_job(cfg: ConvertConfig, tasks: list[Task], spool_args: dict) -> list[Tas
         return [TaskResult.failed(t.key, t.hand, err) for t in tasks]
     with_video = any(f.get("dtype") == "video" for f in spool_args["features"].values())
     with_pc = POINTCLOUD in spool_args["features"]
-    options = replace(cfg.episode, fps=_job_sampling(cfg.episode, len(tasks)))
+    # the conversion's hands, not the job's tasks, decide the sampling: a hand resumed alone in a job of its
+    # own (its clip's other hands committed before a kill) is sampled as in the uninterrupted run
+    options = replace(cfg.episode, fps=_job_sampling(cfg.episode, len(cfg.hands)))
     results: list[TaskResult] = []
     live: list[tuple[int, Any, Any]] = []  # (result index, retargeted clip, frame function)
     for task in tasks:
@@ -508,7 +510,8 @@ def _job_sampling(options: EpisodeOptions, hands: int) -> str:
 def _sampling(options: EpisodeOptions, hands: int) -> str:
     """How the clouds are sampled, as ``meta/unidex.json`` records it (``pointcloud.sampling``)."""
     if _job_sampling(options, hands) == "shared":
-        return "shared: the scene FPS-sampled once per frame, each hand continuing FPS over what it changes"
+        return ("shared: the scene FPS-sampled once per frame, each hand continuing FPS over what it changes, "
+                "warm-started through each clip")
     return "exact: exact FPS of each hand's merged cloud"
 
 
