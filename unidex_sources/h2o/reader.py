@@ -120,10 +120,21 @@ def _read_bytes(path: str | Path) -> bytes:
 
 def _floats(path: str | Path) -> np.ndarray:
     data = _read_bytes(path)
+    words = data.split()
     try:
-        return np.array(data.split(), dtype=np.float64)
-    except ValueError as err:
-        raise InputError(f"{path}: not a list of numbers ({err})") from None
+        return np.array(words, dtype=np.float64)
+    except ValueError:
+        bad = next((w for w in words if not _is_float(w)), b"?")
+        raise InputError(f"{path}: not a list of numbers (could not convert string to float: "
+                         f"{bad.decode(errors='replace')!r})") from None
+
+
+def _is_float(word: bytes) -> bool:
+    try:
+        float(word)
+        return True
+    except ValueError:
+        return False
 
 
 def _file_names(d: Path) -> set[str]:
