@@ -205,8 +205,8 @@ def plan_tasks(reader, root: str, hands: Iterable[str], problems: list | None = 
 
     No clip is kept: a task is re-resolved by :func:`run_task` from (sequence id, clip id).
     ``problems``: when given, ``reader.problems(root)`` is added to it; a
-    :class:`~unidex_core.sources.BaseSourceReader` checks each sequence right before its clips are
-    listed, so a sequence is parsed once for both (its parse cache keeps only the last few).
+    :class:`~unidex_core.sources.BaseSourceReader` (with its own ``problems``) checks each sequence right before
+    its clips are listed, so a sequence is parsed once for both (its parse cache keeps only the last few).
     """
     from unidex_core.sources import BaseSourceReader
     from unidex_core.sources.records import reference_frame
@@ -214,7 +214,9 @@ def plan_tasks(reader, root: str, hands: Iterable[str], problems: list | None = 
     hands = list(hands)
     plan = _Plan([])
     found: list = [] if problems is None else problems
-    per_sequence = problems is not None and isinstance(reader, BaseSourceReader)
+    # a reader that writes its own problems() may check only a root: ask it for the root, as before
+    per_sequence = problems is not None and isinstance(reader, BaseSourceReader) \
+        and type(reader).problems is BaseSourceReader.problems
     if problems is not None and not per_sequence:
         found.extend(reader.problems(root))
     sequences = reader.sequences(root)
