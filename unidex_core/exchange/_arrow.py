@@ -48,13 +48,20 @@ def arrow_values(typ, values: list[Any] | np.ndarray):
                 flat = [x for v in values for x in v]
         return pa.ListArray.from_arrays(arrow_flat(offsets), arrow_values(typ.value_type, flat), type=typ)
     if pa.types.is_string(typ):
-        data = [str(v).encode("utf-8") for v in values]
+        bad = next((v for v in values if not isinstance(v, str)), None)
+        if bad is not None or any(v is None for v in values):
+            raise TypeError(f"a string column got {bad!r} ({type(bad).__name__}), not str")  # as pyarrow refuses
+        data = [v.encode("utf-8") for v in values]
         offsets = np.zeros(len(data) + 1, dtype=np.int32)
         np.cumsum([len(d) for d in data], out=offsets[1:])
         buffers = [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(data))]
         return pa.Array.from_buffers(pa.string(), len(data), buffers)
     if pa.types.is_boolean(typ):
         return arrow_flat(np.array(values, dtype=bool))
+    if pa.types.is_integer(typ):
+        raw = np.asarray(values)
+        if raw.dtype.kind not in "biu" and len(raw) and not np.array_equal(raw, np.trunc(raw)):
+            raise TypeError(f"an integer column ({typ}) got non-integral values")  # pyarrow refuses to truncate
     return arrow_flat(np.array(values, dtype=typ.to_pandas_dtype()))
 
 
