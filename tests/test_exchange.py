@@ -147,17 +147,18 @@ def test_arrow_builders_equal_pyarrow_conversion(tmp_path):
     nested = np.arange(6, dtype=np.float32).reshape(2, 3, 1)  # two lists of three one-item lists
     got = arrow_values(pa.list_(pa.list_(pa.float64())), nested)
     assert got.type == pa.list_(pa.list_(pa.float64())) and got.to_pylist() == nested.tolist()
-    # what pyarrow refuses, they refuse too: a number in a string column, a truncating float in an int one; and
-    # None, which they cannot write as a null (pyarrow would), rather than as the text "None"
+    # a number in a string column: refused, as pyarrow refuses it
+    with pytest.raises(pa.ArrowTypeError):
+        pa.array([3], pa.string())
     with pytest.raises(TypeError):
-        arrow_values(pa.string(), ["a", None])
-    for typ, vals in ((pa.string(), [3]), (pa.int64(), [1.5]), (pa.list_(pa.int64()), [[1, 2.25]])):
-        with pytest.raises((TypeError, pa.ArrowInvalid, pa.ArrowTypeError)):
-            pa.array(vals, typ)
+        arrow_values(pa.string(), [3])
+    # stricter than pyarrow, which writes None as a null and truncates 1.5 to 1: refused rather than written as
+    # the text "None" or a silently truncated number (no caller passes either)
+    assert pa.array([1.5], pa.int64()).to_pylist() == [1]
+    for typ, vals in ((pa.string(), ["a", None]), (pa.int64(), [1.5]), (pa.list_(pa.int64()), [[1, 2.25]])):
         with pytest.raises(TypeError):
             arrow_values(typ, vals)
-    assert arrow_values(pa.int64(), [2.0, -3.0]).to_pylist() == [2, -3]  # integral floats pass, as in pyarrow
-    assert pa.array([2.0, -3.0], pa.int64()).to_pylist() == [2, -3]
+    assert arrow_values(pa.int64(), [2.0, -3.0]).to_pylist() == [2, -3] == pa.array([2.0, -3.0], pa.int64()).to_pylist()
 
 
 def _example_value(typ, rng):

@@ -26,7 +26,8 @@ def arrow_flat(arr: np.ndarray):
 
 
 def arrow_values(typ, values: list[Any] | np.ndarray):
-    """Values (no ``None``) of the Arrow type ``typ`` -> an Arrow array of that type.
+    """Values (no ``None``) of the Arrow type ``typ`` -> an Arrow array of that type (a value of another type, or
+    a non-integral float for an integer type, raises TypeError: stricter than pyarrow, which truncates).
 
     Types: bool, integers, floats, string, and lists of these (nested to any depth). A list value may be
     a numpy array (its first axis the list's items), and ``values`` an array of equally long lists
