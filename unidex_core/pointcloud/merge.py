@@ -30,6 +30,7 @@ __all__ = [
     "ROBOT_COLOR",
     "merge_depth",
     "backproject",
+    "unit_rgb",
     "transform",
     "crop_box",
     "check_box",
@@ -137,8 +138,14 @@ def backproject(depth, rgb, K, max_depth: float | None = MAX_DEPTH_M, *, stride:
     if rgb is None:
         out[:, 3:] = 0
     else:
-        out[:, 3:] = np.asarray(rgb)[::s, ::s][vv, uu].astype(np.float32) / np.float32(255)
+        out[:, 3:] = unit_rgb(np.asarray(rgb)[::s, ::s][vv, uu])
     return out
+
+
+def unit_rgb(rgb) -> np.ndarray:
+    """uint8 colours ``(..., 3)`` -> float32 in [0, 1], the clouds' colour columns (``float32(c) / float32(255)``:
+    the compiled back-projection computes the same)."""
+    return np.asarray(rgb).astype(np.float32) / np.float32(255)
 
 
 def transform(points, T_a_b) -> np.ndarray:

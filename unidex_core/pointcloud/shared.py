@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from unidex_core.errors import InputError
-from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, check_box, merge_depth
+from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, check_box, merge_depth, unit_rgb
 
 __all__ = ["SceneSample", "sample_scene", "hand_cloud", "ContinuationHint", "SCENE_EXTRA", "HINT_BAND"]
 
@@ -196,7 +196,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     K_win[1, 2] -= rv0
     robot_pts = _kernels.backproject_crop(np.where(win, rd[rv0:rv1, ru0:ru1], np.float32(0)), None, K_win,
                                           scene.max_depth, 1, scene.box)
-    robot_pts[:, 3:] = np.asarray(robot_color, dtype=np.uint8).astype(np.float32) / np.float32(255)  # as backproject
+    robot_pts[:, 3:] = unit_rgb(robot_color)
     # the scene points in the window (the cloud is in raster order)
     vs = np.arange(v0, v1 + 1, dtype=np.int64) * w
     local = _ranges(np.searchsorted(scene.cloud_pixels, vs + u0), np.searchsorted(scene.cloud_pixels, vs + u1 + 1))
@@ -240,24 +240,22 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         return np.take(allp, np.argsort(-alld, kind="stable"), axis=0), balance  # FPS-like order: by pick distance
 
     n_full = int(kept[:n].sum())
-    out = None
+    out, warm, cand = None, False, None  # cand: open_points(n_full) once made
     if hint is not None and hint.picks is not None and 0 < hint.picks < n:
         hint.tried += 1  # one pass: the continuation the last frame needed
         n_scene = n_full if hint.all_scene else min(n_full, n - hint.picks)
-        out, balance = finish(n_scene, open_points(n_scene))
+        cand_warm = open_points(n_scene)
+        cand = cand_warm if n_scene == n_full else None
+        out, balance = finish(n_scene, cand_warm)
         # all kept scene picks and a continuation that ends inside their covering radius: the passes would
         # count fewer picks than this one continued and so keep the same prefix: this very cloud
-        same_as_passes = n_scene == n_full and balance < 1.0
-        if same_as_passes or HINT_BAND[0] <= balance <= HINT_BAND[1]:
-            hint.kept += 1
-        else:
-            out = None
-    out_hinted = out is not None and n_scene < n_full
-    if out is None:
+        warm = (n_scene == n_full and balance < 1.0) or HINT_BAND[0] <= balance <= HINT_BAND[1]
+        hint.kept += warm
+    if not warm:
         # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
         # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
         n_scene = n_full
-        cand = open_points(n_scene)
+        cand = open_points(n_scene) if cand is None else cand
         if len(cand) and n_scene:
             r_s = float(np.sqrt(kd[n_scene - 1]))
             idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
@@ -265,7 +263,8 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         out, balance = finish(n_scene, open_points(n_scene) if n_scene != n_full else cand)
     if hint is not None:  # after the passes, the count they chose; after a kept warm start, corrected by its balance
         m = n - n_scene
-        hint.picks = None if m <= 0 else int(round(m * balance ** 2)) if out_hinted and np.isfinite(balance) else m
+        corrected = warm and n_scene < n_full and np.isfinite(balance)
+        hint.picks = None if m <= 0 else int(round(m * balance ** 2)) if corrected else m
         hint.all_scene = n_scene == n_full
     return _pad(out, n, return_count)
 
