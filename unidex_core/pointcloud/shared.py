@@ -240,7 +240,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         return np.take(allp, np.argsort(-alld, kind="stable"), axis=0), balance  # FPS-like order: by pick distance
 
     n_full = int(kept[:n].sum())
-    out, warm, cand = None, False, None  # cand: open_points(n_full) once made
+    warm, cand = False, None  # cand: open_points(n_full) once made
     if hint is not None and hint.picks is not None and 0 < hint.picks < n:
         hint.tried += 1  # one pass: the continuation the last frame needed
         n_scene = n_full if hint.all_scene else min(n_full, n - hint.picks)
