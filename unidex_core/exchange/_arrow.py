@@ -49,9 +49,9 @@ def arrow_values(typ, values: list[Any] | np.ndarray):
                 flat = [x for v in values for x in v]
         return pa.ListArray.from_arrays(arrow_flat(offsets), arrow_values(typ.value_type, flat), type=typ)
     if pa.types.is_string(typ):
-        bad = next((v for v in values if not isinstance(v, str)), None)
-        if bad is not None or any(v is None for v in values):
-            raise TypeError(f"a string column got {bad!r} ({type(bad).__name__}), not str")  # as pyarrow refuses
+        bad = [v for v in values if not isinstance(v, str)]
+        if bad:
+            raise TypeError(f"a string column got {bad[0]!r} ({type(bad[0]).__name__}), not str")
         data = [v.encode("utf-8") for v in values]
         offsets = np.zeros(len(data) + 1, dtype=np.int32)
         np.cumsum([len(d) for d in data], out=offsets[1:])
