@@ -121,6 +121,12 @@ def _warm_kernels() -> None:
     _kernels.backproject_crop(np.ones((4, 4), np.float32), np.zeros((4, 4, 3), np.uint8), np.eye(3), 1.0, 1, None,
                               return_pixels=True)
     render_depth(np.array([[0, 0, 1.0], [0.1, 0, 1], [0, 0.1, 1]]), np.array([[0, 1, 2]]), np.eye(3) * 10, (8, 8))
+    from unidex_core.retarget._fingers_numba import solve_fingers
+
+    c = {"W": np.zeros((1, 1, 3, 11)), "G": np.zeros((1, 1, 1)), "g0": np.zeros((1, 1)), "tip_p": np.zeros((1, 3))}
+    z = np.zeros((1, 1, 1))
+    solve_fingers(c, np.zeros((1, 1, 3)), z, z, z, np.zeros(1), np.zeros((1, 1)), np.ones((1, 1)),
+                  np.zeros((1, 1), bool), 0.0, 1, 0.0, 0.0)
 
 
 def steps_child(args) -> None:

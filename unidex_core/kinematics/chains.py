@@ -82,6 +82,13 @@ class FingerChains:
         self._np = {"W": W, "G": G, "g0": g0, "tip_p": k.tip_C[:, :3, 3]}
         self._t: dict = {}
 
+    def arrays(self) -> dict:
+        """The chain constants as contiguous float64 numpy arrays: ``W (D, m, 3, 11)``, ``G (m, D, S)``,
+        ``g0 (m, D)``, ``tip_p (m, 3)`` (for the compiled solver, :mod:`unidex_core.retarget._fingers_numba`)."""
+        if "np64" not in self._t:
+            self._t["np64"] = {k: np.ascontiguousarray(v, dtype=np.float64) for k, v in self._np.items()}
+        return self._t["np64"]
+
     def consts(self, dtype, device) -> dict:
         key = (dtype, device)
         if key not in self._t:

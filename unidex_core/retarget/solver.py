@@ -75,6 +75,11 @@ class Retargeter:
         self.model._consts(self.dtype, self.device)
         if self.model.finger_chains.decoupled:
             self.model.finger_chains.consts(self.dtype, self.device)
+        from unidex_core.pointcloud.fps import numba_available
+
+        # the per-finger LM compiled (numba, float64 on the CPU; UNIDEX_NUMBA=0: the torch path)
+        self._compiled_fingers = (self.model.finger_chains.decoupled and self.dtype == torch.float64
+                                  and self.device.type == "cpu" and numba_available())
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -257,22 +262,30 @@ class Retargeter:
             cost = (r * r).sum(-1) + w_rest * ((zz - zr) ** 2).sum(-1) + (wp * (zz - zp) ** 2).sum(-1)
             return r, J, cost
 
-        r, J, cost = evaluate(z)
-        lam = torch.full(cost.shape + (1,), 1e-4, **td)
-        converged = torch.zeros(cost.shape, dtype=torch.bool, device=self.device)
         pad = zval <= 0
-        for _ in range(n_iter):
-            JtJ = torch.einsum("mbxs,mbxt->mbst", J, J)
-            g = torch.einsum("mbxs,mbx->mbs", J, r) + w_rest * (z - zr) + wp * (z - zp)
-            held = ((z <= lo) & (g > 0)) | ((z >= hi) & (g < 0)) | pad
-            free = (~held).to(self.dtype)
-            diag = torch.diagonal(JtJ, dim1=-2, dim2=-1)
-            H = JtJ + (w_rest + wp)[..., None] * eye + torch.diag_embed(lam * (diag + 1e-9))
-            H = H * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
-            step = torch.linalg.solve(H, (-g * free).unsqueeze(-1)).squeeze(-1)
-            z_c = torch.minimum(torch.maximum(z + step, lo), hi)
-            z, r, J, cost, lam, converged = _lm_accept(torch, (z, r, J, cost), (z_c, *evaluate(z_c)), lam,
-                                                       converged, self.config.tol, self.config.rtol)
+        if self._compiled_fingers:  # the same iteration, compiled: one small problem at a time
+            from unidex_core.retarget._fingers_numba import solve_fingers
+
+            zn, rn, cn, vn = solve_fingers(ch.arrays(), y_f.numpy(), z.numpy(), zr.expand(m, SB, n_s).numpy(),
+                                           zp.numpy(), wp.reshape(SB).numpy(), lo[:, 0].numpy(), hi[:, 0].numpy(),
+                                           pad[:, 0].numpy(), w_rest, n_iter, self.config.tol, self.config.rtol)
+            z, r, cost, converged = (torch.from_numpy(a) for a in (zn, rn, cn, vn))
+        else:
+            r, J, cost = evaluate(z)
+            lam = torch.full(cost.shape + (1,), 1e-4, **td)
+            converged = torch.zeros(cost.shape, dtype=torch.bool, device=self.device)
+            for _ in range(n_iter):
+                JtJ = torch.einsum("mbxs,mbxt->mbst", J, J)
+                g = torch.einsum("mbxs,mbx->mbs", J, r) + w_rest * (z - zr) + wp * (z - zp)
+                held = ((z <= lo) & (g > 0)) | ((z >= hi) & (g < 0)) | pad
+                free = (~held).to(self.dtype)
+                diag = torch.diagonal(JtJ, dim1=-2, dim2=-1)
+                H = JtJ + (w_rest + wp)[..., None] * eye + torch.diag_embed(lam * (diag + 1e-9))
+                H = H * free[..., :, None] * free[..., None, :] + torch.diag_embed(1.0 - free)
+                step = torch.linalg.solve(H, (-g * free).unsqueeze(-1)).squeeze(-1)
+                z_c = torch.minimum(torch.maximum(z + step, lo), hi)
+                z, r, J, cost, lam, converged = _lm_accept(torch, (z, r, J, cost), (z_c, *evaluate(z_c)), lam,
+                                                           converged, self.config.tol, self.config.rtol)
         B = SB // S
         best = cost.reshape(m, S, B).argmin(1)  # (m, B): per finger and frame, the best start
         mi, bi = torch.meshgrid(torch.arange(m, device=self.device), torch.arange(B, device=self.device),
