@@ -116,11 +116,18 @@ def _warm_kernels() -> None:
     rng = np.random.default_rng(0)
     x = rng.random((200, 3)).astype(np.float32)
     grid_fps(x, 20, [0])
+    from unidex_core.pointcloud._cover import cover_indices
+
+    cover_indices(x, 20)
+    cover_indices(rng.random((200, 6)).astype(np.float32)[:, :3], 20)  # the xyz view of a cloud, as convert passes
     grid_fps(x, 20, np.zeros(0, np.int64), initial=np.ones(200, np.float32), return_distances=True)
     nearest_distance2(x, x[:10], 0.1)
     _kernels.backproject_crop(np.ones((4, 4), np.float32), np.zeros((4, 4, 3), np.uint8), np.eye(3), 1.0, 1, None,
                               return_pixels=True)
     render_depth(np.array([[0, 0, 1.0], [0.1, 0, 1], [0, 0.1, 1]]), np.array([[0, 1, 2]]), np.eye(3) * 10, (8, 8))
+    _kernels.merge(np.ones((4, 4), np.float32), np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), bool),
+                   np.ones((4, 4), np.float32), np.zeros(3, np.uint8))
+    _kernels.all_finite(rng.random((20, 6)).astype(np.float32)[:, :3])
     from unidex_core.retarget._fingers_numba import solve_fingers
 
     c = {"W": np.zeros((1, 1, 3, 11)), "G": np.zeros((1, 1, 1)), "g0": np.zeros((1, 1)), "tip_p": np.zeros((1, 3))}

@@ -118,3 +118,39 @@ def test_nearest_distance_equals_scipy_kdtree_clamped(radius):
     d, _ = cKDTree(ref).query(q)
     expect = np.minimum(d ** 2, np.float32(radius) ** 2)
     np.testing.assert_allclose(nearest_distance2(q, ref, radius), expect, rtol=1e-5, atol=1e-9)
+
+
+@pytest.mark.parametrize("human, robot", [(True, True), (False, True), (True, False), (False, False)])
+def test_compiled_merge_equals_the_numpy_merge(monkeypatch, human, robot):
+    from unidex_core.pointcloud.merge import merge_depth
+
+    rng = np.random.default_rng(9)
+    d, rgb, _ = _depth_rgb(1)
+    d = d.copy()
+    d[rng.random(d.shape) < 0.05] = np.nan  # unknown depth: NaN, inf and 0
+    d[rng.random(d.shape) < 0.05] = np.inf
+    d[rng.random(d.shape) < 0.05] = 0.0
+    mask = rng.random(d.shape) < 0.3 if human else None
+    rd = None
+    if robot:
+        rd = np.where(rng.random(d.shape) < 0.4, rng.uniform(0.2, 1.5, d.shape), np.inf).astype(np.float32)
+        rd[rng.random(d.shape) < 0.02] = 0.0
+    got = merge_depth(d, rgb, mask, rd, (10, 200, 30), return_robot_mask=True)
+    monkeypatch.setenv("UNIDEX_NUMBA", "0")
+    ref = merge_depth(d, rgb, mask, rd, (10, 200, 30), return_robot_mask=True)
+    for a, b in zip(got, ref, strict=True):
+        assert a.dtype == b.dtype
+        np.testing.assert_array_equal(a, b)
+    assert got[2].any() == robot
+
+
+def test_all_finite_is_numpys():
+    x = np.random.default_rng(2).random((500, 6)).astype(np.float32)
+    assert _kernels.all_finite(x[:, :3])
+    for bad in (np.nan, np.inf, -np.inf):
+        y = x.copy()
+        y[321, 2] = bad
+        assert not _kernels.all_finite(y[:, :3]) and not np.isfinite(y[:, :3]).all()
+    y = x.copy()
+    y[5, 4] = np.nan  # a colour column: not checked
+    assert _kernels.all_finite(y[:, :3])

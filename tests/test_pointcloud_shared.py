@@ -146,11 +146,12 @@ def test_a_hand_in_a_job_of_its_own_is_sampled_as_beside_the_others(tmp_path, in
     assert_same_datasets(tmp_path / "together", tmp_path / "apart")
 
 
-def test_auto_sampling_is_shared_for_several_hands_only():
+def test_auto_sampling_is_shared_for_several_hands_and_cover_for_one():
     from unidex_core.pipeline.convert import _job_sampling
     from unidex_core.pipeline.episode import EpisodeOptions
 
-    assert _job_sampling(EpisodeOptions(), 1) == "exact"
+    assert _job_sampling(EpisodeOptions(), 1) == "cover"
+    assert _job_sampling(EpisodeOptions(fps="cover"), 8) == "cover"
     assert _job_sampling(EpisodeOptions(), 8) == "shared"
     assert _job_sampling(EpisodeOptions(fps="shared"), 1) == "shared"
     assert _job_sampling(EpisodeOptions(fps="exact"), 8) == "exact"

@@ -66,10 +66,12 @@ def print_summary(s) -> None:
               help="Calibration file (unidex calibrate); repeatable, one per (hand, side).")
 @click.option("--points", type=click.IntRange(min=0), default=10000, show_default=True,
               help="Points per frame (0 = no point clouds).")
-@click.option("--fps", "fps_mode", type=click.Choice(["auto", "shared", "exact"]), default="auto", show_default=True,
+@click.option("--fps", "fps_mode", type=click.Choice(["auto", "shared", "cover", "exact"]), default="auto",
+              show_default=True,
               help="Point-cloud sampling: shared = the scene FPS-sampled once per frame for every hand, each adding "
-                   "its own (coverage within 5% of exact); exact = exact FPS of each hand's merged cloud; auto = "
-                   "shared with several --hand, else exact.")
+                   "its own (coverage within 5% of exact); cover = near-exact FPS of each hand's merged cloud (a "
+                   "greedy cover, then exact FPS; coverage within 1% of exact); exact = exact FPS of each hand's "
+                   "merged cloud; auto = shared with several --hand, else cover.")
 @click.option("--images/--no-images", default=False, show_default=True,
               help="Write the aligned egocentric colour frame as the video feature observation.images.<camera>.")
 @click.option("--image-size", type=click.IntRange(min=16), default=224, show_default=True,

@@ -124,11 +124,14 @@ class FrameInputs:
                                                    n_points=n_points, max_depth=max_depth))
 
 
-FPS_MODES = ("auto", "shared", "exact")
+FPS_MODES = ("auto", "shared", "cover", "exact")
 """How ``convert`` samples the clouds (``EpisodeOptions.fps``): ``shared``, the scene sampled once per frame for
-every hand (:mod:`unidex_core.pointcloud.shared`; needs the compiled kernels, else exact); ``exact``, exact FPS
-of each hand's merged cloud; ``auto`` (the default), shared when a job converts a clip for several hands, else
-exact (:func:`unidex_core.pipeline.convert.run_job` decides; a lone :func:`make_frame_fn` takes exact)."""
+every hand (:mod:`unidex_core.pointcloud.shared`); ``cover``, near-exact FPS of each hand's merged cloud (the
+``"cover"`` FPS backend: a greedy cover, then exact FPS; covering radius within 1 % of exact FPS's on the
+benchmark); ``exact``, exact FPS of each hand's merged cloud; ``auto`` (the default), shared when a job converts a
+clip for several hands, else cover (:func:`unidex_core.pipeline.convert.run_job` decides; a lone
+:func:`make_frame_fn` takes cover). ``shared`` and ``cover`` need the compiled kernels (numba); without them, and
+with ``stride`` > 1, the sampling is exact."""
 
 
 def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None, box=None,
@@ -142,7 +145,7 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     - ``observation.images.<camera>_raw``: the source frame, cropped and resized the same way.
 
     ``inputs``: the frame's :class:`FrameInputs`, shared with the other hands of the frame (made here when
-    omitted). The cloud follows ``options.fps`` (:data:`FPS_MODES`); ``stride`` > 1 takes the exact path.
+    omitted). The cloud follows ``options.fps`` (:data:`FPS_MODES`); ``stride`` > 1 takes exact FPS.
     ``warm_start``: the function is called on one clip's frames in order (as ``convert`` does), so the shared
     sampling may start each frame from what the last one needed
     (:class:`~unidex_core.pointcloud.shared.ContinuationHint`); off, every frame is sampled on its own.
@@ -159,7 +162,9 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     mode = getattr(options, "fps", "auto")
     if mode not in FPS_MODES:
         raise UnknownNameError("point-cloud sampling (--fps)", mode, FPS_MODES)
-    shared = mode == "shared" and stride == 1 and numba_available()
+    compiled = stride == 1 and numba_available()
+    shared = mode == "shared" and compiled
+    fps_backend = "cover" if mode in ("cover", "auto") and compiled else "auto"
     hint = None
     if shared and warm_start:
         from unidex_core.pointcloud.shared import ContinuationHint
@@ -189,7 +194,7 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
             if cloud and not shared:
                 out["observation.pointcloud"] = points_from_aligned(aligned, frame.K, box=box, n_points=options.points,
                                                                     max_depth=options.max_depth, stride=stride,
-                                                                    start=0)
+                                                                    start=0, backend=fps_backend)
             if img_key is not None:
                 out[img_key] = aligned_image(aligned, frame.K, size)
                 if raw_key is not None:

@@ -501,19 +501,22 @@ EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_process
 
 
 def _job_sampling(options: EpisodeOptions, hands: int) -> str:
-    """``shared`` or ``exact`` for a job of ``hands`` hands (``auto``: shared for several hands, and only with the
-    compiled kernels)."""
+    """``shared``, ``cover`` or ``exact`` for a job of ``hands`` hands (``auto``: shared for several hands, else
+    cover; both only with the compiled kernels, else exact)."""
     from unidex_core.pointcloud.fps import numba_available
 
-    mode = options.fps if options.fps != "auto" else ("shared" if hands > 1 else "exact")
-    return "shared" if mode == "shared" and numba_available() else "exact"
+    mode = options.fps if options.fps != "auto" else ("shared" if hands > 1 else "cover")
+    return mode if mode in ("shared", "cover") and numba_available() else "exact"
 
 
 def _sampling(options: EpisodeOptions, hands: int) -> str:
     """How the clouds are sampled, as ``meta/unidex.json`` records it (``pointcloud.sampling``)."""
-    if _job_sampling(options, hands) == "shared":
+    mode = _job_sampling(options, hands)
+    if mode == "shared":
         return ("shared: the scene FPS-sampled once per frame, each hand continuing FPS over what it changes, "
                 "warm-started through each clip")
+    if mode == "cover":
+        return "cover: near-exact FPS of each hand's merged cloud (a greedy cover, then exact FPS)"
     return "exact: exact FPS of each hand's merged cloud"
 
 

@@ -75,8 +75,9 @@ class EpisodeOptions:
     """The camera name in the image feature keys (the reader's ``camera_name``, default ``ego``)."""
     fps: str = "auto"
     """Point-cloud sampling: ``shared`` (the scene sampled once per frame for every hand, near-exact FPS),
-    ``exact`` (exact FPS of each hand's merged cloud) or ``auto`` (shared when a clip is converted for
-    several hands at once, else exact: one hand gains nothing from sharing); :data:`~.alignment.FPS_MODES`."""
+    ``cover`` (near-exact FPS of each hand's merged cloud), ``exact`` (exact FPS of each hand's merged cloud) or
+    ``auto`` (shared when a clip is converted for several hands at once, else cover: one hand gains nothing from
+    sharing); :data:`~.alignment.FPS_MODES`."""
 
 
 @dataclass

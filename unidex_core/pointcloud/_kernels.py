@@ -6,6 +6,8 @@ so the output is the same array (tests/test_pointcloud_kernels.py compares them)
 * :func:`backproject_crop`: :func:`.merge.backproject` then :func:`.merge.crop_box` in one pass over
   the pixels, without the ``(H W, 6)`` intermediate (float32 throughout; the box and the depth cut
   compared in float32, as numpy compares a float32 array with a Python float);
+* :func:`merge`: the z-merge of :func:`.merge.merge_depth` (human hand removed, robot in front), one pass;
+* :func:`all_finite`: ``np.isfinite(points[:, :3]).all()`` without the temporary;
 * :func:`raster_spans`: the scanline fill of :func:`unidex_core.raster.rasterize` (float64 edge
   functions, the same tolerance and rounding), keeping the largest key per pixel and, if asked, the
   first triangle that gave it.
@@ -20,7 +22,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox"]
+__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox", "merge", "all_finite"]
 
 @numba.njit(cache=True, nogil=True)
 def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out, pix):
@@ -175,3 +177,58 @@ def bbox(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if p.dtype != np.float32 and p.dtype != np.float64:
         p = p.astype(np.float64)
     return _bbox(p)
+
+
+@numba.njit(cache=True, nogil=True)
+def _merge(depth, rgb, human, use_human, rd, use_robot, color, out_d, out_rgb, robot):
+    h, w = depth.shape
+    for v in range(h):
+        for u in range(w):
+            z = depth[v, u]
+            if not (np.isfinite(z) and z > 0):
+                z = np.float32(0)
+            r0, r1, r2 = rgb[v, u, 0], rgb[v, u, 1], rgb[v, u, 2]
+            if use_human and human[v, u]:
+                z = np.float32(0)
+                r0 = r1 = r2 = np.uint8(0)
+            took = False
+            if use_robot:
+                zr = rd[v, u]
+                if np.isfinite(zr) and zr > 0 and (z == 0 or zr < z):
+                    z = zr
+                    r0, r1, r2 = color[0], color[1], color[2]
+                    took = True
+            out_d[v, u] = z
+            out_rgb[v, u, 0] = r0
+            out_rgb[v, u, 1] = r1
+            out_rgb[v, u, 2] = r2
+            robot[v, u] = took
+
+
+def merge(depth: np.ndarray, rgb: np.ndarray, human_mask: np.ndarray | None, robot_depth: np.ndarray | None,
+          color: np.ndarray):
+    """:func:`.merge.merge_depth` on checked inputs (``depth (H, W) float32``, ``rgb (H, W, 3) uint8``, the mask
+    ``(H, W) bool`` or ``None``, ``robot_depth (H, W) float32`` or ``None``, ``color (3,) uint8``): ``(depth, rgb,
+    robot mask)``, the same arrays."""
+    h, w = depth.shape
+    out_d = np.empty((h, w), np.float32)
+    out_rgb = np.empty((h, w, 3), np.uint8)
+    robot = np.empty((h, w), np.bool_)
+    hm = human_mask if human_mask is not None else np.zeros((1, 1), np.bool_)
+    rd = robot_depth if robot_depth is not None else np.zeros((1, 1), np.float32)
+    _merge(depth, rgb, hm, human_mask is not None, rd, robot_depth is not None, color, out_d, out_rgb, robot)
+    return out_d, out_rgb, robot
+
+
+@numba.njit(cache=True, nogil=True)
+def _all_finite(p):
+    for i in range(p.shape[0]):
+        for a in range(3):
+            if not np.isfinite(p[i, a]):
+                return False
+    return True
+
+
+def all_finite(points: np.ndarray) -> bool:
+    """Whether the xyz of ``points (P, >=3)`` float32 / float64 are all finite."""
+    return bool(_all_finite(points))

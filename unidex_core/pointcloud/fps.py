@@ -7,6 +7,11 @@ the point farthest (Euclidean, xyz only) from all points picked so far. Backends
   as the numpy loop (float32 distances, ties to the lowest index), 3-4x faster than fpsample on a
   640x480 scene (10,000 of 260,000 points: building is linear in the points, a pick only visits the
   cells within the current covering radius); needs numba;
+* ``"cover"``: near-exact, compiled with numba (:mod:`._cover`): a greedy cover of about three quarters of the
+  picks, then exact FPS for the rest. Its covering radius (the largest distance from any point to the sample)
+  is within 1 % of exact FPS's on the 640x480 clouds of ``benchmarks/convert.py``, in about 40 % of the grid
+  backend's time; deterministic, but not exact FPS's picks and not in pick order, and ``start`` / ``rng`` do
+  not apply. ``unidex convert`` takes it for one hand (``--fps auto``); never chosen by ``backend="auto"``;
 * ``"numpy"``: the exact O(P n) loop in pick order, ties to the lowest index; always available;
 * ``"fpsample"``: `fpsample <https://pypi.org/project/fpsample/>`_'s bucket KD-line FPS (QuickFPS),
   by far the fastest on CPU (two orders of magnitude over the loop). Deterministic for a given
@@ -35,8 +40,9 @@ from unidex_core.errors import InputError, UnknownNameError
 __all__ = ["FPS_BACKENDS", "available_fps_backends", "farthest_point_indices", "farthest_point_sample",
            "numba_available"]
 
-FPS_BACKENDS = ("grid", "fpsample", "numpy", "open3d")
-"""Names accepted by ``backend`` (besides ``"auto"``), fastest first."""
+FPS_BACKENDS = ("grid", "fpsample", "numpy", "open3d", "cover")
+"""Names accepted by ``backend`` (besides ``"auto"``): the exact ones fastest first, then the near-exact one."""
+_MODULE = {"grid": "numba", "cover": "numba"}  # the module a backend needs, where it is not its own name
 
 
 @cache
@@ -61,7 +67,7 @@ def numba_available() -> bool:
 
 def available_fps_backends() -> tuple[str, ...]:
     """The backends that work in this environment, fastest first (``"numpy"`` is always there)."""
-    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable("numba" if b == "grid" else b))
+    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable(_MODULE.get(b, b)))
 
 
 def _resolve(backend: str) -> str:
@@ -69,10 +75,10 @@ def _resolve(backend: str) -> str:
         return "grid" if numba_available() else "fpsample" if _importable("fpsample") else "numpy"
     if backend not in FPS_BACKENDS:
         raise UnknownNameError("FPS backend", backend, ("auto", *FPS_BACKENDS))
-    if backend != "numpy" and not _importable("numba" if backend == "grid" else backend):
+    if backend != "numpy" and not _importable(_MODULE.get(backend, backend)):
         from unidex_core.errors import MissingDependencyError
 
-        package = {"grid": "numba", "fpsample": "fpsample", "open3d": "open3d-cpu"}[backend]
+        package = {"grid": "numba", "cover": "numba", "fpsample": "fpsample", "open3d": "open3d-cpu"}[backend]
         hint = " (and the system library libusb-1.0)" if backend == "open3d" else ""
         raise MissingDependencyError(package, "pointcloud", f"farthest-point sampling with backend '{backend}'",
                                      install=f"install it with: pip install {package}{hint}, "
@@ -134,7 +140,14 @@ def _fps_grid(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
     return grid_fps(xyz, n, [start])
 
 
-_IMPL = {"grid": _fps_grid, "numpy": _fps_numpy, "fpsample": _fps_fpsample, "open3d": _fps_open3d}
+def _fps_cover(xyz: np.ndarray, n: int, start: int) -> np.ndarray:
+    from unidex_core.pointcloud._cover import cover_indices
+
+    return cover_indices(xyz, n)[0]
+
+
+_IMPL = {"grid": _fps_grid, "numpy": _fps_numpy, "fpsample": _fps_fpsample, "open3d": _fps_open3d,
+         "cover": _fps_cover}
 
 
 def _xyz_of(points) -> np.ndarray:
@@ -142,6 +155,14 @@ def _xyz_of(points) -> np.ndarray:
     if p.ndim != 2 or p.shape[1] < 3:
         raise InputError(f"points must have shape (P, D) with D >= 3 (xyz first), got {p.shape}")
     return p[:, :3]
+
+
+def _finite(xyz: np.ndarray) -> bool:
+    if numba_available() and xyz.dtype in (np.float32, np.float64):  # no (P, 3) temporary
+        from unidex_core.pointcloud._kernels import all_finite
+
+        return all_finite(xyz)
+    return bool(np.isfinite(xyz).all())
 
 
 def _start_index(p: int, start: int | None, rng) -> int:
@@ -159,7 +180,7 @@ def farthest_point_indices(points, n: int, *, start: int | None = 0, rng=None, b
     Args:
         points: ``(P, D)``, xyz in the first three columns (other columns are ignored).
         n: how many to pick.
-        start: index of the first pick (deterministic default 0).
+        start: index of the first pick (deterministic default 0; not used by ``"cover"``).
         rng: a seed or ``np.random.Generator``; when given, the start index is drawn from it instead.
         backend: ``"auto"`` or one of :data:`FPS_BACKENDS`.
 
@@ -173,7 +194,7 @@ def farthest_point_indices(points, n: int, *, start: int | None = 0, rng=None, b
     p = len(xyz)
     if p <= n:
         return np.arange(p, dtype=np.int64)
-    if not np.isfinite(xyz).all():
+    if not _finite(xyz):
         raise InputError("points contain NaN or inf coordinates; drop them before FPS")
     name = _resolve(backend)
     return _IMPL[name](xyz, int(n), _start_index(p, start, rng))
@@ -198,4 +219,4 @@ def farthest_point_sample(points, n: int, *, start: int | None = 0, rng=None,
     real = len(idx)
     if real < n:
         idx = np.resize(idx, n)  # cyclic repetition
-    return pts[idx], real
+    return np.take(pts, idx, axis=0), real

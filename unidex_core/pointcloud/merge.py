@@ -73,21 +73,29 @@ def merge_depth(scene_depth, scene_rgb, human_mask, robot_depth, robot_color=ROB
     hw = depth.shape
     if rgb.shape != (*hw, 3) or rgb.dtype != np.uint8:
         raise InputError(f"merge_depth: scene_rgb must be (H, W, 3) = {(*hw, 3)} uint8, got {rgb.shape} {rgb.dtype}")
+    m = None if human_mask is None else np.asarray(human_mask, dtype=bool)
+    if m is not None and m.shape != hw:
+        raise InputError(f"merge_depth: human_mask has shape {m.shape}, expected {hw}")
+    rd = None if robot_depth is None else np.asarray(robot_depth, dtype=np.float32)
+    if rd is not None and rd.shape != hw:
+        raise InputError(f"merge_depth: robot_depth has shape {rd.shape}, expected {hw}")
+    color = np.asarray(robot_color)
+    if rd is not None and (color.shape != (3,) or (color < 0).any() or (color > 255).any()):
+        raise InputError(f"merge_depth: robot_color must be 3 values in 0..255, got {robot_color!r}")
+    from unidex_core.pointcloud.fps import numba_available
+
+    if numba_available():  # the same arrays in one compiled pass
+        from unidex_core.pointcloud import _kernels
+
+        out = _kernels.merge(depth, np.ascontiguousarray(rgb), m, rd,
+                             color.astype(np.uint8) if rd is not None else np.zeros(3, np.uint8))
+        return out if return_robot_mask else out[:2]
     out_d = np.where(_valid_depth(depth), depth, np.float32(0))
     out_rgb = rgb.copy()
-    if human_mask is not None:
-        m = np.asarray(human_mask, dtype=bool)
-        if m.shape != hw:
-            raise InputError(f"merge_depth: human_mask has shape {m.shape}, expected {hw}")
+    if m is not None:
         out_d[m] = 0
         out_rgb[m] = 0
-    if robot_depth is not None:
-        rd = np.asarray(robot_depth, dtype=np.float32)
-        if rd.shape != hw:
-            raise InputError(f"merge_depth: robot_depth has shape {rd.shape}, expected {hw}")
-        color = np.asarray(robot_color)
-        if color.shape != (3,) or (color < 0).any() or (color > 255).any():
-            raise InputError(f"merge_depth: robot_color must be 3 values in 0..255, got {robot_color!r}")
+    if rd is not None:
         robot = _valid_depth(rd) & ((out_d == 0) | (rd < out_d))
         out_d[robot] = rd[robot]
         out_rgb[robot] = color.astype(np.uint8)

@@ -1,0 +1,93 @@
+"""The near-exact ``"cover"`` FPS backend (greedy cover, then exact FPS; issue 16) against exact FPS.
+
+References: exact FPS by the numpy loop (pick by pick, ``np.argmax``) and, for the coverage (the largest
+distance from any input point to the sample), scipy's KD-tree; the clouds are a depth camera's view of a slanted
+table with a box, back-projected by the module's numpy path, a uniform volume and degenerate inputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba", reason="the cover backend is compiled (extra 'pointcloud')")
+
+from scipy.spatial import cKDTree  # noqa: E402
+
+from unidex_core.pointcloud import backproject, farthest_point_indices, farthest_point_sample  # noqa: E402
+from unidex_core.pointcloud._cover import cover_indices  # noqa: E402
+
+
+def _coverage(xyz, idx):
+    return float(cKDTree(xyz[idx]).query(xyz)[0].max())
+
+
+def _camera_cloud(seed, w=320, h=240):
+    """A depth camera's cloud (camera frame): a slanted table, a box standing on it, 1 mm depth noise."""
+    rng = np.random.default_rng(seed)
+    K = np.array([[280.0, 0, (w - 1) / 2], [0, 280.0, (h - 1) / 2], [0, 0, 1]])
+    v, u = np.mgrid[0:h, 0:w]
+    ray_y = (v - K[1, 2]) / K[1, 1]
+    depth = np.where(ray_y > -0.2, 0.9 / np.maximum(ray_y + 0.8, 0.3), 1.4).astype(np.float32)
+    box = (abs(u - 200 - 10 * seed) < 30) & (abs(v - 150) < 25)
+    depth[box] = 0.55 + 0.0005 * (u[box] - 200)
+    depth += rng.normal(0, 0.001, depth.shape).astype(np.float32)
+    rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    return backproject(depth, rgb, K)[:, :3].astype(np.float32)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cover_covers_like_exact_fps_on_a_camera_cloud(seed):
+    xyz = _camera_cloud(seed)
+    n = 3000
+    exact = farthest_point_indices(xyz, n, backend="numpy")
+    idx, R = cover_indices(xyz, n)
+    assert idx.shape == (n,) and idx.dtype == np.int64 and len(np.unique(idx)) == n
+    assert idx.min() >= 0 and idx.max() < len(xyz)
+    ce, cc = _coverage(xyz, exact), _coverage(xyz, idx)
+    assert cc <= 1.03 * ce, (cc, ce)  # the issue's criterion is 5 %; measured 1.00-1.01x
+    # every point was within R of the cover alone; the exact continuation only brings the sample nearer
+    assert cc <= R * (1 + 1e-6)
+    np.testing.assert_array_equal(idx, cover_indices(xyz, n)[0])  # deterministic
+
+
+def test_cover_on_a_volume_and_small_samples():
+    """No surface (points stacked along z in every column): the count law differs, the result does not."""
+    rng = np.random.default_rng(5)
+    xyz = rng.uniform(-1, 1, (20000, 3)).astype(np.float32)
+    for n in (1, 7, 500):
+        idx = farthest_point_indices(xyz, n, backend="cover")
+        assert len(np.unique(idx)) == n
+        if n == 500:
+            ce = _coverage(xyz, farthest_point_indices(xyz, n, backend="numpy"))
+            assert _coverage(xyz, idx) <= 1.05 * ce
+
+
+def test_cover_on_degenerate_clouds():
+    xyz = np.zeros((1000, 3), np.float32)
+    xyz[:10] = np.arange(30).reshape(10, 3)  # 11 distinct positions, 990 coincident points
+    idx, R = cover_indices(xyz, 50)
+    assert len(np.unique(idx)) == 50 and _coverage(xyz, idx) == 0.0  # every position sampled, as FPS does
+    # two far clusters of coincident points: the radius shrinks until the grid would outgrow the cloud, then
+    # the last cover stands and FPS adds the rest (no memory blow-up)
+    far = np.zeros((3000, 3), np.float32)
+    far[1500:] = 1000.0
+    far[:3] += np.float32(1e-3) * np.arange(9, dtype=np.float32).reshape(3, 3)
+    idx, R = cover_indices(far, 40)
+    assert len(np.unique(idx)) == 40 and _coverage(far, idx) == 0.0
+    # a flat line: zero extent in two axes
+    line = np.zeros((5000, 3), np.float32)
+    line[:, 0] = np.linspace(0, 1, 5000)
+    idx, _ = cover_indices(line, 100)
+    assert _coverage(line, idx) <= 1.05 * _coverage(line, farthest_point_indices(line, 100, backend="numpy"))
+
+
+def test_cover_backend_through_farthest_point_sample():
+    xyz = _camera_cloud(0)
+    pts = np.concatenate([xyz, np.ones_like(xyz)], 1)
+    out, real = farthest_point_sample(pts, 800, backend="cover")
+    assert out.shape == (800, 6) and real == 800
+    out, real = farthest_point_sample(pts[:300], 800, backend="cover")  # fewer points than asked: all, repeated
+    assert real == 300 and out.shape == (800, 6)
+    with pytest.raises(ValueError, match="need 1 <= n"):
+        cover_indices(xyz[:10], 10)

@@ -1,0 +1,291 @@
+"""Near-exact farthest-point sampling: a greedy cover, then exact FPS (the ``"cover"`` FPS backend; numba).
+
+What a point-cloud policy needs of FPS is its spread: every input point near a sample. Exact FPS reaches a
+covering radius ``r`` (the largest distance from any input point to the sample) with ``n`` picks that are all
+at least ``r`` apart. This backend reaches the same radius to within a few per cent, several times faster:
+
+1. **Greedy cover.** Points are visited in a fixed pseudo-random order, blocked in space (8 x 8 columns of
+   the grid at a time, a hash of the point index within a block); a point farther than ``R`` from every sample
+   taken so far becomes a sample, and lowers the held distance of the points within ``R`` of it. Every point
+   ends within ``R`` of a sample, the samples are ``R`` apart, and the held distances are exact. A raster order
+   would pack the samples along rows (40 % more samples for the same ``R``), a random order is as good as FPS
+   to 5 % but cache-hostile; blocks keep both. ``R`` is chosen so the cover takes 70-92 % of the ``n`` picks
+   (a first guess from the x-y extent, corrected by the inverse-square law when the count falls outside, then
+   by the power law the last two counts show).
+2. **Exact FPS continuation** for the remaining picks: each time the point farthest from all samples, over
+   the farthest points (a histogram of the held distances picks enough of them; a tournament tree over them;
+   a pick updates the candidates of its 3 x 3 columns, as the covering radius is below the column size).
+   These picks take the covering radius below ``R``.
+
+The grid holds x-y columns (cells of about ``R`` in x and y, every z): a cloud of a depth camera, in its own
+frame, has few points per column (one surface per ray, a few where objects stand in front of others). Any
+cloud works; one with many points stacked along z is slower, not wrong.
+
+Measured on the 640x480 clouds of ``benchmarks/convert.py`` (250,000 points, 10,000 picks): covering radius
+1.000-1.012x exact FPS's, in about a third of the exact grid FPS's time (docs/pointcloud.md). The result is
+deterministic (no random state) but not exact FPS's picks, nor in FPS pick order: cover samples first (in the
+blocked order), then the continuation in pick order.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["cover_indices"]
+
+FILL = 0.75
+"""The share of the picks the cover aims at; the rest are exact FPS (a larger share of FPS covers better:
+1.01x exact at 0.8, 1.00x at 0.7 on the benchmark's clouds; each FPS pick costs more than a cover pick)."""
+ACCEPT = (0.6, 0.92)
+"""A cover whose count lands in this share of ``n`` is kept; outside it, ``R`` is corrected and it is redone."""
+COLUMN = (1.5, 3.5, 0.4)
+"""The column side ``c`` is ``COLUMN[2] * R``, made again when ``R / c`` leaves ``[COLUMN[0], COLUMN[1]]``."""
+BLOCK = 8
+"""Columns per block side of the visiting order."""
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _bucket(i):
+    """A fixed hash of index ``i`` to 0..255 (splitmix64's finaliser, top byte)."""
+    z = np.uint64(i) * np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return np.int64((z ^ (z >> np.uint64(31))) >> np.uint64(56))
+
+
+@numba.njit(cache=True, nogil=True)
+def _layout(x, c, lo0, lo1, hi0, hi1, B):
+    """Counting-sort the points by x-y column (side ``c``): ``xs`` the points in column order, ``orig`` their
+    input index, ``count`` the column starts; ``visit`` the visiting order (positions in ``xs``): by block of
+    ``B x B`` columns, then by :func:`_bucket`, then by index."""
+    p = x.shape[0]
+    inv = 1.0 / c
+    d0 = int((hi0 - lo0) * inv) + 1
+    d1 = int((hi1 - lo1) * inv) + 1
+    b1 = (d1 + B - 1) // B
+    b0 = (d0 + B - 1) // B
+    key = np.empty(p, np.int32)
+    bkey = np.empty(p, np.int32)
+    count = np.zeros(d0 * d1 + 1, np.int32)
+    bcount = np.zeros(b0 * b1 * 256 + 1, np.int32)
+    for i in range(p):
+        c0 = min(int((x[i, 0] - lo0) * inv), d0 - 1)
+        c1 = min(int((x[i, 1] - lo1) * inv), d1 - 1)
+        key[i] = c0 * d1 + c1
+        count[key[i] + 1] += 1
+        bkey[i] = ((c0 // B) * b1 + c1 // B) * 256 + _bucket(i)
+        bcount[bkey[i] + 1] += 1
+    for g in range(d0 * d1):
+        count[g + 1] += count[g]
+    for g in range(b0 * b1 * 256):
+        bcount[g + 1] += bcount[g]
+    fill = count[:-1].copy()
+    xs = np.empty((p, 3), np.float32)
+    orig = np.empty(p, np.int32)
+    pos = np.empty(p, np.int32)
+    for i in range(p):
+        k = fill[key[i]]
+        fill[key[i]] += 1
+        pos[i] = k
+        orig[k] = i
+        xs[k, 0] = x[i, 0]
+        xs[k, 1] = x[i, 1]
+        xs[k, 2] = x[i, 2]
+    visit = np.empty(p, np.int32)
+    for i in range(p):
+        k = bcount[bkey[i]]
+        bcount[bkey[i]] += 1
+        visit[k] = pos[i]
+    return xs, orig, count, d0, d1, visit
+
+
+@numba.njit(cache=True, nogil=True)
+def _cover(xs, count, d0, d1, lo0, lo1, c, visit, R, d, out):
+    """The greedy cover at radius ``R <= c``; ``d`` (inf on entry) gets each point's squared distance to its
+    nearest sample (-1 for the samples themselves), ``out`` the samples (positions in ``xs``). Returns how many."""
+    R2 = np.float32(R) * np.float32(R)
+    inv = 1.0 / c
+    k = int(np.ceil(R * inv - 1e-9))
+    m = 0
+    for t in range(visit.shape[0]):
+        i = visit[t]
+        if d[i] < R2:
+            continue
+        out[m] = i
+        m += 1
+        d[i] = -1.0
+        xi = xs[i, 0]
+        yi = xs[i, 1]
+        zi = xs[i, 2]
+        c0 = min(int((xi - lo0) * inv), d0 - 1)
+        c1 = min(int((yi - lo1) * inv), d1 - 1)
+        g1a = max(c1 - k, 0)
+        g1b = min(c1 + k + 1, d1)
+        for g0 in range(max(c0 - k, 0), min(c0 + k + 1, d0)):
+            for j in range(count[g0 * d1 + g1a], count[g0 * d1 + g1b]):
+                dx = xs[j, 0] - xi
+                e = dx * dx
+                dy = xs[j, 1] - yi
+                e += dy * dy
+                dz = xs[j, 2] - zi
+                e += dz * dz
+                if e < d[j]:
+                    d[j] = e
+    return m
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _better(a, b, cd):
+    """The candidate of ``a`` and ``b`` (-1 = none) farther from the samples (the lower position on a tie)."""
+    if b < 0:
+        return a
+    if a < 0:
+        return b
+    return a if cd[a] >= cd[b] else b
+
+
+@numba.njit(cache=True, nogil=True)
+def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
+    """Exact FPS from the ``m`` samples in ``out`` up to ``n``, over the ``want`` or so points farthest from them
+    (``d``: squared distances to the samples, -1 for a sample; ties to the lower position, a picked point is
+    never picked again). Returns ``n``, or -1 when the candidates ran out before (the caller retries with more)."""
+    p = d.shape[0]
+    dmax = np.float32(0.0)
+    for j in range(p):
+        if d[j] > dmax:
+            dmax = d[j]
+    nb = 2048
+    hist = np.zeros(nb, np.int64)
+    scale = (nb - 1) / max(dmax, np.float32(1e-30))
+    for j in range(p):
+        if d[j] >= 0:
+            hist[int(d[j] * scale)] += 1
+    acc = 0
+    thr_b = 0
+    for b in range(nb - 1, -1, -1):
+        acc += hist[b]
+        if acc >= want:
+            thr_b = b
+            break
+    thr = np.float32(thr_b / scale)
+    cand = np.empty(p, np.int32)
+    nc = 0
+    for j in range(p):
+        if d[j] >= thr and d[j] >= 0:
+            cand[nc] = j
+            nc += 1
+    cd = np.empty(nc, np.float32)
+    for q in range(nc):
+        cd[q] = d[cand[q]]
+    inv = 1.0 / c
+    k = int(np.ceil(R * inv - 1e-9))  # every candidate is within R of a sample: a pick reaches k columns
+    ccount = np.zeros(d0 * d1 + 1, np.int32)  # candidates per column (they are in column order)
+    for q in range(nc):
+        i = cand[q]
+        ccount[min(int((xs[i, 0] - lo0) * inv), d0 - 1) * d1 + min(int((xs[i, 1] - lo1) * inv), d1 - 1) + 1] += 1
+    for g in range(d0 * d1):
+        ccount[g + 1] += ccount[g]
+    L = 1
+    while L < nc:
+        L *= 2
+    tree = np.full(2 * L, -1, np.int32)
+    for q in range(nc):
+        tree[L + q] = q
+    for v in range(L - 1, 0, -1):
+        tree[v] = _better(tree[2 * v], tree[2 * v + 1], cd)
+    while m < n:
+        q = tree[1]
+        # every point outside the candidates is nearer than thr: below it, the farthest may be one of them
+        if q < 0 or cd[q] < 0 or (cd[q] < thr and nc < p):
+            return -1
+        i = cand[q]
+        out[m] = i
+        m += 1
+        cd[q] = -1.0  # picked
+        v = (L + q) // 2
+        while v >= 1:
+            tree[v] = _better(tree[2 * v], tree[2 * v + 1], cd)
+            v //= 2
+        xi = xs[i, 0]
+        yi = xs[i, 1]
+        zi = xs[i, 2]
+        c0 = min(int((xi - lo0) * inv), d0 - 1)
+        c1 = min(int((yi - lo1) * inv), d1 - 1)
+        g1a = max(c1 - k, 0)
+        g1b = min(c1 + k + 1, d1)
+        for g0 in range(max(c0 - k, 0), min(c0 + k + 1, d0)):
+            for qq in range(ccount[g0 * d1 + g1a], ccount[g0 * d1 + g1b]):
+                j = cand[qq]
+                dx = xs[j, 0] - xi
+                e = dx * dx
+                dy = xs[j, 1] - yi
+                e += dy * dy
+                dz = xs[j, 2] - zi
+                e += dz * dz
+                if e < cd[qq]:
+                    cd[qq] = e
+                    v = (L + qq) // 2
+                    while v >= 1:
+                        t = _better(tree[2 * v], tree[2 * v + 1], cd)
+                        if tree[v] == t and t != qq:
+                            break
+                        tree[v] = t
+                        v //= 2
+    return m
+
+
+def cover_indices(xyz: np.ndarray, n: int) -> tuple[np.ndarray, float]:
+    """``n`` distinct indices of ``xyz (P, 3)`` (``1 <= n < P``, finite) spread like FPS's, and the cover's radius.
+
+    Returns ``(indices (n,) int64, R)``: the cover's samples, then the FPS continuation in pick order; every
+    point is within ``R`` (metres) of the sample, and the continuation brings the covering radius below it. A
+    cloud without a cover of at most ``n`` samples in eight tries (mostly coincident points) gets exact FPS
+    (:func:`._fps_grid.grid_fps` from index 0) and ``R = nan``.
+    """
+    from unidex_core.pointcloud._kernels import bbox
+
+    x = np.asarray(xyz)
+    if x.ndim != 2 or x.shape[1] < 3:
+        raise ValueError(f"cover_indices: xyz must be (P, >=3), got {x.shape}")
+    if x.dtype != np.float32 and x.dtype != np.float64:
+        x = x.astype(np.float32)
+    p = len(x)
+    if not 1 <= n < p:
+        raise ValueError(f"cover_indices: need 1 <= n ({n}) < points ({p})")
+    lo, hi = bbox(x)
+    ext = np.maximum(hi - lo, 1e-6)
+    # a first radius: n discs over the x-y extent (a surface seen from the camera; the factor from the benchmark's
+    # clouds), corrected below when the count falls outside ACCEPT
+    R = 1.45 * float(np.sqrt(ext[0] * ext[1] / (2.6 * n * FILL / 0.8)))
+    lay = None
+    c = 0.0
+    d = np.empty(p, np.float32)
+    out = np.empty(p, np.int32)
+    m = -1
+    last: tuple[float, int] | None = None
+    for _ in range(8):
+        if lay is None or R > c * COLUMN[1] or R < c * COLUMN[0]:
+            c = COLUMN[2] * R
+            if (ext[0] / c + 1) * (ext[1] / c + 1) > 4 * p + 4096:  # many coincident points: no sensible grid
+                break
+            lay = _layout(x, c, lo[0], lo[1], hi[0], hi[1], BLOCK)
+        xs, orig, count, d0, d1, visit = lay
+        d[:] = np.inf
+        m = _cover(xs, count, d0, d1, lo[0], lo[1], c, visit, R, d, out)
+        if ACCEPT[0] * n <= m <= ACCEPT[1] * n:
+            break
+        # the count falls as R^-k: k = 2 on a surface (the first correction), then measured from the last two
+        k = 2.0
+        if last is not None and last[1] != m and last[0] != R and m > 0:
+            k = float(np.clip(np.log(last[1] / m) / np.log(R / last[0]), 1.0, 3.0))
+        last = (R, m)
+        R *= float((max(m, 1) / (FILL * n)) ** (1.0 / k))
+    if not 0 < m <= n:  # no cover of at most n found (degenerate clouds): exact FPS
+        from unidex_core.pointcloud._fps_grid import grid_fps
+
+        return grid_fps(x, n, [0]), float("nan")
+    want = 8 * (n - m) + 64
+    while _continue(xs, d0, d1, lo[0], lo[1], c, d, out, m, n, want, R) < 0:
+        want *= 4
+    return orig[out[:n]].astype(np.int64), R
