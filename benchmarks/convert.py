@@ -201,8 +201,12 @@ def steps_child(args) -> None:
 
                 with clock("back-project + crop (one compiled pass)"):
                     pts = _kernels.backproject_crop(al["depth"], al["rgb"], K, opts.max_depth, 1, box)
-                with clock("FPS (exact, grid)"):
-                    farthest_point_sample(pts, args.points)
+                if args.fps == "cover":
+                    with clock("FPS (near-exact: cover, then exact FPS)"):
+                        farthest_point_sample(pts, args.points, backend="cover")
+                else:
+                    with clock("FPS (exact, grid)"):
+                        farthest_point_sample(pts, args.points)
             else:
                 with clock("back-project"):
                     pts = backproject(al["depth"], al["rgb"], K, opts.max_depth)
@@ -276,9 +280,10 @@ TARGETS = {"clouds": 20.0, "no_clouds": 1000.0, "eight_hands": 3.0}
 (one hand, two-hand 640x480 recordings), and the CPU of eight hands in one run over one hand."""
 
 
-def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple[str, float, float, str]]:
+def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple[str, float, float, str, float]]:
     """Per hand, the worst ratio over ``frames`` frames of the shared cloud's coverage (largest distance from
-    any point of the hand's merged cloud to the sample, scipy's KD-tree) to exact FPS's coverage.
+    any point of the hand's merged cloud to the sample, scipy's KD-tree) to exact FPS's coverage; and the same
+    worst ratio of the one-hand path's near-exact sampling (``--fps cover``) of the merged cloud.
 
     The shared clouds are sampled as ``convert`` samples them: every frame of the clip in order, with the
     warm start (``ContinuationHint``) carried from frame to frame; the ratio is measured on ``frames`` of them.
@@ -290,7 +295,7 @@ def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple
     from unidex_core.pipeline.alignment import FrameInputs, _crop_box, robot_meshes_in_camera
     from unidex_core.pipeline.convert import _open_reader
     from unidex_core.pipeline.episode import EpisodeOptions, retarget_clip
-    from unidex_core.pointcloud import _kernels, align_frame, points_from_aligned
+    from unidex_core.pointcloud import _kernels, align_frame, farthest_point_sample, points_from_aligned
     from unidex_core.pointcloud.pipeline import robot_depth_image
     from unidex_core.pointcloud.shared import ContinuationHint, hand_cloud
     from unidex_core.registry import get_registry
@@ -306,7 +311,7 @@ def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple
         rc = retarget_clip(clip, spec, source="h2o", options=opts, frames=fr)
         picks = np.linspace(0, rc.num_frames - 1, min(frames, rc.num_frames)).round().astype(int)
         robots = rc.robots(0, rc.num_frames)
-        worst, cov_exact = 0.0, 0.0
+        worst, cov_exact, worst_cover = 0.0, 0.0, 0.0
         hint = ContinuationHint()
         for t in range(int(picks[-1]) + 1):
             f = fr[int(rc.kept[t])]
@@ -320,9 +325,12 @@ def coverage_check(inp: Path, hands, points: int, frames: int = 3) -> list[tuple
             exact = points_from_aligned(al, f.K, box=box, n_points=points)
             ce = cKDTree(exact[:, :3]).query(merged[:, :3])[0].max()
             cs = cKDTree(shared[:, :3]).query(merged[:, :3])[0].max()
+            cover = farthest_point_sample(merged, points, backend="cover")[0]
+            cc = cKDTree(cover[:, :3]).query(merged[:, :3])[0].max()
+            worst_cover = max(worst_cover, cc / ce)
             if cs / ce > worst:
                 worst, cov_exact = cs / ce, ce
-        out.append((hand, worst, cov_exact, f"warm start kept on {hint.kept} of {hint.tried} frames"))
+        out.append((hand, worst, cov_exact, f"warm start kept on {hint.kept} of {hint.tried} frames", worst_cover))
     return out
 
 
@@ -335,7 +343,7 @@ def main(argv=None) -> None:
     ap.add_argument("--hand", action="append", default=None, help="hand(s) of the one-hand runs (default: shadow)")
     ap.add_argument("--points", type=int, default=10000)
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--fps", default="auto", choices=["auto", "shared", "exact"], help=argparse.SUPPRESS)
+    ap.add_argument("--fps", default="auto", choices=["auto", "shared", "cover", "exact"], help=argparse.SUPPRESS)
     ap.add_argument("--frames", type=int, default=150,
                     help="frames of the throughput clip (two-hand recording; 150 = a HOT3D-Clips clip, 5 s at 30 fps)")
     ap.add_argument("--mem-frames", type=int, default=20, help="frames per clip of the memory runs")
@@ -377,9 +385,11 @@ def main(argv=None) -> None:
     clip0 = through / "subject1" / "h1" / "0"
     st_old = run_child(clip0, work / "out", args.hand, args.points, 1, baseline=True, mode="--steps-child")
     st_exact = run_child(clip0, work / "out", args.hand, args.points, 1, fps="exact", mode="--steps-child")
+    st_cover = run_child(clip0, work / "out", args.hand, args.points, 1, fps="cover", mode="--steps-child")
     st_shared = run_child(clip0, work / "out", args.hand, args.points, 1, fps="shared", mode="--steps-child")
     for label, st in (("baseline (numpy kernels, fpsample)", st_old),
-                      ("new, --fps exact (what auto takes for one hand)", st_exact),
+                      ("new, --fps exact", st_exact),
+                      ("new, --fps cover (what auto takes for one hand)", st_cover),
                       ("new, --fps shared (auto with several hands; the scene part is paid once per frame)",
                        st_shared)):
         print(f"  {label}:")
@@ -410,10 +420,10 @@ def main(argv=None) -> None:
           f"(target <= {TARGETS['eight_hands']:.0f}x: {'met' if r_new <= TARGETS['eight_hands'] else 'NOT met'}); "
           f"new eight-hand run {new8['frames'] / new8['cpu_s']:.1f} frames/CPU-s over all hands")
 
-    print("\ncoverage of the shared sampling (largest distance from any merged-cloud point to the sample), worst "
-          "of 3 frames, over exact FPS (target <= 1.05):")
-    for hand, ratio, ce, warm in coverage_check(through, ALL_HANDS, args.points):
-        print(f"  {hand:<9} {ratio:6.3f}  (exact {1e3 * ce:.2f} mm; {warm})")
+    print("\ncoverage (largest distance from any merged-cloud point to the sample), worst of 3 frames, over exact "
+          "FPS's (target <= 1.05): the shared sampling (several hands), and cover (one hand)")
+    for hand, ratio, ce, warm, rc in coverage_check(through, ALL_HANDS, args.points):
+        print(f"  {hand:<9} shared {ratio:6.3f}  cover {rc:6.3f}  (exact {1e3 * ce:.2f} mm; shared: {warm})")
 
     if not args.no_memory:
         print("\npeak RSS (driving process; with point clouds, 1 process)")
