@@ -128,6 +128,10 @@ def _warm_kernels() -> None:
     _kernels.merge(np.ones((4, 4), np.float32), np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), bool),
                    np.ones((4, 4), np.float32), np.zeros(3, np.uint8))
     _kernels.all_finite(rng.random((20, 6)).astype(np.float32)[:, :3])
+    from unidex_core.exchange._stats_kernels import moments
+
+    moments(rng.random((20, 6)).astype(np.float32))
+    moments(rng.random((20, 6)))
     from unidex_core.retarget._fingers_numba import solve_fingers
 
     c = {"W": np.zeros((1, 1, 3, 11)), "G": np.zeros((1, 1, 1)), "g0": np.zeros((1, 1)), "tip_p": np.zeros((1, 3))}

@@ -194,12 +194,14 @@ class RunningStats:
             batch = np.where(valid, batch.astype(np.float64), np.nan)
         self.frames += t
         x: np.ndarray = np.asarray(batch).reshape(-1, self.channels)
-        if x.dtype.kind == "f":
-            finite = np.isfinite(x)
-            all_finite = bool(finite.all())
-        else:
-            all_finite = True
-        if all_finite:  # fast path: one pass per moment, float64 accumulators
+        compiled = _compiled_moments(x)
+        finite = np.isfinite(x) if compiled is None and x.dtype.kind == "f" else None
+        if compiled is not None:  # one compiled pass over a finite float batch
+            s1, s2, bmin, bmax = compiled
+            nb = np.full(self.channels, float(x.shape[0]))
+            mb = s1 / nb
+            m2b = np.maximum(s2 - s1 * mb, 0.0)
+        elif finite is None or bool(finite.all()):  # one pass per moment, float64 accumulators
             nb = np.full(self.channels, float(x.shape[0]))
             s1 = x.sum(axis=0, dtype=np.float64)
             mb = s1 / nb
@@ -259,6 +261,21 @@ class RunningStats:
         out["max"] = _kind_cast(out["max"], self.spec) if has.all() else out["max"]
         out["count"] = np.array([self.frames], dtype=np.int64)
         return out
+
+
+def _compiled_moments(x: np.ndarray):
+    """``(sum, sum of squares, min, max)`` (float64, per column) of a finite float batch ``x (rows, C)`` by the
+    compiled kernel, or ``None`` (numba missing or off, an integer batch, a non-finite value, a small batch)."""
+    if x.dtype not in (np.float32, np.float64) or x.size < 4096:
+        return None
+    from unidex_core.pointcloud.fps import numba_available
+
+    if not numba_available():
+        return None
+    from unidex_core.exchange._stats_kernels import moments
+
+    ok, s1, s2, lo, hi = moments(np.ascontiguousarray(x))
+    return (s1, s2, lo, hi) if ok else None
 
 
 def _with_neutral(st: dict[str, np.ndarray], present: np.ndarray) -> dict[str, np.ndarray]:
