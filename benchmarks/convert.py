@@ -13,11 +13,11 @@ conversion only: imports, the reader, the meshes and the compiled kernels are lo
 The baseline is the path of before, measured in the same run: ``UNIDEX_NUMBA=0`` (numpy kernels,
 fpsample FPS), ``--fps exact`` and one run per hand (each hand re-reads and re-decodes the clip).
 
-Printed: the per-step CPU of one hand (baseline, ``--fps exact``, ``--fps shared``); frames per CPU-second
-with clouds (one clip) and without (ten clips: per-clip costs weigh there), and the CPU of eight hands over one
-hand's, each against its target; the coverage of the shared sampling over exact FPS per hand (sampled as
-``convert`` samples, the warm start carried through the clip); peak RSS for 1x and 10x the clips and 5x and 10x
-longer clips. Before the clock: imports (pyarrow too), the reader, the meshes, the retargeting models, the kernels.
+Printed: the per-step CPU of one hand (baseline, ``--fps exact``, ``--fps cover``: what ``auto`` takes for one
+hand, ``--fps shared``); frames per CPU-second with clouds (one clip) and without (ten clips: per-clip costs weigh
+there), and the CPU of eight hands over one hand's, each against its target; the coverage over exact FPS per hand
+of the shared sampling (sampled as ``convert`` samples, the warm start carried through the clip) and of the cover
+sampling; peak RSS for 1x and 10x the clips and 5x and 10x longer clips. Before the clock: imports (pyarrow too), the reader, the meshes, the retargeting models, the kernels.
 """
 
 from __future__ import annotations
