@@ -54,6 +54,23 @@ def _bucket(i):
     return np.int64((z ^ (z >> np.uint64(31))) >> np.uint64(56))
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _column(xs, i, lo0, lo1, inv, d0, d1):
+    """The x-y column ``(c0, c1)`` of point ``i`` (columns of side ``1 / inv`` from ``(lo0, lo1)``)."""
+    return min(int((xs[i, 0] - lo0) * inv), d0 - 1), min(int((xs[i, 1] - lo1) * inv), d1 - 1)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _d2(xs, j, i):
+    """Squared distance of points ``j`` and ``i`` (float32, summed x, y, z)."""
+    dx = xs[j, 0] - xs[i, 0]
+    e = dx * dx
+    dy = xs[j, 1] - xs[i, 1]
+    e += dy * dy
+    dz = xs[j, 2] - xs[i, 2]
+    return e + dz * dz
+
+
 @numba.njit(cache=True, nogil=True)
 def _layout(x, c, lo0, lo1, hi0, hi1, B):
     """Counting-sort the points by x-y column (side ``c``): ``xs`` the points in column order, ``orig`` their
@@ -115,21 +132,12 @@ def _cover(xs, count, d0, d1, lo0, lo1, c, visit, R, d, out):
         out[m] = i
         m += 1
         d[i] = -1.0
-        xi = xs[i, 0]
-        yi = xs[i, 1]
-        zi = xs[i, 2]
-        c0 = min(int((xi - lo0) * inv), d0 - 1)
-        c1 = min(int((yi - lo1) * inv), d1 - 1)
+        c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
         g1a = max(c1 - k, 0)
         g1b = min(c1 + k + 1, d1)
         for g0 in range(max(c0 - k, 0), min(c0 + k + 1, d0)):
             for j in range(count[g0 * d1 + g1a], count[g0 * d1 + g1b]):
-                dx = xs[j, 0] - xi
-                e = dx * dx
-                dy = xs[j, 1] - yi
-                e += dy * dy
-                dz = xs[j, 2] - zi
-                e += dz * dz
+                e = _d2(xs, j, i)
                 if e < d[j]:
                     d[j] = e
     return m
@@ -182,8 +190,8 @@ def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
     k = int(np.ceil(R * inv - 1e-9))  # every candidate is within R of a sample: a pick reaches k columns
     ccount = np.zeros(d0 * d1 + 1, np.int32)  # candidates per column (they are in column order)
     for q in range(nc):
-        i = cand[q]
-        ccount[min(int((xs[i, 0] - lo0) * inv), d0 - 1) * d1 + min(int((xs[i, 1] - lo1) * inv), d1 - 1) + 1] += 1
+        c0, c1 = _column(xs, cand[q], lo0, lo1, inv, d0, d1)
+        ccount[c0 * d1 + c1 + 1] += 1
     for g in range(d0 * d1):
         ccount[g + 1] += ccount[g]
     L = 1
@@ -207,22 +215,12 @@ def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
         while v >= 1:
             tree[v] = _better(tree[2 * v], tree[2 * v + 1], cd)
             v //= 2
-        xi = xs[i, 0]
-        yi = xs[i, 1]
-        zi = xs[i, 2]
-        c0 = min(int((xi - lo0) * inv), d0 - 1)
-        c1 = min(int((yi - lo1) * inv), d1 - 1)
+        c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
         g1a = max(c1 - k, 0)
         g1b = min(c1 + k + 1, d1)
         for g0 in range(max(c0 - k, 0), min(c0 + k + 1, d0)):
             for qq in range(ccount[g0 * d1 + g1a], ccount[g0 * d1 + g1b]):
-                j = cand[qq]
-                dx = xs[j, 0] - xi
-                e = dx * dx
-                dy = xs[j, 1] - yi
-                e += dy * dy
-                dz = xs[j, 2] - zi
-                e += dz * dz
+                e = _d2(xs, cand[qq], i)
                 if e < cd[qq]:
                     cd[qq] = e
                     v = (L + qq) // 2
