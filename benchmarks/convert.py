@@ -17,7 +17,8 @@ Printed: the per-step CPU of one hand (baseline, ``--fps exact``, ``--fps cover`
 hand, ``--fps shared``); frames per CPU-second with clouds (one clip) and without (ten clips: per-clip costs weigh
 there), and the CPU of eight hands over one hand's, each against its target; the coverage over exact FPS per hand
 of the shared sampling (sampled as ``convert`` samples, the warm start carried through the clip) and of the cover
-sampling; peak RSS for 1x and 10x the clips and 5x and 10x longer clips. Before the clock: imports (pyarrow too), the reader, the meshes, the retargeting models, the kernels.
+sampling; peak RSS for 1x and 10x the clips and 5x and 10x longer clips. Before the clock: imports (pyarrow too),
+the reader, the meshes, the retargeting models, the kernels.
 """
 
 from __future__ import annotations
