@@ -70,7 +70,7 @@ def print_summary(s) -> None:
               show_default=True,
               help="Point-cloud sampling: shared = the scene FPS-sampled once per frame for every hand, each adding "
                    "its own (coverage within 5% of exact); cover = near-exact FPS of each hand's merged cloud (a "
-                   "greedy cover, then exact FPS; coverage within 1% of exact); exact = exact FPS of each hand's "
+                   "greedy cover, then exact FPS; coverage within 1.5% of exact); exact = exact FPS of each hand's "
                    "merged cloud; auto = shared with several --hand, else cover.")
 @click.option("--images/--no-images", default=False, show_default=True,
               help="Write the aligned egocentric colour frame as the video feature observation.images.<camera>.")

@@ -127,7 +127,7 @@ class FrameInputs:
 FPS_MODES = ("auto", "shared", "cover", "exact")
 """How ``convert`` samples the clouds (``EpisodeOptions.fps``): ``shared``, the scene sampled once per frame for
 every hand (:mod:`unidex_core.pointcloud.shared`); ``cover``, near-exact FPS of each hand's merged cloud (the
-``"cover"`` FPS backend: a greedy cover, then exact FPS; covering radius within 1 % of exact FPS's on the
+``"cover"`` FPS backend: a greedy cover, then exact FPS; covering radius within 1.5 % of exact FPS's on the
 benchmark); ``exact``, exact FPS of each hand's merged cloud; ``auto`` (the default), shared when a job converts a
 clip for several hands, else cover (:func:`unidex_core.pipeline.convert.run_job` decides; a lone
 :func:`make_frame_fn` takes cover). ``shared`` and ``cover`` need the compiled kernels (numba); without them, and

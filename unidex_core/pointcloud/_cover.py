@@ -22,7 +22,7 @@ frame, has few points per column (one surface per ray, a few where objects stand
 cloud works; one with many points stacked along z is slower, not wrong.
 
 Measured on the 640x480 clouds of ``benchmarks/convert.py`` (250,000 points, 10,000 picks): covering radius
-1.000-1.012x exact FPS's, in about a third of the exact grid FPS's time (docs/pointcloud.md). The result is
+1.000-1.012x exact FPS's, in about 40 % of the exact grid FPS's time (docs/pointcloud.md). The result is
 deterministic (no random state) but not exact FPS's picks, nor in FPS pick order: cover samples first (in the
 blocked order), then the continuation in pick order.
 """

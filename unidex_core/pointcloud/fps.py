@@ -9,7 +9,7 @@ the point farthest (Euclidean, xyz only) from all points picked so far. Backends
   cells within the current covering radius); needs numba;
 * ``"cover"``: near-exact, compiled with numba (:mod:`._cover`): a greedy cover of about three quarters of the
   picks, then exact FPS for the rest. Its covering radius (the largest distance from any point to the sample)
-  is within 1 % of exact FPS's on the 640x480 clouds of ``benchmarks/convert.py``, in about 40 % of the grid
+  is within 1.5 % of exact FPS's on the 640x480 clouds of ``benchmarks/convert.py``, in about 40 % of the grid
   backend's time; deterministic, but not exact FPS's picks and not in pick order, and ``start`` / ``rng`` do
   not apply. ``unidex convert`` takes it for one hand (``--fps auto``); never chosen by ``backend="auto"``;
 * ``"numpy"``: the exact O(P n) loop in pick order, ties to the lowest index; always available;
