@@ -164,14 +164,20 @@ def test_coupled_solver_reaches_the_per_finger_fingertips(spec, side, monkeypatc
 
     monkeypatch.setattr(model, "tips_and_jacobian", count("kernel", kernel))
     monkeypatch.setattr(model.finger_chains, "tips_and_jacobian", count("chains", chains))
-    per_finger = rt.solve_base(y, q_init=q0)
+    compiled_available = rt._compiled_fingers
+    results = {}
+    if compiled_available:  # the compiled per-finger LM walks the chains itself: neither torch kernel runs
+        results["per-finger, compiled"] = rt.solve_base(y, q_init=q0)
+        assert calls == {"kernel": 0, "chains": 0}, calls
+    monkeypatch.setattr(rt, "_compiled_fingers", False)  # the torch per-finger LM
+    results["per-finger"] = rt.solve_base(y, q_init=q0)
     assert calls == {"kernel": 0, "chains": 61}, calls
     monkeypatch.setattr(model.finger_chains, "decoupled", False)
-    coupled = rt.solve_base(y, q_init=q0)
+    results["coupled"] = rt.solve_base(y, q_init=q0)
     assert calls == {"kernel": 61, "chains": 61}, f"the coupled path was not taken: {calls}"
 
     reached = {}
-    for label, res in (("per-finger", per_finger), ("coupled", coupled)):
+    for label, res in results.items():
         tips = _ref_tips(model, res.q)
         err = np.linalg.norm(tips - y, axis=-1)
         assert err.max() < 1e-3, f"{label}: worst fingertip {err.max() * 1e3:.2f} mm"
@@ -181,3 +187,5 @@ def test_coupled_solver_reaches_the_per_finger_fingertips(spec, side, monkeypatc
         np.testing.assert_allclose(m.expand(m.reduce(res.q)), res.q, atol=1e-12)  # mimic exact
         reached[label] = tips
     assert np.linalg.norm(reached["per-finger"] - reached["coupled"], axis=-1).max() < 1e-3
+    if compiled_available:
+        assert np.linalg.norm(reached["per-finger, compiled"] - reached["per-finger"], axis=-1).max() < 1e-6
