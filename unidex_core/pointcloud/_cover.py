@@ -9,15 +9,15 @@ at least ``r`` apart. This backend reaches the same radius to within a few per c
    taken so far becomes a sample, and lowers the held distance of the points within ``R`` of it. Every point
    ends within ``R`` of a sample, the samples are ``R`` apart, and the held distances are exact. A raster order
    would pack the samples along rows (40 % more samples for the same ``R``), a random order is as good as FPS
-   to 5 % but cache-hostile; blocks keep both. ``R`` is chosen so the cover takes 70-92 % of the ``n`` picks
-   (a first guess from the x-y extent, corrected by the inverse-square law when the count falls outside, then
-   by the power law the last two counts show).
+   to 5 % but cache-hostile; blocks keep both. ``R`` is chosen so the cover takes :data:`ACCEPT` of the ``n``
+   picks, aiming at :data:`FILL` (a first guess from the x-y extent, corrected by the inverse-square law when the
+   count falls outside, then by the power law the last two counts show).
 2. **Exact FPS continuation** for the remaining picks: each time the point farthest from all samples, over
    the farthest points (a histogram of the held distances picks enough of them; a tournament tree over them;
-   a pick updates the candidates of its 3 x 3 columns, as the covering radius is below the column size).
+   a pick updates the candidates in the columns within ``R`` of it, as every point is within ``R`` of a sample).
    These picks take the covering radius below ``R``.
 
-The grid holds x-y columns (cells of about ``R`` in x and y, every z): a cloud of a depth camera, in its own
+The grid holds x-y columns (:data:`COLUMN`: a side of ``0.4 R``, every z): a cloud of a depth camera, in its own
 frame, has few points per column (one surface per ray, a few where objects stand in front of others). Any
 cloud works; one with many points stacked along z is slower, not wrong.
 
@@ -87,8 +87,7 @@ def _layout(x, c, lo0, lo1, hi0, hi1, B):
     count = np.zeros(d0 * d1 + 1, np.int32)
     bcount = np.zeros(b0 * b1 * 256 + 1, np.int32)
     for i in range(p):
-        c0 = min(int((x[i, 0] - lo0) * inv), d0 - 1)
-        c1 = min(int((x[i, 1] - lo1) * inv), d1 - 1)
+        c0, c1 = _column(x, i, lo0, lo1, inv, d0, d1)
         key[i] = c0 * d1 + c1
         count[key[i] + 1] += 1
         bkey[i] = ((c0 // B) * b1 + c1 // B) * 256 + _bucket(i)
