@@ -42,7 +42,9 @@ __all__ = ["FPS_BACKENDS", "available_fps_backends", "farthest_point_indices", "
 
 FPS_BACKENDS = ("grid", "fpsample", "numpy", "open3d", "cover")
 """Names accepted by ``backend`` (besides ``"auto"``): the exact ones fastest first, then the near-exact one."""
-_MODULE = {"grid": "numba", "cover": "numba"}  # the module a backend needs, where it is not its own name
+_NEEDS = {"grid": ("numba", "numba"), "cover": ("numba", "numba"), "fpsample": ("fpsample", "fpsample"),
+          "open3d": ("open3d", "open3d-cpu")}
+"""What a backend other than numpy needs: ``(module to import, package to pip install)``."""
 
 
 @cache
@@ -67,7 +69,7 @@ def numba_available() -> bool:
 
 def available_fps_backends() -> tuple[str, ...]:
     """The backends that work in this environment, fastest first (``"numpy"`` is always there)."""
-    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable(_MODULE.get(b, b)))
+    return tuple(b for b in FPS_BACKENDS if b == "numpy" or _importable(_NEEDS[b][0]))
 
 
 def _resolve(backend: str) -> str:
@@ -75,10 +77,10 @@ def _resolve(backend: str) -> str:
         return "grid" if numba_available() else "fpsample" if _importable("fpsample") else "numpy"
     if backend not in FPS_BACKENDS:
         raise UnknownNameError("FPS backend", backend, ("auto", *FPS_BACKENDS))
-    if backend != "numpy" and not _importable(_MODULE.get(backend, backend)):
+    if backend != "numpy" and not _importable(_NEEDS[backend][0]):
         from unidex_core.errors import MissingDependencyError
 
-        package = {"grid": "numba", "cover": "numba", "fpsample": "fpsample", "open3d": "open3d-cpu"}[backend]
+        package = _NEEDS[backend][1]
         hint = " (and the system library libusb-1.0)" if backend == "open3d" else ""
         raise MissingDependencyError(package, "pointcloud", f"farthest-point sampling with backend '{backend}'",
                                      install=f"install it with: pip install {package}{hint}, "
