@@ -17,7 +17,8 @@ import numpy as np
 from unidex_core.geometry import invert_transform, transform_points
 from unidex_core.specs import HandSpec, Side
 
-__all__ = ["make_pointcloud_fn", "make_frame_fn", "image_keys", "robot_meshes_in_camera", "pose_robot_batch",
+__all__ = ["make_pointcloud_fn", "make_frame_fn", "sampling_mode", "image_keys", "robot_meshes_in_camera",
+           "pose_robot_batch",
            "FrameInputs", "FPS_MODES"]
 
 
@@ -134,6 +135,15 @@ clip for several hands, else cover (:func:`unidex_core.pipeline.convert.run_job`
 with ``stride`` > 1, the sampling is exact."""
 
 
+def sampling_mode(mode: str, hands: int, stride: int = 1) -> str:
+    """The sampling that ``mode`` (one of :data:`FPS_MODES`) takes for ``hands`` hands: ``shared``, ``cover`` or
+    ``exact`` (``auto``: shared for several hands, else cover; both need the compiled kernels and ``stride`` 1)."""
+    from unidex_core.pointcloud.fps import numba_available
+
+    resolved = mode if mode != "auto" else ("shared" if hands > 1 else "cover")
+    return resolved if resolved in ("shared", "cover") and stride == 1 and numba_available() else "exact"
+
+
 def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | None = None, box=None,
                   stride: int = 1, pointcloud: bool = True, warm_start: bool = False) -> Callable:
     """``(frame, robot, inputs=None) -> {feature: array}``: the point cloud (``options.points > 0`` and
@@ -152,7 +162,6 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     """
     from unidex_core.errors import UnknownNameError
     from unidex_core.pointcloud import align_frame, aligned_image, points_from_aligned, to_square
-    from unidex_core.pointcloud.fps import numba_available
     from unidex_core.pointcloud.pipeline import robot_depth_image
 
     box = _crop_box(box, options, source)
@@ -162,9 +171,9 @@ def make_frame_fn(spec: HandSpec, source: str, options, segmenter: Callable | No
     mode = getattr(options, "fps", "auto")
     if mode not in FPS_MODES:
         raise UnknownNameError("point-cloud sampling (--fps)", mode, FPS_MODES)
-    compiled = stride == 1 and numba_available()
-    shared = mode == "shared" and compiled
-    fps_backend = "cover" if mode in ("cover", "auto") and compiled else "auto"
+    sampling = sampling_mode(mode, 1, stride)  # a lone frame function is one hand's
+    shared = sampling == "shared"
+    fps_backend = "cover" if sampling == "cover" else "auto"
     hint = None
     if shared and warm_start:
         from unidex_core.pointcloud.shared import ContinuationHint

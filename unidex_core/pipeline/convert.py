@@ -501,12 +501,11 @@ EXECUTORS: dict[str, Callable] = {"local": _run_local, "processes": _run_process
 
 
 def _job_sampling(options: EpisodeOptions, hands: int) -> str:
-    """``shared``, ``cover`` or ``exact`` for a job of ``hands`` hands (``auto``: shared for several hands, else
-    cover; both only with the compiled kernels, else exact)."""
-    from unidex_core.pointcloud.fps import numba_available
+    """``shared``, ``cover`` or ``exact`` for a conversion of ``hands`` hands
+    (:func:`~.alignment.sampling_mode`)."""
+    from unidex_core.pipeline.alignment import sampling_mode
 
-    mode = options.fps if options.fps != "auto" else ("shared" if hands > 1 else "cover")
-    return mode if mode in ("shared", "cover") and numba_available() else "exact"
+    return sampling_mode(options.fps, hands)
 
 
 def _sampling(options: EpisodeOptions, hands: int) -> str:
