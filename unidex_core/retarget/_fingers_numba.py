@@ -1,8 +1,8 @@
 """The per-finger projected Levenberg-Marquardt of :meth:`.solver.Retargeter._solve_fingers`, compiled with numba.
 
 The same iteration as the torch path, one (finger, start x frame) problem at a time with its ``S`` independent
-joints held in small arrays instead of batched tensors: the torch path
-spends most of its time dispatching small kernels (about 30 per iteration over ``(m, S*B, S)`` tensors).
+joints held in small arrays instead of batched tensors: the torch path spends most of its time dispatching small
+kernels (about 30 per iteration over ``(m, S*B, S)`` tensors).
 Every step is the torch path's: the chain forward kinematics of :class:`~unidex_core.kinematics.chains.
 FingerChains` (``W``, ``G``, ``g0``, ``tip_p``), the cost, the active set, the damped normal equations
 (solved by Gaussian elimination with partial pivoting, as LAPACK's ``gesv``), the clamp and

@@ -254,23 +254,23 @@ class Retargeter:
         w_rest = self.config.w_rest
         y_f = y.permute(1, 0, 2)  # (m, B, 3)
         m, _, n_s = z.shape
-        eye = torch.eye(n_s, **td)
-
-        def evaluate(zz):
-            tips, J = ch.tips_and_jacobian(zz)
-            r = tips - y_f
-            cost = (r * r).sum(-1) + w_rest * ((zz - zr) ** 2).sum(-1) + (wp * (zz - zp) ** 2).sum(-1)
-            return r, J, cost
-
         pad = zval <= 0
         if self._compiled_fingers:  # the same iteration, compiled: one small problem at a time
             from unidex_core.retarget._fingers_numba import solve_fingers
 
-            zn, rn, cn, vn = solve_fingers(ch.arrays(), y_f.numpy(), z.numpy(), zr.expand(m, SB, n_s).numpy(),
-                                           zp.numpy(), wp.reshape(SB).numpy(), lo[:, 0].numpy(), hi[:, 0].numpy(),
+            zn, rn, cn, vn = solve_fingers(ch.arrays(), y_f.numpy(), z.numpy(), zr.numpy(), zp.numpy(),
+                                           wp.reshape(SB).numpy(), lo[:, 0].numpy(), hi[:, 0].numpy(),
                                            pad[:, 0].numpy(), w_rest, n_iter, self.config.tol, self.config.rtol)
             z, r, cost, converged = (torch.from_numpy(a) for a in (zn, rn, cn, vn))
         else:
+            eye = torch.eye(n_s, **td)
+
+            def evaluate(zz):
+                tips, J = ch.tips_and_jacobian(zz)
+                r = tips - y_f
+                cost = (r * r).sum(-1) + w_rest * ((zz - zr) ** 2).sum(-1) + (wp * (zz - zp) ** 2).sum(-1)
+                return r, J, cost
+
             r, J, cost = evaluate(z)
             lam = torch.full(cost.shape + (1,), 1e-4, **td)
             converged = torch.zeros(cost.shape, dtype=torch.bool, device=self.device)
