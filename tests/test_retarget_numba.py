@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
-pytest.importorskip("numba")
+pytest.importorskip("numba", reason="the compiled solver needs numba (extra 'pointcloud')")
 
 from unidex_core.retarget import RetargetConfig  # noqa: E402
 from unidex_core.retarget.solver import Retargeter  # noqa: E402

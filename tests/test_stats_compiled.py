@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("numba")
+pytest.importorskip("numba", reason="the compiled moments need numba (extra 'pointcloud')")
 
 from unidex_core.exchange._stats import RunningStats  # noqa: E402
 from unidex_core.exchange.features import FeatureSpec  # noqa: E402
