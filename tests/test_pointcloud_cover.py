@@ -15,7 +15,7 @@ pytest.importorskip("numba", reason="the cover backend is compiled (extra 'point
 from scipy.spatial import cKDTree  # noqa: E402
 
 from unidex_core.pointcloud import backproject, farthest_point_indices, farthest_point_sample  # noqa: E402
-from unidex_core.pointcloud._cover import cover_indices  # noqa: E402
+from unidex_core.pointcloud._cover import cover_indices, cover_sample  # noqa: E402
 
 
 def _coverage(xyz, idx):
@@ -91,3 +91,47 @@ def test_cover_backend_through_farthest_point_sample():
     assert real == 300 and out.shape == (800, 6)
     with pytest.raises(ValueError, match="need 1 <= n"):
         cover_indices(xyz[:10], 10)
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_cover_sample_distances_owners_and_prefixes_against_a_kd_tree(seed):
+    """What the shared scene sample relies on, each checked against scipy's KD-tree: every point's owner is its
+    nearest pick, each pick's distance is its distance to the picks before it (the cover's radius as a lower
+    bound for the cover samples), and a prefix reaching into the exact part covers within the next pick's
+    distance."""
+    xyz = _camera_cloud(seed)
+    n = 3000
+    cs = cover_sample(xyz, n)
+    idx = cs.indices
+    assert idx.shape == (n,) and len(np.unique(idx)) == n
+    assert 0.45 * n <= cs.n_cover <= 0.7 * n  # SCENE_ACCEPT
+    picks = xyz[idx]
+    dist, nearest = cKDTree(picks).query(xyz)
+    own_d = np.linalg.norm(xyz - picks[cs.owner], axis=1)
+    np.testing.assert_allclose(own_d, dist, atol=1e-6)  # the owner is a nearest pick (ties aside)
+    assert (cs.owner[idx] == np.arange(n)).all()  # a pick owns itself
+    R2 = np.float32(cs.radius) ** 2
+    assert (cs.d2[:cs.n_cover] == R2).all()
+    for k in range(1, n):  # the distance of pick k to the picks before it
+        before = cKDTree(picks[:k]).query(picks[k])[0] if k % 97 == 0 or k == cs.n_cover else None
+        if before is None:
+            continue
+        if k < cs.n_cover:
+            assert before ** 2 >= R2 * (1 - 1e-5)
+        else:
+            assert before ** 2 == pytest.approx(float(cs.d2[k]), rel=1e-4)
+    assert (np.diff(cs.d2[cs.n_cover:]) <= 0).all()
+    for k in (cs.n_cover, (cs.n_cover + n) // 2, n - 1):
+        cov = cKDTree(picks[:k]).query(xyz)[0].max()
+        assert cov <= np.sqrt(cs.d2[k]) * (1 + 1e-5)
+    # as spread as exact FPS (the larger exact part covers at least as well as cover_indices)
+    assert _coverage(xyz, idx) <= 1.03 * _coverage(xyz, farthest_point_indices(xyz, n, backend="numpy"))
+
+
+def test_cover_sample_of_coincident_points():
+    xyz = np.zeros((1000, 3), np.float32)
+    xyz[:10] = np.arange(30).reshape(10, 3)  # 11 distinct positions: no cover reaches the accepted share
+    cs = cover_sample(xyz, 50)
+    assert len(np.unique(cs.indices)) == 50 and cs.n_cover <= 11 and _coverage(xyz, cs.indices) == 0.0
+    picks = xyz[cs.indices]
+    np.testing.assert_allclose(np.linalg.norm(xyz - picks[cs.owner], axis=1), cKDTree(picks).query(xyz)[0])

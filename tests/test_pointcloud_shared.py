@@ -103,12 +103,42 @@ def test_a_warm_start_far_off_falls_back_to_the_two_passes():
     assert (hint.tried, hint.kept) == (1, 0) and 0 < hint.picks < n // 4
 
 
-def test_without_a_robot_the_shared_cloud_is_exact_fps():
+def test_without_a_robot_the_shared_cloud_is_the_scene_sample_and_covers_like_exact_fps():
     depth, rgb, K, human, _ = _frame(2)
     n, box = 1500, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
-    exact = points_from_aligned(align_frame(depth, rgb, K, human_mask=human), K, box=box, n_points=n)
-    got = hand_cloud(sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n), None)
-    np.testing.assert_array_equal(got, exact)
+    aligned = align_frame(depth, rgb, K, human_mask=human)
+    merged = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, 1.15, 1, box)
+    exact = points_from_aligned(aligned, K, box=box, n_points=n)
+    scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
+    got = hand_cloud(scene, None)
+    np.testing.assert_array_equal(got, scene.points)  # nothing to change: the scene's picks
+    assert len(np.unique(got, axis=0)) == n and (cKDTree(merged[:, :3]).query(got[:, :3])[0] < 1e-6).all()
+    assert _coverage(got, merged) <= 1.03 * _coverage(exact, merged)
+
+
+def test_a_robot_that_needs_more_picks_than_the_exact_part_is_sampled_on_its_own():
+    """When a hand would keep fewer scene picks than the cover took, a prefix of the scene picks would not cover:
+    its merged cloud is sampled on its own. (A robot hides the cover picks behind it, so on real frames the
+    exact part is rarely too short; here the robot stands before the background that the depth cut removes, so it
+    hides no scene pick, and the scene sample is declared all cover.)"""
+    import dataclasses
+
+    depth, rgb, K, human, rd = _frame(5, robot_scale=3.0, robot_shift=(0.0, -0.2))
+    n, box = 2000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    aligned = align_frame(depth, rgb, K, human_mask=human, robot_depth=rd)
+    merged = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, 1.15, 1, box)
+    exact = points_from_aligned(aligned, K, box=box, n_points=n)
+    scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
+    assert 0 < scene.n_cover < n
+    hint = ContinuationHint()
+    got = hand_cloud(dataclasses.replace(scene, n_cover=n), rd, hint=hint)
+    assert hint.picks is None  # nothing to carry to the next frame
+    shared = hand_cloud(scene, rd)
+    assert not np.array_equal(np.sort(got, axis=0), np.sort(shared, axis=0))  # another path ran
+    assert len(np.unique(got, axis=0)) == n and (cKDTree(merged[:, :3]).query(got[:, :3])[0] < 1e-6).all()
+    assert _coverage(got, merged) <= 1.05 * _coverage(exact, merged)
+    robot = (got[:, 3:] == 0).all(1)
+    assert abs(robot.sum() - (exact[:, 3:] == 0).all(1).sum()) <= 0.05 * n
 
 
 def test_a_hand_converted_beside_others_equals_it_converted_alone(tmp_path, installed):

@@ -29,10 +29,12 @@ blocked order), then the continuation in pick order.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 
-__all__ = ["cover_indices"]
+__all__ = ["cover_indices", "cover_sample", "CoverSample", "SCENE_FILL", "SCENE_ACCEPT"]
 
 FILL = 0.75
 """The share of the picks the cover aims at; the rest are exact FPS (a larger share of FPS covers better:
@@ -117,9 +119,10 @@ def _layout(x, c, lo0, lo1, hi0, hi1, B):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cover(xs, count, d0, d1, lo0, lo1, c, visit, R, d, out):
+def _cover(xs, count, d0, d1, lo0, lo1, c, visit, R, d, out, own, track):
     """The greedy cover at radius ``R <= c``; ``d`` (inf on entry) gets each point's squared distance to its
-    nearest sample (-1 for the samples themselves), ``out`` the samples (positions in ``xs``). Returns how many."""
+    nearest sample (-1 for the samples themselves), ``out`` the samples (positions in ``xs``). Returns how many.
+    ``track``: ``own`` gets each point's nearest sample (its place in ``out``)."""
     R2 = np.float32(R) * np.float32(R)
     inv = 1.0 / c
     k = int(np.ceil(R * inv - 1e-9))
@@ -129,6 +132,8 @@ def _cover(xs, count, d0, d1, lo0, lo1, c, visit, R, d, out):
         if d[i] < R2:
             continue
         out[m] = i
+        if track:
+            own[i] = m
         m += 1
         d[i] = -1.0
         c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
@@ -139,6 +144,8 @@ def _cover(xs, count, d0, d1, lo0, lo1, c, visit, R, d, out):
                 e = _d2(xs, j, i)
                 if e < d[j]:
                     d[j] = e
+                    if track:
+                        own[j] = m - 1
     return m
 
 
@@ -153,10 +160,14 @@ def _better(a, b, cd):
 
 
 @numba.njit(cache=True, nogil=True)
-def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
+def _continue(xs, count, d0, d1, lo0, lo1, c, d, out, m, n, want, R, own, pd2, track):
     """Exact FPS from the ``m`` samples in ``out`` up to ``n``, over the ``want`` or so points farthest from them
     (``d``: squared distances to the samples, -1 for a sample; ties to the lower position, a picked point is
-    never picked again). Returns ``n``, or -1 when the candidates ran out before (the caller retries with more)."""
+    never picked again). Returns ``n``, or -1 when the candidates ran out before (the caller retries with more).
+
+    ``pd2[t]`` gets pick ``t``'s squared distance to the picks before it. ``track``: every point's ``d`` and
+    ``own`` (see :func:`_cover`) follow the picks too (on ``d`` and ``own`` as :func:`_cover` left them, so a
+    retry starts again from those: the caller passes copies); else only the candidates' distances do."""
     p = d.shape[0]
     dmax = np.float32(0.0)
     for j in range(p):
@@ -185,6 +196,11 @@ def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
     cd = np.empty(nc, np.float32)
     for q in range(nc):
         cd[q] = d[cand[q]]
+    slot = np.empty(p if track else 0, np.int32)  # track: each point's candidate (-1: none)
+    if track:
+        slot[:] = -1
+        for q in range(nc):
+            slot[cand[q]] = q
     inv = 1.0 / c
     k = int(np.ceil(R * inv - 1e-9))  # every candidate is within R of a sample: a pick reaches k columns
     ccount = np.zeros(d0 * d1 + 1, np.int32)  # candidates per column (they are in column order)
@@ -208,8 +224,12 @@ def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
             return -1
         i = cand[q]
         out[m] = i
-        m += 1
+        pd2[m] = cd[q]
         cd[q] = -1.0  # picked
+        if track:
+            d[i] = -1.0
+            own[i] = m
+        m += 1
         v = (L + q) // 2
         while v >= 1:
             tree[v] = _better(tree[2 * v], tree[2 * v + 1], cd)
@@ -218,18 +238,34 @@ def _continue(xs, d0, d1, lo0, lo1, c, d, out, m, n, want, R):
         g1a = max(c1 - k, 0)
         g1b = min(c1 + k + 1, d1)
         for g0 in range(max(c0 - k, 0), min(c0 + k + 1, d0)):
-            for qq in range(ccount[g0 * d1 + g1a], ccount[g0 * d1 + g1b]):
-                e = _d2(xs, cand[qq], i)
-                if e < cd[qq]:
-                    cd[qq] = e
-                    v = (L + qq) // 2
-                    while v >= 1:
-                        t = _better(tree[2 * v], tree[2 * v + 1], cd)
-                        if tree[v] == t and t != qq:
-                            break
-                        tree[v] = t
-                        v //= 2
+            if track:  # every point of the columns
+                for j in range(count[g0 * d1 + g1a], count[g0 * d1 + g1b]):
+                    e = _d2(xs, j, i)
+                    if e < d[j]:
+                        d[j] = e
+                        own[j] = m - 1
+                        qq = slot[j]
+                        if qq >= 0:
+                            _lower(tree, L, cd, qq, e)
+            else:
+                for qq in range(ccount[g0 * d1 + g1a], ccount[g0 * d1 + g1b]):
+                    e = _d2(xs, cand[qq], i)
+                    if e < cd[qq]:
+                        _lower(tree, L, cd, qq, e)
     return m
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _lower(tree, L, cd, qq, e):
+    """Candidate ``qq``'s distance lowered to ``e``, and the tournament tree above it mended."""
+    cd[qq] = e
+    v = (L + qq) // 2
+    while v >= 1:
+        t = _better(tree[2 * v], tree[2 * v + 1], cd)
+        if tree[v] == t and t != qq:
+            break
+        tree[v] = t
+        v //= 2
 
 
 def cover_indices(xyz: np.ndarray, n: int) -> tuple[np.ndarray, float]:
@@ -240,25 +276,65 @@ def cover_indices(xyz: np.ndarray, n: int) -> tuple[np.ndarray, float]:
     cloud without a cover of at most ``n`` samples in eight tries (mostly coincident points) gets exact FPS
     (:func:`._fps_grid.grid_fps` from index 0) and ``R = nan``.
     """
+    s = _sample(xyz, n, FILL, ACCEPT, False, "cover_indices")
+    return s.indices, s.radius
+
+
+SCENE_FILL = 0.6
+"""The cover's share of the picks in :func:`cover_sample` as ``convert`` calls it for a scene shared by several
+hands: each hand keeps a prefix of the picks that reaches into the exact FPS part (a hand re-picks up to 20 %
+of them on the benchmark's clip), so that part is made larger than :data:`FILL` leaves."""
+SCENE_ACCEPT = (0.45, 0.7)
+"""The accepted cover share for :data:`SCENE_FILL`."""
+
+
+@dataclass(frozen=True)
+class CoverSample:
+    """:func:`cover_sample`'s result: the picks in order, their distances and every point's nearest pick."""
+
+    indices: np.ndarray
+    """``(n,) int64`` the picks (indices into the input): ``n_cover`` cover samples, then exact FPS in pick order."""
+    d2: np.ndarray
+    """``(n,) float32`` squared distance of each pick to the picks before it: ``radius**2`` for the cover samples
+    (a lower bound: they are at least ``radius`` apart), then non-increasing. A prefix of ``k >= n_cover`` picks
+    covers every point within ``sqrt(d2[k])`` (the next pick's distance; ``k = n``: the last one's, a bound)."""
+    owner: np.ndarray
+    """``(P,) int32`` each input point's nearest pick (its place in ``indices``; a pick owns itself)."""
+    n_cover: int
+    """How many picks the cover took (0 when the sample is exact FPS: then every prefix covers as above)."""
+    radius: float
+    """The cover's radius ``R`` in metres (``nan`` for exact FPS)."""
+
+
+def cover_sample(xyz: np.ndarray, n: int, fill: float = SCENE_FILL,
+                 accept: tuple[float, float] = SCENE_ACCEPT) -> CoverSample:
+    """:func:`cover_indices` with the cover's share ``fill`` (kept within ``accept``), and what a sample shared
+    by several clouds needs (:mod:`unidex_core.pointcloud.shared`): each pick's distance to the picks before it
+    and each point's nearest pick, both exact (``xyz (P, 3)``, ``1 <= n < P``)."""
+    return _sample(xyz, n, fill, accept, True, "cover_sample")
+
+
+def _sample(xyz, n: int, fill: float, accept: tuple[float, float], track: bool, name: str) -> CoverSample:
     from unidex_core.pointcloud._kernels import bbox
 
     x = np.asarray(xyz)
     if x.ndim != 2 or x.shape[1] < 3:
-        raise ValueError(f"cover_indices: xyz must be (P, >=3), got {x.shape}")
+        raise ValueError(f"{name}: xyz must be (P, >=3), got {x.shape}")
     if x.dtype != np.float32 and x.dtype != np.float64:
         x = x.astype(np.float32)
     p = len(x)
     if not 1 <= n < p:
-        raise ValueError(f"cover_indices: need 1 <= n ({n}) < points ({p})")
+        raise ValueError(f"{name}: need 1 <= n ({n}) < points ({p})")
     lo, hi = bbox(x)
     ext = np.maximum(hi - lo, 1e-6)
     # a first radius: n discs over the x-y extent (a surface seen from the camera; the factor from the benchmark's
-    # clouds), corrected below when the count falls outside ACCEPT
-    R = 1.45 * float(np.sqrt(ext[0] * ext[1] / (2.6 * n * FILL / 0.8)))
+    # clouds), corrected below when the count falls outside ``accept``
+    R = 1.45 * float(np.sqrt(ext[0] * ext[1] / (2.6 * n * fill / 0.8)))
     lay = None
     c = 0.0
     d = np.empty(p, np.float32)
     out = np.empty(p, np.int32)
+    own = np.empty(p if track else 0, np.int32)
     m = -1
     last: tuple[float, int] | None = None
     for _ in range(8):
@@ -269,20 +345,32 @@ def cover_indices(xyz: np.ndarray, n: int) -> tuple[np.ndarray, float]:
             lay = _layout(x, c, lo[0], lo[1], hi[0], hi[1], BLOCK)
         xs, orig, count, d0, d1, visit = lay
         d[:] = np.inf
-        m = _cover(xs, count, d0, d1, lo[0], lo[1], c, visit, R, d, out)
-        if ACCEPT[0] * n <= m <= ACCEPT[1] * n:
+        m = _cover(xs, count, d0, d1, lo[0], lo[1], c, visit, R, d, out, own, track)
+        if accept[0] * n <= m <= accept[1] * n:
             break
         # the count falls as R^-k: k = 2 on a surface (the first correction), then measured from the last two
         k = 2.0
         if last is not None and last[1] != m and last[0] != R and m > 0:
             k = float(np.clip(np.log(last[1] / m) / np.log(R / last[0]), 1.0, 3.0))
         last = (R, m)
-        R *= float((max(m, 1) / (FILL * n)) ** (1.0 / k))
+        R *= float((max(m, 1) / (fill * n)) ** (1.0 / k))
     if not 0 < m <= n:  # no cover of at most n found (degenerate clouds): exact FPS
         from unidex_core.pointcloud._fps_grid import grid_fps
 
-        return grid_fps(x, n, [0]), float("nan")
+        if not track:
+            return CoverSample(grid_fps(x, n, [0]), np.zeros(0, np.float32), np.zeros(0, np.int32), 0, float("nan"))
+        idx, d2, owner = grid_fps(x, n, [0], return_distances=True, return_owner=True)
+        return CoverSample(idx, d2, owner.astype(np.int32), 0, float("nan"))
+    pd2 = np.empty(n, np.float32)
+    pd2[:m] = np.float32(R) * np.float32(R)
     want = 8 * (n - m) + 64
-    while _continue(xs, d0, d1, lo[0], lo[1], c, d, out, m, n, want, R) < 0:
+    d_cover, own_cover = (d.copy(), own.copy()) if track else (d, own)
+    while _continue(xs, count, d0, d1, lo[0], lo[1], c, d, out, m, n, want, R, own, pd2, track) < 0:
         want *= 4
-    return orig[out[:n]].astype(np.int64), R
+        if track:  # the failed try moved them
+            d[:], own[:] = d_cover, own_cover
+    indices = orig[out[:n]].astype(np.int64)
+    owner = np.empty(p if track else 0, np.int32)
+    if track:
+        owner[orig] = own
+    return CoverSample(indices, pd2, owner, int(m), float(R))

@@ -5,8 +5,10 @@ eight hands cost eight samplings of the whole scene. Here the hand-independent p
 per frame and each hand only changes what it touches:
 
 1. :func:`sample_scene` (once): the human hand removed, the scene back-projected and cropped, and
-   exact FPS of ``(1 + extra) N`` scene points, with each pick's distance to the picks before it
-   (non-increasing; the covering radius of every prefix) and its pixel.
+   ``(1 + extra) N`` scene points sampled near-exactly (:func:`._cover.cover_sample`: a greedy cover of about
+   60 % of the picks, then exact FPS), with each pick's distance to the picks before it, each scene point's
+   nearest pick, and each pick's pixel. Every prefix of the picks that reaches into the exact FPS part covers
+   the scene within its next pick's distance.
 2. :func:`hand_cloud` (per hand): the robot depth decides, pixel by pixel with the z-merge rule of
    :func:`.merge.merge_depth`, which scene samples the robot hides (dropped) and which robot pixels
    are seen (back-projected in ``ROBOT_COLOR``, depth cut and crop as the scene). The open points are
@@ -15,7 +17,9 @@ per frame and each hand only changes what it touches:
    exact up to 4 covering radii): a first pass counts the picks they need to reach the covering
    radius of the scene's first N kept picks, a second keeps that many fewer scene picks (a prefix of
    the FPS sequence, which covers its other points) and takes exactly the rest from the open
-   points. The cloud is both, ordered by pick distance (FPS-like order).
+   points. The cloud is both, ordered by pick distance (FPS-like order). A hand that would keep fewer scene
+   picks than the cover's (a robot taking a large share of the picks) has its merged cloud sampled on its own
+   (the ``"cover"`` FPS backend).
 
 Compared with exact FPS of each hand's merged cloud, the result covers the cloud as well within
 the criterion of ``benchmarks/convert.py`` (coverage, the largest distance from any point of the
@@ -77,7 +81,8 @@ class SceneSample:
     pixels: np.ndarray
     """``(M,) int64`` flat pixel index ``v * W + u`` of each pick."""
     d2: np.ndarray
-    """``(M,) float32`` squared distance of each pick to the picks before it (``inf`` for the first)."""
+    """``(M,) float32`` squared distance of each pick to the picks before it: the cover's radius squared for the
+    first ``n_cover`` (a lower bound), then non-increasing (``inf`` for the first pick of an exact sample)."""
     depth: np.ndarray
     """``(H, W) float32`` the scene depth with the human hand removed (0 = empty)."""
     cloud: np.ndarray
@@ -85,11 +90,14 @@ class SceneSample:
     cloud_pixels: np.ndarray
     """``(P,) int64`` their pixels."""
     owner: np.ndarray
-    """``(P,) int64`` the pick nearest to each scene point (index into ``points``)."""
+    """``(P,) int32`` the pick nearest to each scene point (index into ``points``)."""
     K: np.ndarray
     box: tuple | None
     max_depth: float | None
     n_points: int
+    n_cover: int = 0
+    """How many of the first picks the cover took: a prefix of the picks covers the scene within its last
+    pick's distance only when it holds at least these (0: every prefix does)."""
 
 
 def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10_000,
@@ -100,6 +108,7 @@ def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10
     ``n_points``, as a fraction of it.
     """
     from unidex_core.pointcloud import _kernels
+    from unidex_core.pointcloud._cover import cover_sample
     from unidex_core.pointcloud._fps_grid import grid_fps
 
     d = np.asarray(depth)
@@ -112,12 +121,17 @@ def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10
     scene_d, scene_rgb = merge_depth(d, rgb, human_mask, None)
     pts, pix = _kernels.backproject_crop(scene_d, scene_rgb, K, max_depth, 1, box, return_pixels=True)
     m = min(len(pts), int(np.ceil(n_points * (1 + extra))))
+    n_cover = 0
     if m == 0:
-        idx, d2, own = np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.int64)
-    else:
+        idx, d2, own = np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.int32)
+    elif m < len(pts):
+        cs = cover_sample(pts[:, :3], m)
+        idx, d2, own, n_cover = cs.indices, cs.d2, cs.owner, cs.n_cover
+    else:  # every point is a pick
         idx, d2, own = grid_fps(pts[:, :3], m, [0], return_distances=True, return_owner=True)
+        own = own.astype(np.int32)
     return SceneSample(pts[idx], pix[idx], d2, scene_d, pts, pix, own, np.asarray(K, dtype=np.float64), box,
-                       max_depth, int(n_points))
+                       max_depth, int(n_points), int(n_cover))
 
 
 def _continue(cand: np.ndarray, picks: np.ndarray, n: int, stop: float, radius: float):
@@ -240,10 +254,11 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         return np.take(allp, np.argsort(-alld, kind="stable"), axis=0), balance  # FPS-like order: by pick distance
 
     n_full = int(kept[:n].sum())
+    n_least = int(kept[:scene.n_cover].sum())  # a shorter prefix of the kept picks does not cover its points
     warm, cand = False, None  # cand: open_points(n_full) once made
     if hint is not None and hint.picks is not None and 0 < hint.picks < n:
         hint.tried += 1  # one pass: the continuation the last frame needed
-        n_scene = n_full if hint.all_scene else min(n_full, n - hint.picks)
+        n_scene = n_full if hint.all_scene else max(min(n_full, n - hint.picks), min(n_least, n_full))
         cand_warm = open_points(n_scene)
         cand = cand_warm if n_scene == n_full else None
         out, balance = finish(n_scene, cand_warm)
@@ -260,6 +275,10 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
             r_s = float(np.sqrt(kd[n_scene - 1]))
             idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
             n_scene = max(0, min(n_scene, n - len(idx)))
+        if n_scene < n_least:  # the robot needs more picks than the scene's exact part leaves: on its own
+            if hint is not None:
+                hint.picks = None
+            return _own_cloud(scene, wins, rd, robot_pts, n, return_count)
         out, balance = finish(n_scene, open_points(n_scene) if n_scene != n_full else cand)
     if hint is not None:  # after the passes, the count they chose; after a kept warm start, corrected by its balance
         m = n - n_scene
@@ -267,6 +286,17 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         hint.picks = None if m <= 0 else int(round(m * balance ** 2)) if corrected else m
         hint.all_scene = n_scene == n_full
     return _pad(out, n, return_count)
+
+
+def _own_cloud(scene: SceneSample, wins: np.ndarray, robot_depth: np.ndarray, robot_pts: np.ndarray, n: int,
+               return_count: bool):
+    """The hand's merged cloud (the scene points still seen and ``robot_pts``) sampled on its own by the
+    ``"cover"`` FPS backend (``wins (H, W) bool``: the robot's pixels)."""
+    from unidex_core.pointcloud.fps import farthest_point_sample
+
+    merged = np.concatenate([np.compress(~wins.ravel()[scene.cloud_pixels], scene.cloud, axis=0), robot_pts])
+    out, real = farthest_point_sample(merged, n, backend="cover")
+    return _pad(out[:real], n, return_count)
 
 
 def _pad(out: np.ndarray, n: int, return_count: bool):
