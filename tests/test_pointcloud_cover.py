@@ -15,7 +15,7 @@ pytest.importorskip("numba", reason="the cover backend is compiled (extra 'point
 from scipy.spatial import cKDTree  # noqa: E402
 
 from unidex_core.pointcloud import backproject, farthest_point_indices, farthest_point_sample  # noqa: E402
-from unidex_core.pointcloud._cover import cover_indices, cover_sample  # noqa: E402
+from unidex_core.pointcloud._cover import cover_around, cover_indices, cover_sample  # noqa: E402
 
 
 def _coverage(xyz, idx):
@@ -135,3 +135,31 @@ def test_cover_sample_of_coincident_points():
     assert len(np.unique(cs.indices)) == 50 and cs.n_cover <= 11 and _coverage(xyz, cs.indices) == 0.0
     picks = xyz[cs.indices]
     np.testing.assert_allclose(np.linalg.norm(xyz - picks[cs.owner], axis=1), cKDTree(picks).query(xyz)[0])
+
+
+def test_cover_around_fixed_samples_against_a_kd_tree():
+    """The cover of one hand's open points beside the scene picks it keeps: exactly k picks, every point within
+    the radius of them or of the fixed samples, the cover's samples at least the radius from those and from one
+    another, then exact FPS picks (each the farthest point at its turn, checked by brute force)."""
+    xyz = _camera_cloud(1)
+    rng = np.random.default_rng(3)
+    cand = xyz[(xyz[:, 0] > -0.1) & (xyz[:, 0] < 0.25)]
+    fixed = xyz[(xyz[:, 0] > 0.2) & (xyz[:, 0] < 0.35)][rng.permutation(4000)[:300]]
+    radius = 0.03
+    _, m = cover_around(cand, fixed, radius, None)  # the count alone
+    assert m > 20
+    idx, m2 = cover_around(cand, fixed, radius, m + 40)
+    assert m2 == m and idx.shape == (m + 40,) and len(np.unique(idx)) == m + 40
+    picks = cand[idx]
+    allp = np.concatenate([fixed, picks[:m]])
+    assert cKDTree(allp).query(cand)[0].max() <= radius  # the cover covers
+    assert cKDTree(fixed).query(picks[:m])[0].min() >= radius * (1 - 1e-6)
+    pair = cKDTree(picks[:m]).query(picks[:m], k=2)[0][:, 1]
+    assert pair.min() >= radius * (1 - 1e-6)
+    ref = np.concatenate([fixed, picks[:m]])
+    for t in range(m, m + 40):  # the FPS picks: each the farthest candidate from everything before it
+        d = cKDTree(ref).query(cand)[0]
+        assert d[idx[t]] == pytest.approx(d.max(), rel=1e-5)
+        ref = np.concatenate([ref, picks[t:t + 1]])
+    assert cover_around(cand, fixed, radius, m - 1) == (None, m)  # the cover alone needs more
+    assert cover_around(cand[:0], fixed, radius, 10)[0].shape == (0,)

@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 
 from unidex_core.pointcloud import _kernels, align_frame, points_from_aligned  # noqa: E402
 from unidex_core.pointcloud.render import render_depth  # noqa: E402
-from unidex_core.pointcloud.shared import HINT_BAND, ContinuationHint, hand_cloud, sample_scene  # noqa: E402
+from unidex_core.pointcloud.shared import ContinuationHint, hand_cloud, sample_scene  # noqa: E402
 
 
 def _frame(seed=0, w=320, h=240, robot_shift=(0.0, 0.0), robot_scale=1.0):
@@ -73,9 +73,9 @@ def test_shared_cloud_covers_like_exact_fps(seed):
     assert abs(robot.sum() - (exact[:, 3:] == 0).all(1).sum()) <= 0.05 * n
 
 
-def test_a_warm_start_over_a_clip_covers_like_the_two_passes_and_exact_fps():
-    """The robot moves a little from frame to frame; with a ContinuationHint most frames take one continuation,
-    and every frame still covers its merged cloud within 5 % of exact FPS (and within 1 % of the two passes)."""
+def test_a_warm_start_over_a_clip_covers_like_a_cold_start_and_exact_fps():
+    """The robot moves a little from frame to frame; with a ContinuationHint most frames keep the count they start
+    from, and every frame still covers its merged cloud within 5 % of exact FPS (and within 2 % of a cold start)."""
     n, box = 4000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
     hint = ContinuationHint()
     for t in range(8):
@@ -89,18 +89,52 @@ def test_a_warm_start_over_a_clip_covers_like_the_two_passes_and_exact_fps():
         assert warm.shape == (n, 6) and len(np.unique(warm, axis=0)) == n
         assert (cKDTree(merged[:, :3]).query(warm[:, :3])[0] < 1e-6).all()  # points of the merged cloud
         assert _coverage(warm, merged) <= 1.05 * _coverage(exact, merged)
-        assert _coverage(warm, merged) <= 1.01 * _coverage(cold, merged)
-    assert hint.tried == 7  # every frame after the first tries the warm start
-    assert hint.kept >= 5, (hint.kept, HINT_BAND)
+        assert _coverage(warm, merged) <= 1.02 * _coverage(cold, merged)
+    assert hint.tried == 7  # every frame after the first starts from the last one's count
+    assert hint.kept >= 5, hint.kept
 
 
-def test_a_warm_start_far_off_falls_back_to_the_two_passes():
+def test_a_warm_start_far_off_is_corrected():
     depth, rgb, K, human, rd = _frame(4)
     n, box = 2000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    aligned = align_frame(depth, rgb, K, human_mask=human, robot_depth=rd)
+    merged = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, 1.15, 1, box)
+    exact = points_from_aligned(aligned, K, box=box, n_points=n)
     scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
     hint = ContinuationHint(picks=n // 2)  # far more than the robot needs
-    np.testing.assert_array_equal(hand_cloud(scene, rd, hint=hint), hand_cloud(scene, rd))
+    got = hand_cloud(scene, rd, hint=hint)
     assert (hint.tried, hint.kept) == (1, 0) and 0 < hint.picks < n // 4
+    assert len(np.unique(got, axis=0)) == n
+    assert _coverage(got, merged) <= 1.05 * _coverage(exact, merged)
+    assert _coverage(got, merged) <= 1.02 * _coverage(hand_cloud(scene, rd), merged)
+
+
+def test_the_open_points_kernel_selects_what_the_numpy_expression_selects():
+    """The compiled selection of hand_cloud's open points against the same selection written in numpy."""
+    from unidex_core.pointcloud._kernels import open_points
+
+    depth, rgb, K, human, rd = _frame(6, robot_scale=2.0)
+    n, box = 1500, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
+    wins, bb, _ = _kernels.robot_wins(rd, scene.depth)
+    kept = ~wins.ravel()[scene.pixels]
+    rank = np.full(len(scene.points), -1, np.int32)
+    rank[kept] = np.arange(kept.sum(), dtype=np.int32)
+    robot = np.random.default_rng(0).random((50, 6)).astype(np.float32) * 0.2 + 0.4
+    v0, v1, u0, u1 = max(bb[0] - 20, 0), min(bb[1] + 20, 239), max(bb[2] - 20, 0), min(bb[3] + 20, 319)
+    pv, pu = np.divmod(scene.cloud_pixels, 320)
+    inwin = (pv >= v0) & (pv <= v1) & (pu >= u0) & (pu <= u1) & ~wins.ravel()[scene.cloud_pixels]
+    r = rank[scene.owner]
+    for n_chosen, margin in ((int(kept.sum()) - 100, 0.02), (0, 0.02), (300, 0.0)):
+        hidden = inwin & (r < 0)
+        ref = np.concatenate([scene.cloud[hidden, :3], robot[:, :3]]).astype(np.float64)
+        lo, hi = ref.min(0) - margin, ref.max(0) + margin
+        inbox = ((scene.cloud[:, :3] >= lo) & (scene.cloud[:, :3] <= hi)).all(1)
+        tail = inwin & (r >= n_chosen) & inbox & (n_chosen > 0)
+        want = np.concatenate([scene.cloud[hidden | tail], robot])
+        got = open_points(scene.cloud, scene.cloud_pixels, scene.owner, rank, n_chosen, wins, (v0, v1, u0, u1),
+                          robot, margin)
+        np.testing.assert_array_equal(got, want)
 
 
 def test_without_a_robot_the_shared_cloud_is_the_scene_sample_and_covers_like_exact_fps():

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-__all__ = ["cover_indices", "cover_sample", "CoverSample", "SCENE_FILL", "SCENE_ACCEPT"]
+__all__ = ["cover_indices", "cover_sample", "cover_around", "CoverSample", "SCENE_FILL", "SCENE_ACCEPT"]
 
 FILL = 0.75
 """The share of the picks the cover aims at; the rest are exact FPS (a larger share of FPS covers better:
@@ -374,3 +374,114 @@ def _sample(xyz, n: int, fill: float, accept: tuple[float, float], track: bool, 
     if track:
         owner[orig] = own
     return CoverSample(indices, pd2, owner, int(m), float(R))
+
+
+@numba.njit(cache=True, nogil=True)
+def _cover_query(xs, d0, d1, lo0, lo1, c, visit, R, fixed, out, head, nxt):
+    """The greedy cover at radius ``R <= c`` after the points with ``fixed[i]`` (positions in ``xs``) were taken as
+    samples (not counted nor put in ``out``). A visited point looks for a sample within ``R`` in the 3 x 3 columns
+    around it, so a dense cloud costs its points, not the points each sample covers. ``head`` (``d0 * d1``, -1 on
+    entry) and ``nxt`` (one per point) get each column's samples as a linked list. Returns how many it added."""
+    R2 = np.float32(R) * np.float32(R)
+    inv = 1.0 / c
+    p = xs.shape[0]
+    for i in range(p):
+        if fixed[i]:
+            c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
+            nxt[i] = head[c0 * d1 + c1]
+            head[c0 * d1 + c1] = i
+    m = 0
+    for t in range(p):
+        i = visit[t]
+        if fixed[i]:
+            continue
+        c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
+        near = False
+        for g0 in range(max(c0 - 1, 0), min(c0 + 2, d0)):
+            for g1 in range(max(c1 - 1, 0), min(c1 + 2, d1)):
+                s = head[g0 * d1 + g1]
+                while s >= 0:
+                    if _d2(xs, s, i) < R2:
+                        near = True
+                        break
+                    s = nxt[s]
+                if near:
+                    break
+            if near:
+                break
+        if not near:
+            out[m] = i
+            m += 1
+            nxt[i] = head[c0 * d1 + c1]
+            head[c0 * d1 + c1] = i
+    return m
+
+
+@numba.njit(cache=True, nogil=True)
+def _held(xs, d0, d1, lo0, lo1, c, head, nxt, fixed, out, m):
+    """Each point's squared distance to its nearest sample within ``c`` (the samples of :func:`_cover_query`'s
+    lists; -1 for the samples and the fixed points themselves)."""
+    inv = 1.0 / c
+    p = xs.shape[0]
+    d = np.empty(p, np.float32)
+    for i in range(p):
+        if fixed[i]:
+            d[i] = -1.0
+            continue
+        c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
+        best = np.float32(np.inf)
+        for g0 in range(max(c0 - 1, 0), min(c0 + 2, d0)):
+            for g1 in range(max(c1 - 1, 0), min(c1 + 2, d1)):
+                s = head[g0 * d1 + g1]
+                while s >= 0:
+                    e = _d2(xs, s, i)
+                    if e < best:
+                        best = e
+                    s = nxt[s]
+        d[i] = best
+    for q in range(m):
+        d[out[q]] = -1.0
+    return d
+
+
+def cover_around(cand: np.ndarray, fixed: np.ndarray, radius: float,
+                 k: int | None) -> tuple[np.ndarray | None, int]:
+    """Up to ``k`` points of ``cand (C, 3)`` that, with the samples ``fixed (F, 3)`` taken before, cover ``cand``
+    within ``radius`` (metres): a greedy cover in the blocked order of :func:`cover_indices`, then exact FPS
+    (farthest from ``fixed`` and the picks) for the rest, so that exactly ``min(k, C)`` are picked.
+
+    Returns ``(indices into cand (min(k, C),) int64, cover count)``: the cover's samples first (each at least
+    ``radius`` from ``fixed`` and from one another), then the FPS picks in pick order; ``(None, cover count)``
+    when the cover alone needs more than ``k`` (the caller takes a larger radius), or when ``k`` is ``None``
+    (only the count is asked for).
+    """
+    from unidex_core.pointcloud._kernels import bbox
+
+    c_n, f_n = len(cand), len(fixed)
+    if c_n == 0:
+        return (None if k is None else np.zeros(0, np.int64)), 0
+    if not np.isfinite(radius) or radius <= 0:
+        raise ValueError(f"cover_around: radius must be finite and > 0, got {radius}")
+    x = np.concatenate([np.asarray(fixed, np.float32).reshape(-1, 3), np.asarray(cand, np.float32).reshape(-1, 3)])
+    lo, hi = bbox(x)
+    c = float(radius)  # columns of the radius: the 3 x 3 around a point hold every sample within it
+    ext = np.maximum(hi - lo, 1e-6)
+    while (ext[0] / c + 1) * (ext[1] / c + 1) > 4 * len(x) + 4096:  # a sparse spread: columns of a sensible count
+        c *= 1.5
+    xs, orig, count, d0, d1, visit = _layout(x, c, lo[0], lo[1], hi[0], hi[1], 3)
+    fixed_mask = orig < f_n
+    out = np.empty(len(x), np.int32)
+    head = np.full(d0 * d1, -1, np.int32)
+    nxt = np.empty(len(x), np.int32)
+    m = _cover_query(xs, d0, d1, lo[0], lo[1], c, visit, float(radius), fixed_mask, out, head, nxt)
+    if k is None or m > k:
+        return None, int(m)
+    k = min(int(k), c_n)
+    if m < k:  # exact FPS for the rest, from every point's distance to the samples
+        d = _held(xs, d0, d1, lo[0], lo[1], c, head, nxt, fixed_mask, out, m)
+        pd2 = np.empty(k, np.float32)
+        want = 8 * (k - m) + 64
+        while _continue(xs, count, d0, d1, lo[0], lo[1], c, d, out, m, k, want, float(radius),
+                        np.empty(0, np.int32), pd2, False) < 0:
+            want *= 4
+    return (orig[out[:k]] - f_n).astype(np.int64), int(m)

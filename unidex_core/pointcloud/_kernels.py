@@ -22,7 +22,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox", "merge", "all_finite"]
+__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox", "merge", "all_finite", "open_points"]
 
 @numba.njit(cache=True, nogil=True)
 def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out, pix):
@@ -232,3 +232,70 @@ def _all_finite(p):
 def all_finite(points: np.ndarray) -> bool:
     """Whether the xyz of ``points (P, >=3)`` float32 / float64 are all finite."""
     return bool(_all_finite(points))
+
+
+@numba.njit(cache=True, nogil=True)
+def _open_points(cloud, cloud_pixels, owner, rank, n_chosen, wins, w, v0, v1, u0, u1, robot, margin, out):
+    p_lo = np.full(3, np.inf, np.float64)
+    p_hi = np.full(3, -np.inf, np.float64)
+    for i in range(robot.shape[0]):
+        for a in range(3):
+            p_lo[a] = min(p_lo[a], robot[i, a])
+            p_hi[a] = max(p_hi[a], robot[i, a])
+    starts = np.empty(v1 - v0 + 1, np.int64)
+    ends = np.empty(v1 - v0 + 1, np.int64)
+    for v in range(v0, v1 + 1):
+        starts[v - v0] = np.searchsorted(cloud_pixels, v * w + u0)
+        ends[v - v0] = np.searchsorted(cloud_pixels, v * w + u1 + 1)
+    for r in range(starts.shape[0]):  # pass 1: the box of the seen points whose nearest pick is hidden
+        for j in range(starts[r], ends[r]):
+            if not wins[cloud_pixels[j]] and rank[owner[j]] < 0:
+                for a in range(3):
+                    p_lo[a] = min(p_lo[a], cloud[j, a])
+                    p_hi[a] = max(p_hi[a], cloud[j, a])
+    tail = n_chosen > 0 and p_lo[0] <= p_hi[0]
+    for a in range(3):
+        p_lo[a] -= margin
+        p_hi[a] += margin
+    n = 0
+    for r in range(starts.shape[0]):  # pass 2: those, and the tail within the box
+        for j in range(starts[r], ends[r]):
+            if wins[cloud_pixels[j]]:
+                continue
+            k = rank[owner[j]]
+            take = k < 0
+            if not take and tail and k >= n_chosen:
+                take = True
+                for a in range(3):
+                    x = cloud[j, a]
+                    if x < p_lo[a] or x > p_hi[a]:
+                        take = False
+            if take:
+                for a in range(6):
+                    out[n, a] = cloud[j, a]
+                n += 1
+    for i in range(robot.shape[0]):
+        for a in range(6):
+            out[n, a] = robot[i, a]
+        n += 1
+    return n
+
+
+def open_points(cloud: np.ndarray, cloud_pixels: np.ndarray, owner: np.ndarray, rank: np.ndarray, n_chosen: int,
+                wins: np.ndarray, window: tuple[int, int, int, int], robot: np.ndarray, margin: float) -> np.ndarray:
+    """The open points of :func:`.shared.hand_cloud` in one pass: ``(O, 6) float32``.
+
+    Of the scene points (``cloud (P, 6)``, ``cloud_pixels (P,)`` sorted, ``owner (P,)`` their nearest pick) in the
+    pixel ``window (v0, v1, u0, u1)`` (inclusive) that the robot does not hide (``wins (H, W) bool``): those whose
+    nearest pick is hidden (``rank[pick] < 0``), and, when ``n_chosen > 0``, those whose nearest pick is not among
+    the first ``n_chosen`` kept (``rank >= n_chosen``) inside the box of the former and the ``robot (R, 6)``
+    points grown by ``margin``; then the robot points. Same points as the numpy expression, in the same order.
+    """
+    v0, v1, u0, u1 = (int(a) for a in window)
+    h, w = wins.shape
+    c0 = int(np.searchsorted(cloud_pixels, v0 * w + u0))
+    c1 = int(np.searchsorted(cloud_pixels, v1 * w + u1 + 1))
+    out = np.empty((max(c1 - c0, 0) + len(robot), 6), np.float32)
+    n = _open_points(cloud, cloud_pixels, owner, rank, int(n_chosen), wins.reshape(-1), w, v0, v1, u0, u1,
+                     np.ascontiguousarray(robot, np.float32), float(margin), out)
+    return out[:n]

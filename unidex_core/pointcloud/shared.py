@@ -11,15 +11,15 @@ per frame and each hand only changes what it touches:
    the scene within its next pick's distance.
 2. :func:`hand_cloud` (per hand): the robot depth decides, pixel by pixel with the z-merge rule of
    :func:`.merge.merge_depth`, which scene samples the robot hides (dropped) and which robot pixels
-   are seen (back-projected in ``ROBOT_COLOR``, depth cut and crop as the scene). The open points are
-   the robot's and the scene points still seen that the chosen scene picks no longer cover. FPS
-   continues over them from the scene picks (start distances from a grid nearest-neighbour search,
-   exact up to 4 covering radii): a first pass counts the picks they need to reach the covering
-   radius of the scene's first N kept picks, a second keeps that many fewer scene picks (a prefix of
-   the FPS sequence, which covers its other points) and takes exactly the rest from the open
-   points. The cloud is both, ordered by pick distance (FPS-like order). A hand that would keep fewer scene
-   picks than the cover's (a robot taking a large share of the picks) has its merged cloud sampled on its own
-   (the ``"cover"`` FPS backend).
+   are seen (back-projected in ``ROBOT_COLOR``, depth cut and crop as the scene). The hand keeps a prefix of
+   the scene picks it still sees, which covers the scene within the prefix's radius ``r`` except where the
+   robot is. The open points are the robot's and the scene points still seen that the prefix no longer
+   covers (their nearest pick is hidden, or dropped near the robot). They are covered greedily at ``r``
+   beside the prefix (:func:`._cover.cover_around`), and exact FPS over them takes the rest of the N picks:
+   the prefix length is corrected until that cover takes between :data:`COVER_SHARE` and all of what the
+   prefix leaves (a :class:`ContinuationHint` carries the count from frame to frame). The cloud is the
+   prefix, then the open points' picks. A hand that would keep fewer scene picks than the cover's (a robot
+   taking a large share of the picks) has its merged cloud sampled on its own (the ``"cover"`` FPS backend).
 
 Compared with exact FPS of each hand's merged cloud, the result covers the cloud as well within
 the criterion of ``benchmarks/convert.py`` (coverage, the largest distance from any point of the
@@ -37,7 +37,7 @@ import numpy as np
 from unidex_core.errors import InputError
 from unidex_core.pointcloud.merge import MAX_DEPTH_M, ROBOT_COLOR, check_box, merge_depth, unit_rgb
 
-__all__ = ["SceneSample", "sample_scene", "hand_cloud", "ContinuationHint", "SCENE_EXTRA", "HINT_BAND"]
+__all__ = ["SceneSample", "sample_scene", "hand_cloud", "ContinuationHint", "SCENE_EXTRA", "COVER_SHARE"]
 
 SCENE_EXTRA = 0.0
 """Scene picks beyond N, as a fraction of N. None are needed: a hand keeps a prefix of the first N scene picks
@@ -45,31 +45,32 @@ SCENE_EXTRA = 0.0
 ``SceneSample.owner``; 0.25 gave the same clouds at 1.25x the scene's sampling cost."""
 
 
-HINT_BAND = (0.95, 1.02)
-"""A warm start (:class:`ContinuationHint`) is kept when the continuation's last pick distance is within this band
-of the kept scene picks' covering radius (the two passes themselves land within 0.90-1.01 on the benchmark's clip),
-or when it keeps every kept scene pick and ends inside their covering radius (then it is the passes' cloud)."""
+COVER_SHARE = 0.9
+"""A hand's open points (its robot's, and the scene points its robot uncovers) are covered greedily at the
+covering radius of the scene picks it keeps; the cover is kept when it takes at least this share of the picks
+left to them (exact FPS over them takes the rest), else the count is corrected and it is redone."""
+_ROUNDS = 6
+"""Corrections of the count before the hand's merged cloud is sampled on its own instead (measured: one round
+a frame with a warm start, two or three without)."""
 
 
 @dataclass
 class ContinuationHint:
-    """How many picks the last frame's continuation took, carried to the next frame of the same hand and clip.
+    """How many picks the last frame left to the open points, carried to the next frame of the same hand and clip.
 
-    With a hint, :func:`hand_cloud` runs one continuation instead of two: it keeps that many fewer scene
-    picks and continues exactly that many, and it keeps the result when the continuation's last pick distance
-    lands within :data:`HINT_BAND` of the kept scene picks' covering radius, the balance the counting pass
-    aims at; otherwise it takes the two passes. Either way the hint is then updated for the next frame (on a
-    surface the picks grow as the inverse square of the distance they reach). Like the retargeter's previous
-    frame, it makes a frame's cloud depend on the frames before it in the clip; a clip is always sampled
-    from its first frame, so the result is the same whatever the executor or worker count.
+    With a hint, :func:`hand_cloud` starts from that count instead of counting first, and on consecutive frames
+    the count it starts from is usually kept (the cover of the open points takes between :data:`COVER_SHARE`
+    and all of it). Like the retargeter's previous frame, it makes a frame's cloud depend on the frames before it
+    in the clip; a clip is always sampled from its first frame, so the result is the same whatever the executor
+    or worker count.
     """
 
     picks: int | None = None
-    """The continuation picks to try next (``None``: no estimate yet)."""
-    all_scene: bool = False
-    """The last frame kept all its kept scene picks (the robot hid more scene picks than it needed): try that."""
+    """The picks to leave to the open points next (``None``: no estimate yet)."""
     tried: int = 0
+    """Frames that started from a count."""
     kept: int = 0
+    """Frames whose starting count was kept."""
 
 
 @dataclass(frozen=True)
@@ -134,43 +135,6 @@ def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10
                        max_depth, int(n_points), int(n_cover))
 
 
-def _continue(cand: np.ndarray, picks: np.ndarray, n: int, stop: float, radius: float):
-    """FPS over ``cand (C, 6)`` continued from ``picks (K, 6)``: ``(indices into cand, squared pick distances)``.
-
-    The start distances are exact below ``4 radius`` (``radius``: the covering radius of ``picks``) and clamped
-    there (at 2 radius, ties among the clamped points made the continuation pick in raster order and cover
-    up to 8 % worse; at 4, within 1 % of exact FPS on the test frames).
-    """
-    from unidex_core.pointcloud._fps_grid import grid_fps, nearest_distance2
-
-    lim = 4.0 * radius if np.isfinite(radius) and radius > 0 else None
-    if lim is None or len(picks) == 0:
-        d0 = np.full(len(cand), np.inf, np.float32)
-    else:
-        from unidex_core.pointcloud._kernels import bbox
-
-        lo, hi = bbox(cand)
-        lo, hi = lo - lim, hi + lim  # farther picks cannot be nearer than lim
-        p = picks[:, :3]
-        near = (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1]) \
-            & (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2])
-        d0 = nearest_distance2(cand[:, :3], p[near], lim)
-    n = min(n, len(cand))
-    if n == 0:
-        return np.zeros(0, np.int64), np.zeros(0, np.float32)
-    return grid_fps(cand[:, :3], n, np.zeros(0, np.int64), stop_below=stop, return_distances=True, initial=d0)
-
-
-def _ranges(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The concatenation of ``arange(a[i], b[i])`` (``a <= b``, int64)."""
-    lens = b - a
-    total = int(lens.sum())
-    if total == 0:
-        return np.zeros(0, np.int64)
-    offs = np.repeat(a - np.concatenate([[0], np.cumsum(lens)[:-1]]), lens)
-    return offs + np.arange(total)
-
-
 def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=ROBOT_COLOR, *,
                return_count: bool = False, hint: ContinuationHint | None = None):
     """Step 2 of the module: the ``(N, 6) float32`` cloud of one hand (``robot_depth`` ``(H, W)``, inf = none).
@@ -183,6 +147,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     hand's :class:`ContinuationHint` for consecutive frames of one clip (updated in place).
     """
     from unidex_core.pointcloud import _kernels
+    from unidex_core.pointcloud._cover import cover_around
 
     n = scene.n_points
     h, w = scene.depth.shape
@@ -193,7 +158,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         return _pad(scene.points[:n], n, return_count)
     wins, bbox, z_robot = _kernels.robot_wins(rd, scene.depth)  # the merge_depth rule, pixel by pixel
     if bbox is None:
-        return _pad(scene.points[:n], n, return_count)  # nothing changed: the picks are in FPS order already
+        return _pad(scene.points[:n], n, return_count)  # nothing changed: the scene's picks
     kept = ~wins.ravel()[scene.pixels]
     ks, kd = scene.points[kept], scene.d2[kept]
     # the window: the robot's pixels, grown by 5 covering radii at its nearest depth
@@ -211,81 +176,80 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     robot_pts = _kernels.backproject_crop(np.where(win, rd[rv0:rv1, ru0:ru1], np.float32(0)), None, K_win,
                                           scene.max_depth, 1, scene.box)
     robot_pts[:, 3:] = unit_rgb(robot_color)
-    # the scene points in the window (the cloud is in raster order)
-    vs = np.arange(v0, v1 + 1, dtype=np.int64) * w
-    local = _ranges(np.searchsorted(scene.cloud_pixels, vs + u0), np.searchsorted(scene.cloud_pixels, vs + u1 + 1))
-    l_pts = np.take(scene.cloud, local, axis=0)  # (take: 4x faster than indexing rows)
-    l_own = scene.owner[local]
-    l_seen = ~wins.ravel()[scene.cloud_pixels[local]]
-    kept_idx = np.flatnonzero(kept)
+    rank = np.full(len(scene.points), -1, np.int32)  # each pick's place among the kept ones (-1: hidden)
+    rank[kept] = np.arange(len(ks), dtype=np.int32)
 
-    # Open points: the robot's, and the scene points still seen that the chosen scene picks no longer
-    # cover (their nearest pick is hidden, or dropped near the robot; a prefix of an FPS sequence
-    # covers all its other points within its last pick distance). FPS continues over them.
-    hidden_owner = l_seen & ~kept[l_own]
-
+    # Open points: the robot's, and the scene points still seen (in the window) that the chosen scene picks no
+    # longer cover: their nearest pick is hidden, or dropped near the robot (a prefix of the picks that reaches
+    # into the exact FPS part covers all its other points within its last pick distance)
     def open_points(n_chosen: int) -> np.ndarray:
-        chosen = np.zeros(len(scene.points), bool)
-        chosen[kept_idx[:n_chosen]] = True
-        tail = l_seen & ~chosen[l_own] & ~hidden_owner
-        if tail.any():
-            ref = np.concatenate([np.compress(hidden_owner, l_pts[:, :3], axis=0), robot_pts[:, :3]])
-            if len(ref) and n_chosen:
-                margin = 3.0 * float(np.sqrt(kd[n_chosen - 1]))
-                lo, hi = _kernels.bbox(ref)
-                lo, hi = lo - margin, hi + margin
-                for a in range(3):
-                    tail &= (l_pts[:, a] >= lo[a]) & (l_pts[:, a] <= hi[a])
-            else:
-                tail[:] = False
-        return np.concatenate([np.compress(hidden_owner | tail, l_pts, axis=0), robot_pts])
-
-    def finish(n_scene: int, cand2: np.ndarray):
-        """The kept scene picks' prefix and exactly the rest continued over ``cand2``; and the balance (the
-        continuation's last pick distance over the prefix's covering radius; NaN when there is none)."""
-        m = n - n_scene
-        prefix, pd = ks[:n_scene], kd[:n_scene]
-        if m <= 0 or not len(cand2):
-            return prefix, float("nan")
-        r_c = float(np.sqrt(pd[-1])) if n_scene else np.inf
-        idx, d2 = _continue(cand2, prefix, min(m, len(cand2)), 0.0, r_c)
-        allp, alld = np.concatenate([prefix, np.take(cand2, idx, axis=0)]), np.concatenate([pd, d2])
-        balance = float(np.sqrt(d2[-1])) / r_c if len(d2) and np.isfinite(r_c) and r_c > 0 else float("nan")
-        return np.take(allp, np.argsort(-alld, kind="stable"), axis=0), balance  # FPS-like order: by pick distance
+        margin = 3.0 * float(np.sqrt(kd[n_chosen - 1])) if n_chosen else 0.0
+        return _kernels.open_points(scene.cloud, scene.cloud_pixels, scene.owner, rank, n_chosen, wins,
+                                    (v0, v1, u0, u1), robot_pts, margin)
 
     n_full = int(kept[:n].sum())
-    n_least = int(kept[:scene.n_cover].sum())  # a shorter prefix of the kept picks does not cover its points
-    warm, cand = False, None  # cand: open_points(n_full) once made
-    if hint is not None and hint.picks is not None and 0 < hint.picks < n:
-        hint.tried += 1  # one pass: the continuation the last frame needed
-        n_scene = n_full if hint.all_scene else max(min(n_full, n - hint.picks), min(n_least, n_full))
-        cand_warm = open_points(n_scene)
-        cand = cand_warm if n_scene == n_full else None
-        out, balance = finish(n_scene, cand_warm)
-        # all kept scene picks and a continuation that ends inside their covering radius: the passes would
-        # count fewer picks than this one continued and so keep the same prefix: this very cloud
-        warm = (n_scene == n_full and balance < 1.0) or HINT_BAND[0] <= balance <= HINT_BAND[1]
-        hint.kept += warm
-    if not warm:
-        # pass 1: how many picks the open points need to reach the covering radius of the kept picks among
-        # the first N scene picks; pass 2: that many fewer scene picks, and exactly the rest from them
-        n_scene = n_full
-        cand = open_points(n_scene) if cand is None else cand
-        if len(cand) and n_scene:
-            r_s = float(np.sqrt(kd[n_scene - 1]))
-            idx, _ = _continue(cand, ks[:n_scene], n, r_s, r_s)
-            n_scene = max(0, min(n_scene, n - len(idx)))
-        if n_scene < n_least:  # the robot needs more picks than the scene's exact part leaves: on its own
+    n_least = min(int(kept[:scene.n_cover].sum()), n_full)  # a shorter prefix of the kept picks does not cover
+    if n_full == 0:
+        return _own_cloud(scene, wins, rd, robot_pts, n, return_count)
+    warm = hint is not None and hint.picks is not None and 0 < hint.picks < n
+    m: int
+    if hint is not None and hint.picks is not None and warm:
+        hint.tried += 1
+        m = hint.picks
+    else:  # a first count: the open points covered at the radius of all kept picks among the first N
+        r0 = float(np.sqrt(kd[n_full - 1]))
+        cand = open_points(n_full)
+        m = n - n_full + _cover_count(cand, _near(ks[:n_full], cand, r0), r0)
+    for attempt in range(_ROUNDS):
+        # The prefix of n - m kept scene picks covers the scene within r; the open points are covered at r,
+        # and the rest of the budget (at most 1 - COVER_SHARE of it) goes to exact FPS over them
+        n_scene = min(max(n - m, n_least), n_full)
+        if n_scene == 0:
+            break
+        budget = n - n_scene
+        r = float(np.sqrt(kd[n_scene - 1]))
+        cand = open_points(n_scene)
+        fixed = _near(ks[:n_scene], cand, r)
+        idx, m_cover = cover_around(cand[:, :3], fixed, r, budget)
+        if idx is not None and (m_cover >= COVER_SHARE * budget or budget <= _aim(m_cover) or n_scene == n_full):
             if hint is not None:
-                hint.picks = None
-            return _own_cloud(scene, wins, rd, robot_pts, n, return_count)
-        out, balance = finish(n_scene, open_points(n_scene) if n_scene != n_full else cand)
-    if hint is not None:  # after the passes, the count they chose; after a kept warm start, corrected by its balance
-        m = n - n_scene
-        corrected = warm and n_scene < n_full and np.isfinite(balance)
-        hint.picks = None if m <= 0 else int(round(m * balance ** 2)) if corrected else m
-        hint.all_scene = n_scene == n_full
-    return _pad(out, n, return_count)
+                hint.kept += warm and attempt == 0
+                hint.picks = _aim(m_cover) if budget > 0 else None
+            out = np.concatenate([ks[:n_scene], np.take(cand, idx, axis=0)])
+            return _pad(out, n, return_count)
+        if idx is None and n_scene == n_least:
+            break  # the robot needs more picks than the scene's exact part leaves
+        m = _aim(m_cover)
+    if hint is not None:
+        hint.picks = None
+    return _own_cloud(scene, wins, rd, robot_pts, n, return_count)
+
+
+def _aim(m_cover: int) -> int:
+    """The picks to leave to open points that a cover took ``m_cover`` of: a little more, so that the next cover
+    (at the radius of a slightly shorter prefix, or of the next frame) fits and takes most of them."""
+    return int(np.ceil(m_cover * 1.03)) + 2
+
+
+def _near(picks: np.ndarray, cand: np.ndarray, r: float) -> np.ndarray:
+    """``(F, 3)``: the ``picks (K, 6)`` within ``r`` of the box of ``cand (C, 6)`` (the ones that can cover them)."""
+    from unidex_core.pointcloud._kernels import bbox
+
+    if not len(cand) or not len(picks):
+        return np.zeros((0, 3), np.float32)
+    lo, hi = bbox(cand)
+    lo, hi = lo - r, hi + r
+    p = picks[:, :3]
+    near = (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1]) \
+        & (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2])
+    return np.compress(near, p, axis=0)
+
+
+def _cover_count(cand: np.ndarray, fixed: np.ndarray, r: float) -> int:
+    """How many samples the greedy cover of ``cand`` at ``r`` takes beside ``fixed`` (no limit)."""
+    from unidex_core.pointcloud._cover import cover_around
+
+    return cover_around(cand[:, :3], fixed, r, None)[1]
 
 
 def _own_cloud(scene: SceneSample, wins: np.ndarray, robot_depth: np.ndarray, robot_pts: np.ndarray, n: int,
