@@ -111,18 +111,22 @@ def _warm_kernels() -> None:
     if not numba_available():
         return
     from unidex_core.pointcloud import _kernels
-    from unidex_core.pointcloud._fps_grid import grid_fps, nearest_distance2
+    from unidex_core.pointcloud._fps_grid import grid_fps
     from unidex_core.pointcloud.render import render_depth
 
     rng = np.random.default_rng(0)
     x = rng.random((200, 3)).astype(np.float32)
     grid_fps(x, 20, [0])
-    from unidex_core.pointcloud._cover import cover_indices
+    from unidex_core.pointcloud._cover import cover_around, cover_indices, cover_sample
 
     cover_indices(x, 20)
     cover_indices(rng.random((200, 6)).astype(np.float32)[:, :3], 20)  # the xyz view of a cloud, as convert passes
-    grid_fps(x, 20, np.zeros(0, np.int64), initial=np.ones(200, np.float32), return_distances=True)
-    nearest_distance2(x, x[:10], 0.1)
+    cover_sample(rng.random((200, 6)).astype(np.float32)[:, :3], 20)  # the shared scene sample
+    cover_around(x[20:], x[:20], 0.2, 30)  # a hand's open points (cover, then the FPS rest)
+    grid_fps(x, 20, [0], return_distances=True, return_owner=True)
+    cloud = rng.random((16, 6)).astype(np.float32)
+    _kernels.open_points(cloud, np.arange(16, dtype=np.int64), np.zeros(16, np.int32), np.zeros(1, np.int32), 0,
+                         np.zeros((4, 4), bool), (0, 3, 0, 3), cloud[:2], 0.0)
     _kernels.backproject_crop(np.ones((4, 4), np.float32), np.zeros((4, 4, 3), np.uint8), np.eye(3), 1.0, 1, None,
                               return_pixels=True)
     render_depth(np.array([[0, 0, 1.0], [0.1, 0, 1], [0, 0.1, 1]]), np.array([[0, 1, 2]]), np.eye(3) * 10, (8, 8))

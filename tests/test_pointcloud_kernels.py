@@ -97,6 +97,7 @@ def test_compiled_raster_equals_the_numpy_raster(monkeypatch):
     # a few hundred random small triangles in front of the camera, overlapping
     c = rng.uniform([-0.2, -0.15, 0.3], [0.2, 0.15, 0.9], (300, 1, 3))
     V = (c + rng.normal(0, 0.03, (300, 3, 3))).reshape(-1, 3)
+    V[:30, 2] = rng.uniform(-0.1, 2e-3, 30)  # some triangles cross the near plane (1 mm): skipped on both paths
     F = np.arange(len(V)).reshape(-1, 3)
     K = np.array([[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]])
     fast = render_depth(V, F, K, (320, 240))
@@ -104,20 +105,6 @@ def test_compiled_raster_equals_the_numpy_raster(monkeypatch):
     slow = render_depth(V, F, K, (320, 240))
     assert np.isfinite(fast).sum() > 5000
     np.testing.assert_array_equal(fast, slow)
-
-
-@pytest.mark.parametrize("radius", [0.02, 0.1, 2.0])
-def test_nearest_distance_equals_scipy_kdtree_clamped(radius):
-    from scipy.spatial import cKDTree
-
-    from unidex_core.pointcloud._fps_grid import nearest_distance2
-
-    rng = np.random.default_rng(7)
-    ref = rng.uniform(0, 1, (2000, 3)).astype(np.float32)
-    q = rng.uniform(-0.1, 1.1, (5000, 3)).astype(np.float32)
-    d, _ = cKDTree(ref).query(q)
-    expect = np.minimum(d ** 2, np.float32(radius) ** 2)
-    np.testing.assert_allclose(nearest_distance2(q, ref, radius), expect, rtol=1e-5, atol=1e-9)
 
 
 @pytest.mark.parametrize("human, robot", [(True, True), (False, True), (True, False), (False, False)])

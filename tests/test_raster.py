@@ -81,3 +81,23 @@ def test_compiled_fill_equals_the_numpy_fill(monkeypatch):
         np.testing.assert_array_equal(a, b)
     for a, b in zip(small, slow, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_compiled_triangle_setup_equals_the_numpy_setup():
+    """The compiled set-up gives numpy's arrays bit for bit, with off-screen, degenerate and sliver triangles."""
+    pytest.importorskip("numba", reason="numba (extra 'pointcloud') compiles the set-up")
+    from unidex_core.pointcloud._kernels import triangle_setup
+    from unidex_core.raster import _triangle_setup
+
+    u, v, key = _triangles(3, n=300, size=(160, 120))
+    u, v = u.copy(), v.copy()
+    u[:20] -= 400  # off screen
+    v[20:30, 1] = v[20:30, 0]  # slivers
+    u[20:30, 1] = u[20:30, 0] + 1e-14
+    u[30:40] = u[30:40, :1]  # zero area
+    ref = _triangle_setup(u, v, key, 160, 120)
+    got = triangle_setup(u, v, key, 160, 120)
+    assert len(ref.drawn) < 280
+    for name, a, b in zip(ref._fields, ref, got, strict=True):
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    assert triangle_setup(u[:20], v[:20], key[:20], 160, 120) is None

@@ -101,11 +101,19 @@ def rasterize(u, v, key, size: tuple[int, int], *, background: float = -np.inf, 
     buf = np.full(h * w, background, dtype=np.float64)
     face = np.full(h * w, -1, dtype=np.int64) if with_faces else None
     U, Vv, Z = (np.asarray(x, dtype=np.float64).reshape(-1, 3) for x in (u, v, key))
-    s = _triangle_setup(U, Vv, Z, w, h) if len(U) else None
-    if s is not None:
-        from unidex_core.pointcloud.fps import numba_available
+    from unidex_core.pointcloud.fps import numba_available
 
-        if numba_available():  # the same fill, compiled: no per-pixel temporaries, so no batching
+    compiled = numba_available()
+    s = None
+    if len(U) and compiled:  # the same set-up, compiled
+        from unidex_core.pointcloud import _kernels
+
+        arrays = _kernels.triangle_setup(U, Vv, Z, w, h)
+        s = None if arrays is None else _Setup(*arrays)
+    elif len(U):
+        s = _triangle_setup(U, Vv, Z, w, h)
+    if s is not None:
+        if compiled:  # the same fill, compiled: no per-pixel temporaries, so no batching
             from unidex_core.pointcloud import _kernels
 
             _kernels.raster_spans(buf, w, s.x0, s.y0, s.bw, s.bh, s.a, s.b, s.c, s.plane, face)

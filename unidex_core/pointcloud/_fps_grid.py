@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["grid_fps", "nearest_distance2"]
+__all__ = ["grid_fps"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -204,58 +204,6 @@ def _grid_fps(xyz, n, starts, cell, stop2, d0, track):
 
 
 @numba.njit(cache=True, nogil=True)
-def _nn_clamped(q, ref, radius):
-    """Squared distance from each ``q`` point to its nearest ``ref`` point, or ``radius ** 2`` when farther."""
-    r2 = np.float32(radius) * np.float32(radius)
-    out = np.full(q.shape[0], r2, np.float32)
-    if ref.shape[0] == 0:
-        return out
-    lo = np.empty(3, np.float64)
-    dims = np.empty(3, np.int64)
-    for a in range(3):
-        lo[a] = min(ref[:, a].min(), q[:, a].min())
-        dims[a] = int((max(ref[:, a].max(), q[:, a].max()) - lo[a]) / radius) + 1
-    ncell = dims[0] * dims[1] * dims[2]
-    key = np.empty(ref.shape[0], np.int64)
-    count = np.zeros(ncell + 1, np.int64)
-    for i in range(ref.shape[0]):
-        c0 = int((ref[i, 0] - lo[0]) / radius)
-        c1 = int((ref[i, 1] - lo[1]) / radius)
-        c2 = int((ref[i, 2] - lo[2]) / radius)
-        key[i] = (c0 * dims[1] + c1) * dims[2] + c2
-        count[key[i] + 1] += 1
-    for g in range(ncell):
-        count[g + 1] += count[g]
-    fill = count[:-1].copy()
-    order = np.empty(ref.shape[0], np.int64)
-    for i in range(ref.shape[0]):
-        order[fill[key[i]]] = i
-        fill[key[i]] += 1
-    for j in range(q.shape[0]):
-        c0 = int((q[j, 0] - lo[0]) / radius)
-        c1 = int((q[j, 1] - lo[1]) / radius)
-        c2 = int((q[j, 2] - lo[2]) / radius)
-        best = r2
-        for g0 in range(max(c0 - 1, 0), min(c0 + 2, dims[0])):
-            for g1 in range(max(c1 - 1, 0), min(c1 + 2, dims[1])):
-                base = (g0 * dims[1] + g1) * dims[2]
-                for g2 in range(max(c2 - 1, 0), min(c2 + 2, dims[2])):
-                    g = base + g2
-                    for t in range(count[g], count[g + 1]):
-                        i = order[t]
-                        dx = q[j, 0] - ref[i, 0]
-                        acc = dx * dx
-                        dy = q[j, 1] - ref[i, 1]
-                        acc += dy * dy
-                        dz = q[j, 2] - ref[i, 2]
-                        acc += dz * dz
-                        if acc < best:
-                            best = acc
-        out[j] = best
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
 def _unsort(a, order):
     out = np.empty_like(a)
     for j in range(len(a)):
@@ -306,13 +254,3 @@ def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop
     idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(stop_below) ** 2, d0, bool(return_owner))
     extra = ((dist,) if return_distances else ()) + ((own,) if return_owner else ())
     return (idx, *extra) if extra else idx
-
-
-def nearest_distance2(query: np.ndarray, ref: np.ndarray, radius: float) -> np.ndarray:
-    """``(Q,) float32`` squared distance from each ``query (Q, 3)`` point to the nearest ``ref (R, 3)`` point,
-    clamped to ``radius ** 2`` (exact below ``radius``: a grid of ``radius`` cells, the 27 around each query)."""
-    q = np.ascontiguousarray(query, dtype=np.float32).reshape(-1, 3)
-    r = np.ascontiguousarray(ref, dtype=np.float32).reshape(-1, 3)
-    if len(q) == 0:
-        return np.zeros(0, np.float32)
-    return _nn_clamped(q, r, float(radius))

@@ -8,6 +8,10 @@ so the output is the same array (tests/test_pointcloud_kernels.py compares them)
   compared in float32, as numpy compares a float32 array with a Python float);
 * :func:`merge`: the z-merge of :func:`.merge.merge_depth` (human hand removed, robot in front), one pass;
 * :func:`all_finite`: ``np.isfinite(points[:, :3]).all()`` without the temporary;
+* :func:`project_faces` and :func:`depth_from_inverse`: :func:`.render.render_depth`'s projection of the faces
+  and its depth from the ``1/z`` buffer;
+* :func:`triangle_setup`: the triangle set-up of :func:`unidex_core.raster.rasterize` (pixel boxes, edge
+  functions, the key's plane), the same float64 operations in the same order;
 * :func:`raster_spans`: the scanline fill of :func:`unidex_core.raster.rasterize` (float64 edge
   functions, the same tolerance and rounding), keeping the largest key per pixel and, if asked, the
   first triangle that gave it.
@@ -22,7 +26,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox", "merge", "all_finite", "open_points"]
+__all__ = ["backproject_crop", "raster_spans", "robot_wins", "bbox", "merge", "all_finite", "open_points",
+           "triangle_setup", "project_faces", "depth_from_inverse"]
 
 @numba.njit(cache=True, nogil=True)
 def _bp_crop(depth, rgb, fx, fy, cx, cy, max_depth, use_max, stride, lo, hi, use_box, out, pix):
@@ -299,3 +304,100 @@ def open_points(cloud: np.ndarray, cloud_pixels: np.ndarray, owner: np.ndarray, 
     n = _open_points(cloud, cloud_pixels, owner, rank, int(n_chosen), wins.reshape(-1), w, v0, v1, u0, u1,
                      np.ascontiguousarray(robot, np.float32), float(margin), out)
     return out[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def _setup(u, v, key, w, h, x0, y0, bw, bh, a, b, c, plane, drawn):
+    n = 0
+    for t in range(u.shape[0]):
+        umin = min(min(u[t, 0], u[t, 1]), u[t, 2])
+        umax = max(max(u[t, 0], u[t, 1]), u[t, 2])
+        vmin = min(min(v[t, 0], v[t, 1]), v[t, 2])
+        vmax = max(max(v[t, 0], v[t, 1]), v[t, 2])
+        tx0 = np.int64(max(np.ceil(umin), 0.0))
+        tx1 = np.int64(min(np.floor(umax), np.float64(w - 1)))
+        ty0 = np.int64(max(np.ceil(vmin), 0.0))
+        ty1 = np.int64(min(np.floor(vmax), np.float64(h - 1)))
+        # the edge opposite vertex i joins vertices j = i + 1 and k = i + 2 (mod 3)
+        u0, u1, u2 = u[t, 0], u[t, 1], u[t, 2]
+        v0, v1, v2 = v[t, 0], v[t, 1], v[t, 2]
+        c0 = u1 * v2 - u2 * v1
+        c1 = u2 * v0 - u0 * v2
+        c2 = u0 * v1 - u1 * v0
+        area = c0 + c1 + c2
+        if not (tx1 >= tx0 and ty1 >= ty0 and abs(area) > 1e-12):
+            continue
+        inv = 1.0 / area
+        a0, a1, a2 = (v1 - v2) * inv, (v2 - v0) * inv, (v0 - v1) * inv
+        b0, b1, b2 = (u2 - u1) * inv, (u0 - u2) * inv, (u1 - u0) * inv
+        c0, c1, c2 = c0 * inv, c1 * inv, c2 * inv
+        a[n, 0], a[n, 1], a[n, 2] = a0, a1, a2
+        b[n, 0], b[n, 1], b[n, 2] = b0, b1, b2
+        c[n, 0], c[n, 1], c[n, 2] = c0, c1, c2
+        k0, k1, k2 = key[t, 0], key[t, 1], key[t, 2]
+        plane[n, 0] = a0 * k0 + a1 * k1 + a2 * k2
+        plane[n, 1] = b0 * k0 + b1 * k1 + b2 * k2
+        plane[n, 2] = c0 * k0 + c1 * k1 + c2 * k2
+        x0[n] = tx0
+        y0[n] = ty0
+        bw[n] = tx1 - tx0 + 1
+        bh[n] = ty1 - ty0 + 1
+        drawn[n] = t
+        n += 1
+    return n
+
+
+def triangle_setup(u: np.ndarray, v: np.ndarray, key: np.ndarray, w: int, h: int):
+    """:func:`unidex_core.raster._triangle_setup` compiled (``u``, ``v``, ``key`` ``(F, 3) float64``): the same
+    arrays, ``(x0, y0, bw, bh, a, b, c, plane, drawn)`` of the drawable triangles, or ``None`` when none is."""
+    f = u.shape[0]
+    x0, y0, bw, bh, drawn = (np.empty(f, np.int64) for _ in range(5))
+    a, b, c, plane = (np.empty((f, 3), np.float64) for _ in range(4))
+    n = _setup(np.ascontiguousarray(u, np.float64), np.ascontiguousarray(v, np.float64),
+               np.ascontiguousarray(key, np.float64), int(w), int(h), x0, y0, bw, bh, a, b, c, plane, drawn)
+    if n == 0:
+        return None
+    return x0[:n], y0[:n], bw[:n], bh[:n], a[:n], b[:n], c[:n], plane[:n], drawn[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def _project(V, F, fx, fy, cx, cy, near, u, v, key):
+    n = 0
+    for t in range(F.shape[0]):
+        i0, i1, i2 = F[t, 0], F[t, 1], F[t, 2]
+        if not (V[i0, 2] >= near and V[i1, 2] >= near and V[i2, 2] >= near):
+            continue
+        for s in range(3):
+            i = F[t, s]
+            z = V[i, 2]
+            u[n, s] = fx * V[i, 0] / z + cx
+            v[n, s] = fy * V[i, 1] / z + cy
+            key[n, s] = 1.0 / z
+        n += 1
+    return n
+
+
+def project_faces(V: np.ndarray, F: np.ndarray, K: np.ndarray, near: float):
+    """The screen triangles of :func:`.render.render_depth`: ``(u, v, 1/z)`` ``(T, 3) float64`` of the faces
+    ``F (F, 3) int64`` of ``V (V, 3) float64`` (camera frame) with every vertex at ``z >= near``, the same
+    arithmetic as its numpy expression."""
+    f = F.shape[0]
+    u, v, key = (np.empty((f, 3), np.float64) for _ in range(3))
+    n = _project(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64), float(K[0, 0]),
+                 float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), float(near), u, v, key)
+    return u[:n], v[:n], key[:n]
+
+
+@numba.njit(cache=True, nogil=True)
+def _depth_of(izbuf, out):
+    for i in range(izbuf.shape[0]):
+        iz = izbuf[i]
+        out[i] = np.float32(1.0 / iz) if iz > 0 else np.float32(np.inf)
+
+
+def depth_from_inverse(izbuf: np.ndarray) -> np.ndarray:
+    """``(N,) float32`` depth ``1 / izbuf`` (float64 division, then float32) where ``izbuf (N,) float64 > 0``,
+    else ``inf``."""
+    out = np.empty(izbuf.shape[0], np.float32)
+    _depth_of(np.ascontiguousarray(izbuf, np.float64), out)
+    return out

@@ -81,15 +81,26 @@ def render_depth(
     if K.shape != (3, 3):
         raise InputError(f"render_depth: K must have shape (3, 3), got {K.shape}")
     F = F.astype(np.int64)
-    z = V[:, 2]
-    tri = F[(z[F] >= near).all(axis=1)] if len(F) else F
-    zi = z[tri]  # (F, 3)
-    u = K[0, 0] * V[tri, 0] / zi + K[0, 2]
-    v = K[1, 1] * V[tri, 1] / zi + K[1, 2]
+    from unidex_core.pointcloud.fps import numba_available
+
+    compiled = numba_available()
+    if compiled:  # the same arithmetic, compiled
+        from unidex_core.pointcloud import _kernels
+
+        u, v, iz = _kernels.project_faces(V, F, K, near)
+    else:
+        z = V[:, 2]
+        tri = F[(z[F] >= near).all(axis=1)] if len(F) else F
+        zi = z[tri]  # (F, 3)
+        u = K[0, 0] * V[tri, 0] / zi + K[0, 2]
+        v = K[1, 1] * V[tri, 1] / zi + K[1, 2]
+        iz = 1.0 / zi
     # the key 1/z is affine in screen space over a planar triangle; the largest is the nearest surface
-    izbuf, _ = rasterize(u, v, 1.0 / zi, (w, h), background=0.0, max_candidates=max_candidates)
-    depth = np.full(h * w, np.inf, dtype=np.float32)
+    izbuf, _ = rasterize(u, v, iz, (w, h), background=0.0, max_candidates=max_candidates)
     izbuf = izbuf.reshape(-1)
+    if compiled:
+        return _kernels.depth_from_inverse(izbuf).reshape(h, w)
+    depth = np.full(h * w, np.inf, dtype=np.float32)
     hit = izbuf > 0
     depth[hit] = (1.0 / izbuf[hit]).astype(np.float32)
     return depth.reshape(h, w)
