@@ -444,26 +444,61 @@ def _held(xs, d0, d1, lo0, lo1, c, head, nxt, fixed, out, m):
     return d
 
 
-def cover_around(cand: np.ndarray, fixed: np.ndarray, radius: float,
+@numba.njit(cache=True, nogil=True)
+def _gather(cand, picks, r):
+    """``(x (F + C, 3) float32, F, lo (3,), hi (3,))``: the ``picks`` within ``r`` of the box of ``cand``'s xyz,
+    then ``cand``'s xyz; the box of both."""
+    lo = np.full(3, np.inf, np.float64)
+    hi = np.full(3, -np.inf, np.float64)
+    for i in range(cand.shape[0]):
+        for a in range(3):
+            lo[a] = min(lo[a], cand[i, a])
+            hi[a] = max(hi[a], cand[i, a])
+    near = np.zeros(picks.shape[0], np.bool_)
+    f = 0
+    for i in range(picks.shape[0]):
+        inside = True
+        for a in range(3):
+            if picks[i, a] < lo[a] - r or picks[i, a] > hi[a] + r:
+                inside = False
+        if inside:
+            near[i] = True
+            f += 1
+    x = np.empty((f + cand.shape[0], 3), np.float32)
+    n = 0
+    for i in range(picks.shape[0]):
+        if near[i]:
+            for a in range(3):
+                x[n, a] = picks[i, a]
+                lo[a] = min(lo[a], picks[i, a])
+                hi[a] = max(hi[a], picks[i, a])
+            n += 1
+    for i in range(cand.shape[0]):
+        for a in range(3):
+            x[n + i, a] = cand[i, a]
+    return x, f, lo, hi
+
+
+def cover_around(cand: np.ndarray, picks: np.ndarray, radius: float,
                  k: int | None) -> tuple[np.ndarray | None, int]:
-    """Up to ``k`` points of ``cand (C, 3)`` that, with the samples ``fixed (F, 3)`` taken before, cover ``cand``
-    within ``radius`` (metres): a greedy cover in the blocked order of :func:`cover_indices`, then exact FPS
-    (farthest from ``fixed`` and the picks) for the rest, so that exactly ``min(k, C)`` are picked.
+    """Up to ``k`` points of ``cand (C, >=3)`` that, with the samples ``picks (K, >=3)`` taken before, cover
+    ``cand`` within ``radius`` (metres): a greedy cover in the blocked order of :func:`cover_indices`, then exact
+    FPS (farthest from the picks and the new samples) for the rest, so that exactly ``min(k, C)`` are picked. Only
+    the picks within ``radius`` of ``cand``'s box are looked at (no other can cover a point of it).
 
     Returns ``(indices into cand (min(k, C),) int64, cover count)``: the cover's samples first (each at least
-    ``radius`` from ``fixed`` and from one another), then the FPS picks in pick order; ``(None, cover count)``
+    ``radius`` from the picks and from one another), then the FPS picks in pick order; ``(None, cover count)``
     when the cover alone needs more than ``k`` (the caller takes a larger radius), or when ``k`` is ``None``
     (only the count is asked for).
     """
-    from unidex_core.pointcloud._kernels import bbox
-
-    c_n, f_n = len(cand), len(fixed)
+    c_n = len(cand)
     if c_n == 0:
         return (None if k is None else np.zeros(0, np.int64)), 0
     if not np.isfinite(radius) or radius <= 0:
         raise ValueError(f"cover_around: radius must be finite and > 0, got {radius}")
-    x = np.concatenate([np.asarray(fixed, np.float32).reshape(-1, 3), np.asarray(cand, np.float32).reshape(-1, 3)])
-    lo, hi = bbox(x)
+    pk = np.asarray(picks, np.float32)
+    x, f_n, lo, hi = _gather(np.asarray(cand, np.float32), pk.reshape(-1, pk.shape[-1]) if pk.size else
+                             np.zeros((0, 3), np.float32), float(radius))
     c = float(radius)  # columns of the radius: the 3 x 3 around a point hold every sample within it
     ext = np.maximum(hi - lo, 1e-6)
     while (ext[0] / c + 1) * (ext[1] / c + 1) > 4 * len(x) + 4096:  # a sparse spread: columns of a sensible count

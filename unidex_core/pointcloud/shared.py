@@ -199,7 +199,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     else:  # a first count: the open points covered at the radius of all kept picks among the first N
         r0 = float(np.sqrt(kd[n_full - 1]))
         cand = open_points(n_full)
-        m = n - n_full + _cover_count(cand, _near(ks[:n_full], cand, r0), r0)
+        m = n - n_full + _cover_count(cand, ks[:n_full], r0)
     for attempt in range(_ROUNDS):
         # The prefix of n - m kept scene picks covers the scene within r; the open points are covered at r,
         # and the rest of the budget (at most 1 - COVER_SHARE of it) goes to exact FPS over them
@@ -209,8 +209,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
         budget = n - n_scene
         r = float(np.sqrt(kd[n_scene - 1]))
         cand = open_points(n_scene)
-        fixed = _near(ks[:n_scene], cand, r)
-        idx, m_cover = cover_around(cand[:, :3], fixed, r, budget)
+        idx, m_cover = cover_around(cand, ks[:n_scene], r, budget)
         if idx is not None and (m_cover >= COVER_SHARE * budget or budget <= _aim(m_cover) or n_scene == n_full):
             if hint is not None:
                 hint.kept += warm and attempt == 0
@@ -231,25 +230,11 @@ def _aim(m_cover: int) -> int:
     return int(np.ceil(m_cover * 1.03)) + 2
 
 
-def _near(picks: np.ndarray, cand: np.ndarray, r: float) -> np.ndarray:
-    """``(F, 3)``: the ``picks (K, 6)`` within ``r`` of the box of ``cand (C, 6)`` (the ones that can cover them)."""
-    from unidex_core.pointcloud._kernels import bbox
-
-    if not len(cand) or not len(picks):
-        return np.zeros((0, 3), np.float32)
-    lo, hi = bbox(cand)
-    lo, hi = lo - r, hi + r
-    p = picks[:, :3]
-    near = (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1]) \
-        & (p[:, 2] >= lo[2]) & (p[:, 2] <= hi[2])
-    return np.compress(near, p, axis=0)
-
-
 def _cover_count(cand: np.ndarray, fixed: np.ndarray, r: float) -> int:
-    """How many samples the greedy cover of ``cand`` at ``r`` takes beside ``fixed`` (no limit)."""
+    """How many samples the greedy cover of ``cand (C, 6)`` at ``r`` takes beside the picks ``fixed (K, 6)``."""
     from unidex_core.pointcloud._cover import cover_around
 
-    return cover_around(cand[:, :3], fixed, r, None)[1]
+    return cover_around(cand, fixed, r, None)[1]
 
 
 def _own_cloud(scene: SceneSample, wins: np.ndarray, robot_depth: np.ndarray, robot_pts: np.ndarray, n: int,
