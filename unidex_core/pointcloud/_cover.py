@@ -234,10 +234,12 @@ def _continue(xs, count, d0, d1, lo0, lo1, c, d, out, m, n, want, R, own, pd2, t
         while v >= 1:
             tree[v] = _better(tree[2 * v], tree[2 * v + 1], cd)
             v //= 2
+        # only points nearer than the pick's own distance can get nearer to it (it is the farthest point)
+        kk = min(k, int(np.ceil(np.sqrt(pd2[m - 1]) * inv - 1e-9)))
         c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
-        g1a = max(c1 - k, 0)
-        g1b = min(c1 + k + 1, d1)
-        for g0 in range(max(c0 - k, 0), min(c0 + k + 1, d0)):
+        g1a = max(c1 - kk, 0)
+        g1b = min(c1 + kk + 1, d1)
+        for g0 in range(max(c0 - kk, 0), min(c0 + kk + 1, d0)):
             if track:  # every point of the columns
                 for j in range(count[g0 * d1 + g1a], count[g0 * d1 + g1b]):
                     e = _d2(xs, j, i)
@@ -397,16 +399,17 @@ def _cover_query(xs, d0, d1, lo0, lo1, c, visit, R, fixed, out, head, nxt):
             continue
         c0, c1 = _column(xs, i, lo0, lo1, inv, d0, d1)
         near = False
-        for g0 in range(max(c0 - 1, 0), min(c0 + 2, d0)):
-            for g1 in range(max(c1 - 1, 0), min(c1 + 2, d1)):
-                s = head[g0 * d1 + g1]
-                while s >= 0:
-                    if _d2(xs, s, i) < R2:
-                        near = True
-                        break
-                    s = nxt[s]
-                if near:
+        for q in range(9):  # the point's own column first: most points are covered from there
+            g0 = c0 + (q // 3 + 1) % 3 - 1
+            g1 = c1 + (q % 3 + 1) % 3 - 1
+            if g0 < 0 or g0 >= d0 or g1 < 0 or g1 >= d1:
+                continue
+            s = head[g0 * d1 + g1]
+            while s >= 0:
+                if _d2(xs, s, i) < R2:
+                    near = True
                     break
+                s = nxt[s]
             if near:
                 break
         if not near:
