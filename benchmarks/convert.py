@@ -198,9 +198,9 @@ def steps_child(args) -> None:
         if shared:
             from unidex_core.pointcloud.shared import hand_cloud
 
-            with clock("scene: merge, back-project, crop, FPS (shared)"):
+            with clock("scene: merge, back-project, crop, cover + FPS (shared)"):
                 sc = inp.scene(box, args.points, opts.max_depth)
-            with clock("hand: hide, add robot, FPS continuation (warm start)"):
+            with clock("hand: hide, add robot, cover + FPS of open points"):
                 hand_cloud(sc, rd, hint=hint)
         else:
             with clock("merge (z-buffer)"):
@@ -413,19 +413,34 @@ def main(argv=None) -> None:
     # (each its own sequence), as a dataset has many
     n_many = 1 if args.quick else 10
     many = make_input(work / "through_many", n_many, args.frames, size, cache)
-    for name, pts, key, inp in ((f"no point clouds, 1 hand, {n_many} clip(s)", 0, "no_clouds", many),
-                                (f"{args.points} points, 1 hand", args.points, "clouds", through)):
-        old = run_child(inp, work / "out", args.hand, pts, 1, baseline=True)
-        new = run_child(inp, work / "out", args.hand, pts, 1, fps="auto")
-        res[key] = (old, new)
+    # CPU time on a shared VM varies by up to a third from run to run: the cloud runs, one hand and eight hands,
+    # are repeated in turn and each target takes the median
+    reps = 1 if args.quick else 3
+    old = run_child(many, work / "out", args.hand, 0, 1, baseline=True)
+    new = run_child(many, work / "out", args.hand, 0, 1, fps="auto")
+    res["no_clouds"] = (old, new)
+    old1 = run_child(through, work / "out", args.hand, args.points, 1, baseline=True)
+    ones, eights = [], []
+    for _ in range(reps):
+        ones.append(run_child(through, work / "out", args.hand, args.points, 1, fps="auto"))
+        eights.append(run_child(through, work / "out", list(ALL_HANDS), args.points, 1, fps="auto"))
+    one_new = sorted(ones, key=lambda r: r["cpu_s"])[len(ones) // 2]
+    res["clouds"] = (old1, one_new)
+    for name, key in ((f"no point clouds, 1 hand, {n_many} clip(s)", "no_clouds"),
+                      (f"{args.points} points, 1 hand" + (f" (median of {reps})" if reps > 1 else ""), "clouds")):
+        old, new = res[key]
         print(f"  {name:<46} {new['frames']:>6} {new['cpu_s']:>7.2f} {per_core(old):>9.1f} {per_core(new):>9.1f} "
               f"{per_core(new) / per_core(old):>6.2f} {TARGETS[key]:>7.0f}  "
               f"{'met' if per_core(new) >= TARGETS[key] else 'NOT met'}")
+    if reps > 1:
+        print("    one hand, each run: " + ", ".join(f"{per_core(r):.1f}" for r in ones) + " frames/CPU-s")
     one = res["clouds"]
     old8 = sum(run_child(through, work / "out", [h], args.points, 1, baseline=True)["cpu_s"] for h in ALL_HANDS)
-    new8 = run_child(through, work / "out", list(ALL_HANDS), args.points, 1, fps="auto")
-    r_old, r_new = old8 / one[0]["cpu_s"], new8["cpu_s"] / one[1]["cpu_s"]
-    print(f"  eight hands with clouds, CPU over one hand's: baseline {r_old:.2f}x, new {r_new:.2f}x "
+    ratios = [e["cpu_s"] / o["cpu_s"] for o, e in zip(ones, eights, strict=True)]
+    r_old, r_new = old8 / one[0]["cpu_s"], sorted(ratios)[len(ratios) // 2]
+    new8 = sorted(eights, key=lambda r: r["cpu_s"])[len(eights) // 2]
+    print(f"  eight hands with clouds, CPU over one hand's: baseline {r_old:.2f}x, new {r_new:.2f}x"
+          f"{f' (median of {reps} runs in turn: ' + ', '.join(f'{r:.2f}' for r in ratios) + ')' if reps > 1 else ''} "
           f"(target <= {TARGETS['eight_hands']:.0f}x: {'met' if r_new <= TARGETS['eight_hands'] else 'NOT met'}); "
           f"new eight-hand run {new8['frames'] / new8['cpu_s']:.1f} frames/CPU-s over all hands")
 
