@@ -21,6 +21,13 @@ The grid holds x-y columns (:data:`COLUMN`: a side of ``0.4 R``, every z): a clo
 frame, has few points per column (one surface per ray, a few where objects stand in front of others). Any
 cloud works; one with many points stacked along z is slower, not wrong.
 
+Two more entry points serve the shared sampling of several hands (:mod:`.shared`): :func:`cover_sample`, the
+same with a larger exact part, each pick's distance to the picks before it and each point's nearest pick (the
+exact part's picks then update every point within their distance, not only the candidates); and
+:func:`cover_around`, the cover of one hand's open points beside picks already taken, where a visited point looks
+for a sample in the 3 x 3 columns of the radius around it (those points are dense: a robot's pixels at arm's
+length, 30,000-70,000 for about 1,000 picks on the benchmark), then exact FPS for exactly the rest.
+
 Measured on the 640x480 clouds of ``benchmarks/convert.py`` (250,000 points, 10,000 picks): covering radius
 1.000-1.012x exact FPS's, in about 40 % of the exact grid FPS's time (docs/pointcloud.md). The result is
 deterministic (no random state) but not exact FPS's picks, nor in FPS pick order: cover samples first (in the
@@ -33,6 +40,8 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from unidex_core.pointcloud._kernels import _bbox
 
 __all__ = ["cover_indices", "cover_sample", "cover_around", "CoverSample", "SCENE_FILL", "SCENE_ACCEPT"]
 
@@ -451,12 +460,7 @@ def _held(xs, d0, d1, lo0, lo1, c, head, nxt, fixed, out, m):
 def _gather(cand, picks, r):
     """``(x (F + C, 3) float32, F, lo (3,), hi (3,))``: the ``picks`` within ``r`` of the box of ``cand``'s xyz,
     then ``cand``'s xyz; the box of both."""
-    lo = np.full(3, np.inf, np.float64)
-    hi = np.full(3, -np.inf, np.float64)
-    for i in range(cand.shape[0]):
-        for a in range(3):
-            lo[a] = min(lo[a], cand[i, a])
-            hi[a] = max(hi[a], cand[i, a])
+    lo, hi = _bbox(cand)
     near = np.zeros(picks.shape[0], np.bool_)
     f = 0
     for i in range(picks.shape[0]):

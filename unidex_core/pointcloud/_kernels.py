@@ -241,12 +241,7 @@ def all_finite(points: np.ndarray) -> bool:
 
 @numba.njit(cache=True, nogil=True)
 def _open_points(cloud, cloud_pixels, owner, rank, n_chosen, wins, w, v0, v1, u0, u1, robot, margin, out):
-    p_lo = np.full(3, np.inf, np.float64)
-    p_hi = np.full(3, -np.inf, np.float64)
-    for i in range(robot.shape[0]):
-        for a in range(3):
-            p_lo[a] = min(p_lo[a], robot[i, a])
-            p_hi[a] = max(p_hi[a], robot[i, a])
+    p_lo, p_hi = _bbox(robot)
     starts = np.empty(v1 - v0 + 1, np.int64)
     ends = np.empty(v1 - v0 + 1, np.int64)
     for v in range(v0, v1 + 1):
