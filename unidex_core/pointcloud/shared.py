@@ -103,7 +103,7 @@ class SceneSample:
 
 def sample_scene(depth, rgb, K, *, human_mask=None, box=None, n_points: int = 10_000,
                  max_depth: float | None = MAX_DEPTH_M, extra: float = SCENE_EXTRA) -> SceneSample:
-    """Step 1 of the module: the scene of one RGB-D frame, FPS-sampled once for every hand.
+    """Step 1 of the module: the scene of one RGB-D frame, sampled once (near-exactly) for every hand.
 
     Args: as :func:`.pipeline.scene_point_cloud` (``box`` in the camera frame); ``extra``: picks beyond
     ``n_points``, as a fraction of it.
