@@ -219,3 +219,23 @@ def test_auto_sampling_is_shared_for_several_hands_and_cover_for_one():
     assert _job_sampling(EpisodeOptions(), 8) == "shared"
     assert _job_sampling(EpisodeOptions(fps="shared"), 1) == "shared"
     assert _job_sampling(EpisodeOptions(fps="exact"), 8) == "exact"
+
+
+def test_a_scene_smaller_than_the_sample_and_a_prefix_without_a_radius():
+    """Fewer scene points than N (every point a pick, exact FPS, the first at an infinite distance), a robot
+    hiding most of them: the hand gets every merged point. A prefix with no finite radius to cover at (here the
+    picks' distances made infinite, as an exact sample's first pick alone would be) takes the hand's own cloud
+    instead of failing."""
+    import dataclasses
+
+    depth, rgb, K, human, rd = _frame(7, w=40, h=30, robot_scale=9.5)
+    n, box = 2000, ((-1.0, -0.8, 0.2), (1.0, 0.8, 1.3))
+    aligned = align_frame(depth, rgb, K, human_mask=human, robot_depth=rd)
+    merged = _kernels.backproject_crop(aligned["depth"], aligned["rgb"], K, 1.15, 1, box)
+    scene = sample_scene(depth, rgb, K, human_mask=human, box=box, n_points=n)
+    assert len(scene.points) < n and scene.n_cover == 0 and np.isinf(scene.d2[0])
+    for sc in (scene, dataclasses.replace(scene, d2=np.full_like(scene.d2, np.inf))):
+        got, real = hand_cloud(sc, rd, return_count=True, hint=ContinuationHint())
+        assert got.shape == (n, 6) and real == len(merged)  # every merged point, then repeated
+        assert (cKDTree(merged[:, :3]).query(got[:, :3])[0] < 1e-6).all()
+        assert len(np.unique(got[:real], axis=0)) == real

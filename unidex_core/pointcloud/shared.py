@@ -164,7 +164,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
     # the window: the robot's pixels, grown by 5 covering radii at its nearest depth
     r_n = float(np.sqrt(kd[min(n, len(kd)) - 1])) if len(kd) else 0.0
     z_near = max(z_robot - 5 * r_n, 0.05)
-    m_px = int(np.ceil(max(scene.K[0, 0], scene.K[1, 1]) * 5 * r_n / z_near)) + 1
+    m_px = int(np.ceil(max(scene.K[0, 0], scene.K[1, 1]) * 5 * r_n / z_near)) + 1 if np.isfinite(r_n) else max(h, w)
     rv0, rv1, ru0, ru1 = bbox[0], bbox[1] + 1, bbox[2], bbox[3] + 1
     v0, v1 = max(rv0 - m_px, 0), min(rv1 - 1 + m_px, h - 1)
     u0, u1 = max(ru0 - m_px, 0), min(ru1 - 1 + m_px, w - 1)
@@ -189,7 +189,7 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
 
     n_full = int(kept[:n].sum())
     n_least = min(int(kept[:scene.n_cover].sum()), n_full)  # a shorter prefix of the kept picks does not cover
-    if n_full == 0:
+    if n_full == 0 or not 0 < kd[n_full - 1] < np.inf:  # nothing kept, or no radius to cover at (one pick left)
         return _own_cloud(scene, wins, rd, robot_pts, n, return_count)
     warm = hint is not None and hint.picks is not None and 0 < hint.picks < n
     m: int
@@ -208,6 +208,8 @@ def hand_cloud(scene: SceneSample, robot_depth: np.ndarray | None, robot_color=R
             break
         budget = n - n_scene
         r = float(np.sqrt(kd[n_scene - 1]))
+        if not 0 < r < np.inf:
+            break
         cand = open_points(n_scene)
         idx, m_cover = cover_around(cand, ks[:n_scene], r, budget)
         if idx is not None and (m_cover >= COVER_SHARE * budget or budget <= _aim(m_cover) or n_scene == n_full):
