@@ -104,18 +104,16 @@ def rasterize(u, v, key, size: tuple[int, int], *, background: float = -np.inf, 
     from unidex_core.pointcloud.fps import numba_available
 
     compiled = numba_available()
+    if compiled:
+        from unidex_core.pointcloud import _kernels
     s = None
     if len(U) and compiled:  # the same set-up, compiled
-        from unidex_core.pointcloud import _kernels
-
         arrays = _kernels.triangle_setup(U, Vv, Z, w, h)
         s = None if arrays is None else _Setup(*arrays)
     elif len(U):
         s = _triangle_setup(U, Vv, Z, w, h)
     if s is not None:
         if compiled:  # the same fill, compiled: no per-pixel temporaries, so no batching
-            from unidex_core.pointcloud import _kernels
-
             _kernels.raster_spans(buf, w, s.x0, s.y0, s.bw, s.bh, s.a, s.b, s.c, s.plane, face)
         else:
             ends = np.cumsum(s.bw * s.bh)

@@ -211,21 +211,17 @@ def _unsort(a, order):
     return out
 
 
-def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop_below: float = 0.0,
-             return_distances: bool = False, return_owner: bool = False, initial=None):
+def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *,
+             return_distances: bool = False, return_owner: bool = False):
     """Indices of ``n`` exact farthest-point samples of ``xyz (P, 3)``, in pick order.
 
     Args:
         xyz: ``(P, 3)`` finite coordinates (cast to float32, as the numpy loop does).
         n: picks, ``1 <= len(starts) <= n <= P``.
         starts: ``(S,)`` the first picks, in order (one start index for plain FPS; a start set when
-            continuing from samples already taken); may be empty when ``initial`` is given.
-        initial: ``(P,)`` squared distances of the points to samples taken before (default ``inf``):
-            FPS continues from them (the farthest point first).
+            continuing from samples already taken).
         cell: grid cell (metres); default ``2 (volume of the box / P) ** (1/3)``, at least 1 mm; grown
             until the grid has at most about ``2 P`` cells.
-        stop_below: stop early (fewer than ``n`` picks) once the farthest point is nearer than this
-            (metres) to the picks.
         return_distances: also return each pick's squared distance to the picks before it
             (``(n,) float32``; for a start, to the starts before it; ``inf`` for the first).
         return_owner: also return, for every point, which pick (position in the returned indices)
@@ -238,10 +234,9 @@ def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop
     """
     pts = np.ascontiguousarray(xyz, dtype=np.float32)
     st = np.asarray(starts, dtype=np.int64).reshape(-1)
-    if not (1 if initial is None else 0) <= len(st) <= n <= len(pts):
+    if not 1 <= len(st) <= n <= len(pts):
         raise ValueError(f"grid_fps: need 1 <= starts ({len(st)}) <= n ({n}) <= points ({len(pts)})")
-    d0 = (np.full(len(pts), np.inf, np.float32) if initial is None
-          else np.ascontiguousarray(initial, dtype=np.float32).reshape(len(pts)))
+    d0 = np.full(len(pts), np.inf, np.float32)  # (the kernel also continues from given distances: unused)
     from unidex_core.pointcloud._kernels import bbox
 
     lo, hi = bbox(pts)
@@ -251,6 +246,6 @@ def grid_fps(xyz: np.ndarray, n: int, starts, cell: float | None = None, *, stop
     cell = float(cell)
     while np.prod(np.floor(ext / cell) + 1) > 2 * len(pts) + 4096:  # a grid of about P cells at most
         cell *= 1.25
-    idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(stop_below) ** 2, d0, bool(return_owner))
+    idx, dist, own = _grid_fps(pts, int(n), st, float(cell), np.float32(0.0), d0, bool(return_owner))
     extra = ((dist,) if return_distances else ()) + ((own,) if return_owner else ())
     return (idx, *extra) if extra else idx
